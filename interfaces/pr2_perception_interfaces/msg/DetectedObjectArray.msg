@@ -1,0 +1,3 @@
+# All objects seen in one camera frame; header stamp and frame are the source cloud's.
+std_msgs/Header header
+DetectedObject[] objects

@@ -1,0 +1,46 @@
+"""The one point-cloud type shared by the simulator, the perception core and the nodes."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Cloud:
+    """An unorganised XYZRGB cloud: ``xyz`` (N, 3) float32 metres, ``rgb`` (N, 3) uint8."""
+
+    xyz: np.ndarray
+    rgb: np.ndarray
+
+    def __post_init__(self):
+        xyz = np.ascontiguousarray(self.xyz, dtype=np.float32)
+        rgb = np.ascontiguousarray(self.rgb, dtype=np.uint8)
+        if xyz.ndim != 2 or xyz.shape[1] != 3:
+            raise ValueError(f"Cloud.xyz must have shape (N, 3), got {xyz.shape}")
+        if rgb.shape != xyz.shape:
+            raise ValueError(
+                f"Cloud.rgb must match xyz's shape {xyz.shape}, got {rgb.shape}"
+            )
+        object.__setattr__(self, "xyz", xyz)
+        object.__setattr__(self, "rgb", rgb)
+
+    def __len__(self) -> int:
+        return len(self.xyz)
+
+    def select(self, index) -> "Cloud":
+        """The sub-cloud picked by a boolean mask or an index array."""
+        return Cloud(self.xyz[index], self.rgb[index])
+
+    @staticmethod
+    def empty() -> "Cloud":
+        return Cloud(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint8))
+
+    @staticmethod
+    def concatenate(clouds) -> "Cloud":
+        clouds = list(clouds)
+        if not clouds:
+            return Cloud.empty()
+        return Cloud(
+            np.concatenate([c.xyz for c in clouds]), np.concatenate([c.rgb for c in clouds])
+        )

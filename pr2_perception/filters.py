@@ -1,0 +1,151 @@
+"""Point-cloud filters: pass-through crops, voxel grid, statistical outlier removal.
+
+All functions take and return :class:`~pr2_perception.cloud.Cloud` and work on
+whole arrays. They are the first stage of the tabletop pipeline, whose order
+(crop, then voxel, then outliers) is chosen for speed; see ``pipeline.py``.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ._checks import check_cloud, check_float, check_int, check_interval
+from .cloud import Cloud
+
+AXES = {"x": 0, "y": 1, "z": 2}
+
+# The front table of the reference scene: top at z = 0.61, spanning
+# x 0.33..0.87 and y -0.457..0.457 (0.54 * 0.914 m centred on x = 0.6).
+# z keeps 1.5 cm below the top, so the plane fit sees the whole noisy table
+# surface, and 30 cm above it: the tallest object (snacks, 0.235 m, slightly
+# tilted) plus margin. x and y are the table's own edges: they drop the
+# dropboxes (|y| > 0.56) and the side tables.
+TABLE_TOP_Z = 0.61
+TABLE_CROP_LIMITS: dict[str, tuple[float, float]] = {
+    "x": (0.33, 0.87),
+    "y": (-0.457, 0.457),
+    "z": (TABLE_TOP_Z - 0.015, TABLE_TOP_Z + 0.30),
+}
+
+
+def _axis_index(axis) -> int:
+    if isinstance(axis, str) and axis.lower() in AXES:
+        return AXES[axis.lower()]
+    if not isinstance(axis, bool) and isinstance(axis, (int, np.integer)) and 0 <= axis <= 2:
+        return int(axis)
+    raise ValueError(f"axis must be one of 'x', 'y', 'z' (or 0, 1, 2), got {axis!r}")
+
+
+def pass_through_mask(cloud: Cloud, axis, min: float, max: float) -> np.ndarray:  # noqa: A002
+    """Boolean mask of the points with ``min <= coordinate <= max`` on ``axis``."""
+    check_cloud(cloud)
+    column = _axis_index(axis)
+    lo, hi = check_interval(min, max, f"crop on axis {axis!r}")
+    values = cloud.xyz[:, column]
+    return (values >= lo) & (values <= hi)
+
+
+def crop_pass_through(cloud: Cloud, axis, min: float, max: float) -> Cloud:  # noqa: A002
+    """Keep the points whose ``axis`` coordinate lies in ``[min, max]`` (PCL PassThrough)."""
+    return cloud.select(pass_through_mask(cloud, axis, min, max))
+
+
+def crop_box_mask(cloud: Cloud, limits: Mapping) -> np.ndarray:
+    """Mask of the points inside every ``{axis: (min, max)}`` interval of ``limits``."""
+    check_cloud(cloud)
+    if not isinstance(limits, Mapping) or not limits:
+        raise ValueError(f"limits must be a non-empty mapping axis -> (min, max), got {limits!r}")
+    lo = np.full(3, -np.inf, np.float32)
+    hi = np.full(3, np.inf, np.float32)
+    for axis, interval in limits.items():
+        column = _axis_index(axis)
+        try:
+            a, b = interval
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"limits[{axis!r}] must be a pair (min, max), got {interval!r}"
+            ) from None
+        a, b = check_interval(a, b, f"crop on axis {axis!r}")
+        lo[column] = max(lo[column], a)
+        hi[column] = min(hi[column], b)
+    mask = np.ones(len(cloud), bool)
+    xyz = cloud.xyz
+    # One axis at a time on the survivors would need fancy indexing; three
+    # in-place comparisons on columns are cheaper on 640k points.
+    for column in range(3):
+        if np.isfinite(lo[column]):
+            mask &= xyz[:, column] >= lo[column]
+        if np.isfinite(hi[column]):
+            mask &= xyz[:, column] <= hi[column]
+    return mask
+
+
+def crop_box(cloud: Cloud, limits: Mapping = TABLE_CROP_LIMITS) -> Cloud:
+    """Apply pass-through crops on several axes at once (default: the front table region)."""
+    return cloud.select(crop_box_mask(cloud, limits))
+
+
+def voxel_downsample(cloud: Cloud, leaf: float) -> Cloud:
+    """One point per occupied cubic voxel of edge ``leaf`` metres (PCL VoxelGrid).
+
+    The output point is the mean position of the voxel's points and its colour
+    the rounded mean colour. Voxels are aligned to the world origin (not to
+    the cloud's bounding box), so the grid does not shift from frame to frame.
+    Output order is by voxel index, so the result is deterministic.
+    """
+    check_cloud(cloud)
+    leaf = check_float(leaf, "leaf", 0.0, 10.0, low_open=True)
+    n = len(cloud)
+    if n == 0:
+        return Cloud.empty()
+    cell = np.floor(cloud.xyz * np.float32(1.0 / leaf)).astype(np.int64)
+    cell -= cell.min(axis=0)
+    dims = cell.max(axis=0) + 1
+    key = cell[:, 0] + dims[0] * (cell[:, 1] + dims[1] * cell[:, 2])
+    n_cells = int(dims[0]) * int(dims[1]) * int(dims[2])
+    if n_cells <= max(8 * n, 1 << 22):
+        # Bounded region (e.g. after the table crop): a dense count grid is
+        # O(N + cells) and avoids sorting the keys.
+        counts = np.bincount(key, minlength=n_cells)
+        occupied = np.flatnonzero(counts)
+        lookup = np.empty(n_cells, np.int64)
+        lookup[occupied] = np.arange(len(occupied))
+        inverse = lookup[key]
+        counts = counts[occupied]
+    else:
+        _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    m = len(counts)
+    xyz = np.empty((m, 3), np.float32)
+    rgb = np.empty((m, 3), np.uint8)
+    for column in range(3):
+        xyz[:, column] = np.bincount(inverse, weights=cloud.xyz[:, column], minlength=m) / counts
+        colour_sum = np.bincount(inverse, weights=cloud.rgb[:, column], minlength=m)
+        rgb[:, column] = np.rint(colour_sum / counts)
+    return Cloud(xyz, rgb)
+
+
+def statistical_outlier_mask(cloud: Cloud, mean_k: int, std_dev_mul: float) -> np.ndarray:
+    """Mask of the inliers of a statistical outlier filter (PCL semantics).
+
+    For every point the mean distance to its ``mean_k`` nearest neighbours
+    (itself excluded) is computed; a point is an outlier when that mean is
+    above ``mu + std_dev_mul * sigma`` of all those means.
+    """
+    check_cloud(cloud)
+    mean_k = check_int(mean_k, "mean_k", 1, 1000)
+    std_dev_mul = check_float(std_dev_mul, "std_dev_mul", -10.0, 100.0)
+    n = len(cloud)
+    if n < 2:
+        return np.ones(n, bool)
+    k = min(mean_k, n - 1)
+    distances, _ = cKDTree(cloud.xyz).query(cloud.xyz, k=k + 1, workers=-1)
+    mean_distance = distances[:, 1:].mean(axis=1)
+    threshold = mean_distance.mean() + std_dev_mul * mean_distance.std()
+    return mean_distance <= threshold
+
+
+def remove_statistical_outliers(cloud: Cloud, mean_k: int, std_dev_mul: float) -> Cloud:
+    """The cloud without its statistical outliers; see :func:`statistical_outlier_mask`."""
+    return cloud.select(statistical_outlier_mask(cloud, mean_k, std_dev_mul))

@@ -1,0 +1,101 @@
+#!/usr/bin/env bash
+# One-command environment: system packages, a venv with ROS 2 Jazzy from wheels,
+# and a colcon build of the interfaces and this package into the venv prefix,
+# so that `. .venv/bin/activate` is all a user needs afterwards.
+# Idempotent: every step is skipped when its inputs have not changed.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+VENV=$ROOT/.venv
+STAMPS=$VENV/.stamps
+say() { printf '[setup] %s\n' "$*"; }
+
+# 1. System libraries: libusb for open3d; EGL + Mesa for headless MuJoCo rendering.
+APT_PACKAGES="libusb-1.0-0 libegl1 libegl-mesa0 libgl1-mesa-dri libgles2"
+missing=$(for p in $APT_PACKAGES; do dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || echo "$p"; done)
+if [ -n "$missing" ]; then
+  if [ "$(id -u)" -ne 0 ]; then
+    echo "[setup] missing system packages: $missing" >&2
+    echo "[setup] run:  sudo apt-get update && sudo apt-get install -y $missing" >&2
+    exit 1
+  fi
+  say "installing system packages: $missing"
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $missing >/dev/null
+fi
+
+# 2. The virtual environment and pinned Python packages.
+[ -x "$VENV/bin/python" ] || { say "creating $VENV"; python3 -m venv "$VENV"; }
+mkdir -p "$STAMPS"
+PY=$VENV/bin/python
+req_hash=$(cat requirements.txt constraints.txt | sha256sum | cut -c1-16)
+if [ "$(cat "$STAMPS/requirements" 2>/dev/null)" != "$req_hash" ]; then
+  say "installing Python packages (pinned in constraints.txt)"
+  "$PY" -m pip install -q -r requirements.txt -c constraints.txt
+  echo "$req_hash" > "$STAMPS/requirements"
+  rm -f "$STAMPS/build"   # new ROS wheels: rebuild against them
+fi
+
+# 3. The ROS wheels' CMake exports name the include dirs of the machine that
+# built them; point them at this venv's Python and NumPy headers.
+"$PY" scripts/fix_wheel_cmake_paths.py "$VENV"
+
+# 4. colcon build into the venv prefix: the interfaces as a normal install (so
+# nothing in the venv points into build/), this package with --symlink-install
+# (a develop install: edits to the sources take effect without rebuilding).
+colcon_build() {
+  (
+    export AMENT_PREFIX_PATH=$VENV CMAKE_PREFIX_PATH=$VENV PATH=$VENV/bin:$PATH
+    "$VENV/bin/colcon" --log-base build/log build --merge-install \
+      --install-base "$VENV" --build-base build "$@" \
+      --cmake-args "-DPython3_EXECUTABLE=$PY" -DBUILD_TESTING=OFF
+  ) >> build/colcon.log 2>&1 || {
+    tail -40 build/colcon.log >&2
+    echo "[setup] colcon build failed, full log: build/colcon.log" >&2
+    exit 1
+  }
+}
+mkdir -p build
+src_hash=$(cat package.xml setup.py setup.cfg interfaces/pr2_perception_interfaces/CMakeLists.txt \
+  interfaces/pr2_perception_interfaces/package.xml interfaces/pr2_perception_interfaces/msg/* \
+  interfaces/pr2_perception_interfaces/srv/* | sha256sum | cut -c1-16)
+if [ "$(cat "$STAMPS/build" 2>/dev/null)" != "$src_hash" ] \
+   || ! (cd / && "$PY" -c "import pr2_perception_interfaces.msg") 2>/dev/null; then
+  say "building interfaces and package with colcon (log: build/colcon.log)"
+  : > build/colcon.log
+  colcon_build --paths interfaces/pr2_perception_interfaces
+  colcon_build --symlink-install --paths .
+  echo "$src_hash" > "$STAMPS/build"
+fi
+
+# colcon's develop install relies on its own setup scripts for PYTHONPATH;
+# a .pth file puts the checkout on the venv's path instead.
+SITE=$("$PY" -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")
+echo "$ROOT" > "$SITE/pr2_perception_checkout.pth"
+
+# 5. Our executables on PATH (ament puts them in lib/<package> for `ros2 run`).
+for exe in "$VENV"/lib/pr2_perception/*; do
+  ln -sf "$exe" "$VENV/bin/$(basename "$exe")"
+done
+
+# 6. A `ros2` command: the real ros2cli wins when it is installed.
+if ! "$PY" -c "import ros2cli" 2>/dev/null && ! PATH=${PATH//$VENV\/bin:/} command -v ros2 >/dev/null; then
+  cat > "$VENV/bin/ros2" <<SH
+#!$PY
+"""ros2 (pr2_perception subset): installed because no ros2cli was found."""
+from pr2_perception.tools.ros2cli import main
+raise SystemExit(main())
+SH
+  chmod +x "$VENV/bin/ros2"
+fi
+
+# 7. Activation sets the ROS environment the wheels need.
+if ! grep -q "pr2_perception environment" "$VENV/bin/activate"; then
+  cat >> "$VENV/bin/activate" <<SH
+# pr2_perception environment (added by scripts/setup.sh)
+export AMENT_PREFIX_PATH="$VENV"
+export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
+export MUJOCO_GL=\${MUJOCO_GL:-egl}
+SH
+fi
+say "ready: . .venv/bin/activate"
