@@ -60,7 +60,7 @@ src_hash=$(cat package.xml setup.py setup.cfg interfaces/pr2_perception_interfac
   interfaces/pr2_perception_interfaces/package.xml interfaces/pr2_perception_interfaces/msg/* \
   interfaces/pr2_perception_interfaces/srv/* | sha256sum | cut -c1-16)
 if [ "$(cat "$STAMPS/build" 2>/dev/null)" != "$src_hash" ] \
-   || ! (cd / && "$PY" -c "import pr2_perception_interfaces.msg") 2>/dev/null; then
+   || ! (cd / && "$PY" -c "import pr2_perception_interfaces.msg, pr2_perception.paths") 2>/dev/null; then
   say "building interfaces and package with colcon (log: build/colcon.log)"
   : > build/colcon.log
   colcon_build --paths interfaces/pr2_perception_interfaces
@@ -68,10 +68,11 @@ if [ "$(cat "$STAMPS/build" 2>/dev/null)" != "$src_hash" ] \
   echo "$src_hash" > "$STAMPS/build"
 fi
 
-# colcon's develop install relies on its own setup scripts for PYTHONPATH;
-# a .pth file puts the checkout on the venv's path instead.
+# colcon's develop install relies on its own setup scripts to put its build
+# folder (links to our sources plus the package metadata, which the entry
+# points need) on PYTHONPATH; a .pth file does the same for the venv.
 SITE=$("$PY" -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")
-echo "$ROOT" > "$SITE/pr2_perception_checkout.pth"
+echo "$ROOT/build/pr2_perception" > "$SITE/pr2_perception_checkout.pth"
 
 # 5. Our executables on PATH (ament puts them in lib/<package> for `ros2 run`).
 for exe in "$VENV"/lib/pr2_perception/*; do
