@@ -1,0 +1,160 @@
+"""From detections and a pick list to pick-place requests and output_N.yaml (ROS-free)."""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import yaml
+
+from pr2_perception.atomic import write_text_atomic
+
+
+@dataclass(frozen=True)
+class PickItem:
+    name: str
+    group: str
+
+
+@dataclass(frozen=True)
+class Dropbox:
+    arm: str
+    group: str
+    position: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Detection:
+    label: str
+    confidence: float
+    centroid: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class PickRequest:
+    test_scene_num: int
+    object_name: str
+    arm_name: str
+    pick_position: tuple[float, float, float]
+    place_position: tuple[float, float, float]
+
+
+def make_pick_list(objects: Sequence[str], groups: Sequence[str]) -> list[PickItem]:
+    """Pair the parallel `pick_list.objects` / `pick_list.groups` arrays, checking them."""
+    objects, groups = list(objects), list(groups)
+    if not objects:
+        raise ValueError("the pick list is empty: set pick_list.objects (e.g. --params-file config/pick_list_1.yaml)")
+    if len(objects) != len(groups):
+        raise ValueError(
+            f"pick_list.objects has {len(objects)} entries but pick_list.groups has {len(groups)}; "
+            "give one group per object"
+        )
+    duplicates = sorted({name for name in objects if objects.count(name) > 1})
+    if duplicates:
+        raise ValueError(f"the pick list names {', '.join(duplicates)} more than once")
+    return [PickItem(str(name), str(group)) for name, group in zip(objects, groups)]
+
+
+def make_dropboxes(arms: Sequence[str], groups: Sequence[str], positions: Sequence[float]) -> dict[str, Dropbox]:
+    """Dropboxes by group, from the parallel `dropbox.*` arrays (positions flat: x, y, z per box)."""
+    arms, groups, positions = list(arms), list(groups), [float(v) for v in positions]
+    if not (len(arms) == len(groups) and len(positions) == 3 * len(arms)) or not arms:
+        raise ValueError(
+            f"dropbox.arms ({len(arms)}), dropbox.groups ({len(groups)}) and dropbox.positions "
+            f"({len(positions)} numbers) do not match: give one arm and group and three coordinates per box"
+        )
+    unknown_arms = sorted(set(arms) - {"left", "right"})
+    if unknown_arms:
+        raise ValueError(f"dropbox.arms may only be 'left' or 'right', got {', '.join(unknown_arms)}")
+    boxes = {}
+    for i, (arm, group) in enumerate(zip(arms, groups)):
+        boxes[str(group)] = Dropbox(str(arm), str(group), tuple(positions[3 * i: 3 * i + 3]))
+    return boxes
+
+
+def check_pick_list(pick_list: Iterable[PickItem], dropboxes: dict[str, Dropbox],
+                    known_labels: Iterable[str] | None = None) -> None:
+    """Raise ValueError naming every pick-list entry that can never be satisfied."""
+    problems = []
+    for item in pick_list:
+        if item.group not in dropboxes:
+            problems.append(f"'{item.name}' has group '{item.group}' but the dropboxes serve "
+                            f"{', '.join(sorted(dropboxes))}")
+    if known_labels is not None:
+        known = set(known_labels)
+        unknown = [item.name for item in pick_list if item.name not in known]
+        if unknown:
+            problems.append(f"the classifier does not know {', '.join(unknown)} "
+                            f"(it knows {', '.join(sorted(known))}); train it on them first")
+    if problems:
+        raise ValueError("bad pick list: " + "; ".join(problems))
+
+
+def best_detection_per_label(detections: Iterable[Detection]) -> dict[str, Detection]:
+    """Each label once: where the classifier gave a label twice, the most confident wins."""
+    best: dict[str, Detection] = {}
+    for detection in detections:
+        if detection.label and (detection.label not in best
+                                or detection.confidence > best[detection.label].confidence):
+            best[detection.label] = detection
+    return best
+
+
+def plan_picks(scene: int, pick_list: Sequence[PickItem], dropboxes: dict[str, Dropbox],
+               detections: Iterable[Detection]) -> tuple[list[PickRequest], list[str]]:
+    """Requests in pick-list order for the objects that were recognised, and the names not found."""
+    found = best_detection_per_label(detections)
+    requests, missing = [], []
+    for item in pick_list:
+        detection = found.get(item.name)
+        if detection is None:
+            missing.append(item.name)
+            continue
+        box = dropboxes[item.group]
+        requests.append(PickRequest(int(scene), item.name, box.arm,
+                                    tuple(float(v) for v in detection.centroid), box.position))
+    return requests, missing
+
+
+def _pose(position) -> dict:
+    x, y, z = (float(v) for v in position)
+    # Orientation is unused by the original task and left all-zero, as there.
+    return {"position": {"x": x, "y": y, "z": z},
+            "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 0.0}}
+
+
+def output_document(requests: Sequence[PickRequest]) -> dict:
+    """The output_N.yaml structure, keys in the original's order."""
+    return {"object_list": [
+        {
+            "test_scene_num": r.test_scene_num,
+            "arm_name": r.arm_name,
+            "object_name": r.object_name,
+            "pick_pose": _pose(r.pick_position),
+            "place_pose": _pose(r.place_position),
+        }
+        for r in requests
+    ]}
+
+
+def output_yaml(requests: Sequence[PickRequest]) -> str:
+    # default_flow_style=None writes leaf mappings inline, as the original files do.
+    return yaml.safe_dump(output_document(requests), default_flow_style=None, sort_keys=False)
+
+
+def write_output(path, requests: Sequence[PickRequest]) -> Path:
+    return write_text_atomic(path, output_yaml(requests))
+
+
+class StableLabels:
+    """True once the same set of labels has been seen in `frames` consecutive frames."""
+
+    def __init__(self, frames: int):
+        if int(frames) < 1:
+            raise ValueError(f"stable_frames must be >= 1, got {frames}")
+        self.recent: deque = deque(maxlen=int(frames))
+
+    def update(self, labels: Iterable[str]) -> bool:
+        self.recent.append(frozenset(labels))
+        return len(self.recent) == self.recent.maxlen and len(set(self.recent)) == 1
