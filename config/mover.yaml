@@ -1,0 +1,16 @@
+# mover_node defaults. The pick list comes from config/pick_list_N.yaml and
+# the dropboxes from config/dropbox.yaml (both ROS 2 params files).
+mover_node:
+  ros__parameters:
+    # Detections count as stable after this many consecutive frames with the same label set.
+    stable_frames: 3
+    # Where output_<test_scene_num>.yaml is written (relative paths: to the working directory).
+    output_dir: outputs
+    # Send the pick-place requests after writing the file (false: only write it).
+    execute_picks: true
+    # Seconds to wait for /pick_place_routine to appear, and for each answer.
+    service_wait: 10.0
+    pick_timeout: 120.0
+    # Classifier model whose labels the pick list is checked against ('' skips the check;
+    # 'default' is the shipped model).
+    model: default

@@ -1,0 +1,91 @@
+"""mover_node in an executor, with a stand-in detector and pick-place service."""
+import pytest
+import yaml
+from rclpy.node import Node
+
+from pr2_perception import qos
+from pr2_perception.nodes.mover_node import MoverNode
+from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
+from pr2_perception_interfaces.srv import PickPlace
+from rosutil import RosHarness, overrides
+
+pytestmark = pytest.mark.dds
+
+
+@pytest.fixture
+def ros():
+    harness = RosHarness()
+    yield harness
+    harness.close()
+
+
+def detections(*objects):
+    msg = DetectedObjectArray()
+    for label, confidence, (x, y, z) in objects:
+        obj = DetectedObject(label=label, confidence=confidence)
+        obj.centroid.x, obj.centroid.y, obj.centroid.z = x, y, z
+        msg.objects.append(obj)
+    return msg
+
+
+SCENE_1 = dict(test_scene_num=1, pick_list__objects=["biscuits", "soap", "soap2"],
+               pick_list__groups=["green", "green", "red"], model="", stable_frames=3)
+
+
+def test_writes_output_then_requests_each_pick_in_order(ros, tmp_path):
+    mover = ros.add(MoverNode(context=ros.context, parameter_overrides=overrides(output_dir=str(tmp_path), **SCENE_1)))
+    robot = ros.add(Node("fake_robot", context=ros.context))
+    asked = []
+
+    def on_pick(request, response):
+        asked.append((request.object_name.data, request.arm_name.data, request.test_scene_num.data,
+                      round(request.place_pose.position.y, 3)))
+        response.success = request.object_name.data != "soap2"
+        return response
+
+    robot.create_service(PickPlace, "/pick_place_routine", on_pick)
+    publisher = robot.create_publisher(DetectedObjectArray, "/pr2/detected_objects", qos.DETECTIONS)
+    frame = detections(("soap2", 0.9, (0.46, 0.22, 0.66)), ("biscuits", 0.8, (0.54, -0.24, 0.70)),
+                       ("eraser", 0.7, (0.6, 0.0, 0.63)))
+    assert ros.spin_until(lambda: publisher.get_subscription_count() > 0)
+    for _ in range(2):
+        publisher.publish(frame)
+        ros.spin_for(0.1)
+    assert mover.output_path is None  # not stable yet: 2 of 3 frames
+    publisher.publish(frame)
+    assert ros.spin_until(lambda: mover.state == "done", timeout_s=15)
+
+    written = yaml.safe_load((tmp_path / "output_1.yaml").read_text())["object_list"]
+    assert [e["object_name"] for e in written] == ["biscuits", "soap2"]
+    assert written[0]["pick_pose"]["position"] == {"x": 0.54, "y": -0.24, "z": 0.70}
+    assert asked == [("biscuits", "right", 1, -0.71), ("soap2", "left", 1, 0.71)]
+    assert mover.results == [("biscuits", "right", True), ("soap2", "left", False)]
+    assert mover.missing == ["soap"]
+
+
+def test_missing_service_is_reported_and_output_kept(ros, tmp_path):
+    mover = ros.add(MoverNode(context=ros.context, parameter_overrides=overrides(
+        output_dir=str(tmp_path), service_wait=0.3, **dict(SCENE_1, stable_frames=1))))
+    source = ros.add(Node("source", context=ros.context))
+    publisher = source.create_publisher(DetectedObjectArray, "/pr2/detected_objects", qos.DETECTIONS)
+    assert ros.spin_until(lambda: publisher.get_subscription_count() > 0)
+    publisher.publish(detections(("soap", 0.9, (0.56, 0.0, 0.66))))
+    assert ros.spin_until(lambda: mover.state == "error", timeout_s=10)
+    assert "/pick_place_routine is not available" in mover.error
+    assert (tmp_path / "output_1.yaml").exists()
+    assert mover.results == [("soap", "right", None)]
+
+
+def test_bad_pick_list_is_an_error_not_a_crash(ros, tmp_path):
+    mover = ros.add(MoverNode(context=ros.context, parameter_overrides=overrides(
+        output_dir=str(tmp_path), **dict(SCENE_1, pick_list__groups=["green", "green", "purple"]))))
+    assert mover.state == "error"
+    assert "purple" in mover.error
+    ros.spin_for(0.2)
+    assert not list(tmp_path.iterdir())
+
+
+def test_missing_pick_list_says_which_file_to_pass(ros, tmp_path):
+    mover = ros.add(MoverNode(context=ros.context, parameter_overrides=overrides(output_dir=str(tmp_path), model="")))
+    assert mover.state == "error"
+    assert "pick_list" in mover.error
