@@ -30,7 +30,18 @@ class Cloud:
 
     def select(self, index) -> "Cloud":
         """The sub-cloud picked by a boolean mask or an index array."""
-        return Cloud(self.xyz[index], self.rgb[index])
+        if isinstance(index, slice):
+            return Cloud(self.xyz[index], self.rgb[index])
+        index = np.asarray(index)
+        if index.dtype == bool:
+            if index.shape != (len(self),):
+                raise IndexError(
+                    f"boolean mask must have shape ({len(self)},), got {index.shape}"
+                )
+            # take() with the mask's indices is several times faster than
+            # boolean indexing of (N, 3) arrays.
+            index = np.flatnonzero(index)
+        return Cloud(self.xyz.take(index, axis=0), self.rgb.take(index, axis=0))
 
     @staticmethod
     def empty() -> "Cloud":

@@ -25,3 +25,15 @@ def config_dir() -> Path:
 
 def models_dir() -> Path:
     return data_root() / "models"
+
+
+def resolve_data_path(path) -> Path:
+    """A user-given path: as given if it exists (or is absolute), else inside the package data.
+
+    So the default `models/classifier/model.skops` works from any directory,
+    while a user's own relative path is taken relative to where they are.
+    """
+    path = Path(path).expanduser()
+    if path.is_absolute() or path.exists():
+        return path
+    return data_root() / path

@@ -148,3 +148,35 @@ def spin_node(node_factory: Callable[[], Node], args=None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def declare_core_parameters(node: Node, node_name: str):
+    """Declare the pipeline parameters of `node_name` (pipeline.py holds their meaning and
+    ranges) and return the validated settings built from their current values."""
+    from pr2_perception.pipeline import _GROUPS, parameter_specs
+
+    specs = []
+    for name, default, description, (low, high) in parameter_specs(node_name):
+        spec = ParamSpec(name, description, low, high)
+        node.declare_parameter(name, default, spec.descriptor(default))
+        specs.append(spec)
+    group = _GROUPS[node_name]
+
+    def build(values):
+        return group.from_dict(values, f"parameters of {node_name}")
+
+    return specs, build, build(parameter_values(node, specs))
+
+
+class ThrottledWarning:
+    """One clear warning per problem per `period_s`, so bad input cannot flood the log."""
+
+    def __init__(self, node: Node, period_s: float = 5.0):
+        self.node, self.period_s = node, period_s
+        self.last: dict[str, float] = {}
+
+    def __call__(self, key: str, text: str) -> None:
+        now = time.monotonic()
+        if now - self.last.get(key, -1e9) >= self.period_s:
+            self.last[key] = now
+            self.node.get_logger().warning(text)

@@ -44,9 +44,12 @@ def known_labels(model_setting: str):
     """The labels of the configured classifier, or None when the check is off or impossible."""
     if not model_setting:
         return None
-    from pr2_perception.classifier import default_model_path, load_labels
+    from pr2_perception.classifier import load_model
+    from pr2_perception.paths import resolve_data_path
+    from pr2_perception.pipeline import ClassifierParams
 
-    return load_labels(default_model_path() if model_setting == "default" else Path(model_setting))
+    path = ClassifierParams().model_path if model_setting == "default" else model_setting
+    return load_model(resolve_data_path(path)).labels
 
 
 class MoverNode(Node):

@@ -1,0 +1,168 @@
+"""Benchmark of the perception core's stages on a realistic synthetic cloud (not a test).
+
+    python bench/bench_core.py [--scene 3] [--repeats 15]
+
+Renders a reference test scene through the 1024 * 576 torso camera (table,
+side tables, dropboxes, floor, textured object boxes) plus the task's haze,
+then times every stage (median and min over repeats, after one warm-up):
+the course order (Open3D: voxel 1 cm -> outliers -> crops -> RANSAC ->
+cluster) as the "before" baseline, and this package's pipeline. It also
+times the PointCloud2 conversions and checks that both orders find the same
+objects.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+
+import numpy as np
+
+
+def machine_info() -> str:
+    model = platform.processor() or "unknown"
+    try:
+        with open("/proc/cpuinfo") as cpuinfo:
+            for line in cpuinfo:
+                if line.startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return f"CPU: {model}; cores available: {cores}; Python {platform.python_version()}"
+
+
+def timed(function, repeats: int):
+    function()  # warm-up
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = function()
+        times.append(time.perf_counter() - start)
+    return result, float(np.median(times)) * 1e3, float(np.min(times)) * 1e3
+
+
+def course_order(cloud, o3d):
+    """The course project's order, in Open3D, with its usual parameters."""
+    times = {}
+    start = time.perf_counter()
+    points = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cloud.xyz.astype(np.float64)))
+    points.colors = o3d.utility.Vector3dVector(cloud.rgb / 255.0)
+    times["to_open3d"] = time.perf_counter() - start
+    start = time.perf_counter()
+    points = points.voxel_down_sample(0.01)
+    times["voxel_1cm"] = time.perf_counter() - start
+    start = time.perf_counter()
+    points, _ = points.remove_statistical_outlier(11, 0.5)
+    times["outliers"] = time.perf_counter() - start
+    start = time.perf_counter()
+    box = o3d.geometry.AxisAlignedBoundingBox((0.33, -0.457, 0.605), (0.87, 0.457, 0.91))
+    points = points.crop(box)
+    times["crops"] = time.perf_counter() - start
+    start = time.perf_counter()
+    o3d.utility.random.seed(0)
+    _, inliers = points.segment_plane(0.01, 3, 200)
+    objects = points.select_by_index(inliers, invert=True)
+    times["plane"] = time.perf_counter() - start
+    start = time.perf_counter()
+    labels = np.asarray(objects.cluster_dbscan(0.025, 1))
+    sizes = np.bincount(labels) if len(labels) else np.zeros(0, int)
+    n_clusters = int((sizes >= 10).sum())
+    times["cluster"] = time.perf_counter() - start
+    return n_clusters, times
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scene", type=int, default=3, choices=(1, 2, 3))
+    parser.add_argument("--repeats", type=int, default=15)
+    args = parser.parse_args(argv)
+
+    import open3d as o3d
+
+    from pr2_perception.features import FeatureConfig, compute_features
+    from pr2_perception.filters import crop_box, remove_statistical_outliers, voxel_downsample
+    from pr2_perception.pipeline import PerceptionParams, cluster_objects, filter_scene
+    from pr2_perception.pointcloud2 import cloud_to_msg, msg_to_cloud
+    from pr2_perception.segmentation import euclidean_clusters, fit_plane
+    from pr2_perception.synthetic import tabletop_scene
+
+    print(machine_info())
+    print(f"numpy {np.__version__}, open3d {o3d.__version__}")
+    start = time.perf_counter()
+    scene = tabletop_scene(args.scene)
+    cloud = scene.cloud
+    print(f"scene {args.scene}: {len(cloud)} points ({int(scene.is_haze.sum())} haze), "
+          f"rendered in {time.perf_counter() - start:.1f} s; objects: "
+          + ", ".join(f"{n} {int((scene.object_index == i).sum())}"
+                      for i, n in enumerate(scene.names)))
+    r = args.repeats
+
+    print("\nbefore: course order in Open3D (median of stage times over repeats, ms)")
+    runs = [course_order(cloud, o3d) for _ in range(max(3, r // 3))]
+    for stage in runs[0][1]:
+        print(f"  {stage:12s} {np.median([t[stage] for _, t in runs]) * 1e3:8.2f}")
+    print(f"  {'total':12s} {np.median([sum(t.values()) for _, t in runs]) * 1e3:8.2f}"
+          f"   clusters: {runs[0][0]}")
+
+    params = PerceptionParams()
+    p = params.filter
+    print("\nafter: this package's stages (median / min, ms)")
+    cropped, *t = timed(lambda: crop_box(cloud, p.crop_limits), r)
+    print(f"  crop         {t[0]:8.2f} {t[1]:8.2f}   -> {len(cropped)} points")
+    voxels, *t = timed(lambda: voxel_downsample(cropped, p.voxel_leaf), r)
+    print(f"  voxel        {t[0]:8.2f} {t[1]:8.2f}   -> {len(voxels)} points")
+    clean, *t = timed(lambda: remove_statistical_outliers(voxels, p.outlier_mean_k,
+                                                          p.outlier_std_dev_mul), r)
+    print(f"  outliers     {t[0]:8.2f} {t[1]:8.2f}   -> {len(clean)} points")
+    (_, on_plane), *t = timed(lambda: fit_plane(clean, p.plane_distance_threshold,
+                                                p.plane_iterations, seed=p.plane_seed), r)
+    objects = clean.select(~on_plane)
+    print(f"  plane        {t[0]:8.2f} {t[1]:8.2f}   -> {len(objects)} object points")
+    c = params.cluster
+    clusters, *t = timed(lambda: euclidean_clusters(objects, c.cluster_tolerance,
+                                                    c.cluster_min_size, c.cluster_max_size), r)
+    print(f"  cluster      {t[0]:8.2f} {t[1]:8.2f}   -> {len(clusters)} clusters "
+          f"{[len(i) for i in clusters]}")
+    config = FeatureConfig()
+    cluster_clouds = [objects.select(i) for i in clusters]
+    _, *t = timed(lambda: [compute_features(k, config, params.classifier.viewpoint)
+                           for k in cluster_clouds], r)
+    print(f"  features     {t[0]:8.2f} {t[1]:8.2f}   (all clusters)")
+
+    print("\nper node (median / min, ms; conversions included where the node does them)")
+    msg, *t_out = timed(lambda: cloud_to_msg(cloud), r)
+    print(f"  cloud_to_msg ({len(cloud)} points)   {t_out[0]:8.2f} {t_out[1]:8.2f}")
+    _, *t_in = timed(lambda: msg_to_cloud(msg), r)
+    print(f"  msg_to_cloud ({len(cloud)} points)   {t_in[0]:8.2f} {t_in[1]:8.2f}")
+    (objects2, _, _), *t = timed(lambda: filter_scene(cloud, params), r)
+    print(f"  filter_scene                  {t[0]:8.2f} {t[1]:8.2f}")
+    (found, _), *t = timed(lambda: cluster_objects(objects2, params), r)
+    print(f"  cluster_objects               {t[0]:8.2f} {t[1]:8.2f}   -> {len(found)} clusters")
+
+    print("\nalternatives measured for each stage (median ms)")
+    points = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cropped.xyz.astype(np.float64)))
+    points.colors = o3d.utility.Vector3dVector(cropped.rgb / 255.0)
+    _, *t = timed(lambda: points.voxel_down_sample(p.voxel_leaf), r)
+    print(f"  voxel, Open3D (conversion excluded)     {t[0]:8.2f}")
+    from scipy.spatial import cKDTree
+
+    def scipy_outliers():
+        d, _ = cKDTree(voxels.xyz).query(voxels.xyz, k=p.outlier_mean_k + 1, workers=-1)
+        m = d[:, 1:].mean(axis=1)
+        return m <= m.mean() + p.outlier_std_dev_mul * m.std()
+    _, *t = timed(scipy_outliers, r)
+    print(f"  outliers, scipy cKDTree                 {t[0]:8.2f}")
+    vox_points = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(clean.xyz.astype(np.float64)))
+    _, *t = timed(lambda: vox_points.segment_plane(p.plane_distance_threshold, 3,
+                                                   p.plane_iterations), r)
+    print(f"  plane, Open3D segment_plane             {t[0]:8.2f}")
+    obj_points = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(objects.xyz.astype(np.float64)))
+    _, *t = timed(lambda: obj_points.cluster_dbscan(c.cluster_tolerance, 1), r)
+    print(f"  cluster, Open3D DBSCAN(min_points=1)    {t[0]:8.2f}")
+
+
+if __name__ == "__main__":
+    main()

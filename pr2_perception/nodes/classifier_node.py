@@ -1,0 +1,107 @@
+"""classifier_node: clusters -> labelled objects.
+
+/pr2/clusters -> colour + surface-normal histograms -> SVM ->
+  /pr2/detected_objects (DetectedObjectArray: label, confidence, centroid, cloud),
+  /pr2/object_markers (MarkerArray: a text label above each object),
+  /pr2/classifier/timing (StageTimes)
+"""
+from __future__ import annotations
+
+from rclpy.node import Node
+from visualization_msgs.msg import Marker, MarkerArray
+
+from pr2_perception import qos
+from pr2_perception.classifier import UNKNOWN_LABEL, ModelError, ModelNotFoundError, load_model
+from pr2_perception.nodes.common import (
+    StageClock, ThrottledWarning, declare_core_parameters, spin_node, validate_updates_with,
+)
+from pr2_perception.paths import resolve_data_path
+from pr2_perception.pipeline import recognise, warm_up
+from pr2_perception.pointcloud2 import msg_to_cloud
+from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray, StageTimes
+
+LABEL_HEIGHT = 0.15  # m above the centroid, clear of the tallest object's top
+
+
+class ClassifierNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("classifier_node", **kwargs)
+        specs, build, params = declare_core_parameters(self, "classifier_node")
+        validate_updates_with(self, specs, build, self.set_params)
+        warm_up()
+        self.warn = ThrottledWarning(self)
+        self.model = None
+        self.set_params(params)
+        self.objects_pub = self.create_publisher(DetectedObjectArray, "/pr2/detected_objects", qos.CLOUD)
+        self.markers_pub = self.create_publisher(MarkerArray, "/pr2/object_markers", qos.DETECTIONS)
+        self.timing_pub = self.create_publisher(StageTimes, "/pr2/classifier/timing", qos.DETECTIONS)
+        self.create_subscription(DetectedObjectArray, "/pr2/clusters", self.on_clusters, qos.CLOUD)
+
+    def set_params(self, params) -> None:
+        """Install new settings; (re)load the model when its path or the features changed."""
+        old = getattr(self, "params", None)
+        self.params = params
+        if old is None or old.model_path != params.model_path or old.feature_config != params.feature_config:
+            self.load(params)
+
+    def load(self, params) -> None:
+        path = resolve_data_path(params.model_path)
+        try:
+            self.model = load_model(path, params.feature_config)
+        except (ModelNotFoundError, ModelError) as error:
+            self.model = None
+            self.get_logger().error(f"{error}; objects will be labelled '{UNKNOWN_LABEL}'")
+            return
+        self.get_logger().info(f"loaded {path}: {len(self.model.labels)} labels ({', '.join(self.model.labels)})")
+
+    def on_clusters(self, msg: DetectedObjectArray) -> None:
+        clock = StageClock()
+        clusters, kept = [], []
+        with clock("decode"):
+            for obj in msg.objects:
+                try:
+                    cluster = msg_to_cloud(obj.cloud)
+                except ValueError as error:
+                    self.warn("malformed", f"skipping a malformed cluster cloud: {error}")
+                    continue
+                if len(cluster):
+                    clusters.append(cluster)
+                    kept.append(obj)
+        if self.model is None:
+            self.warn("model", f"no classifier model loaded ({self.params.model_path}); "
+                               f"run train_svm or set model_path")
+        labels, confidences, core_times = recognise(clusters, self.model, self.params)
+        clock.add({name: seconds * 1000.0 for name, seconds in core_times.items()})
+        out = DetectedObjectArray(header=msg.header)
+        for obj, label, confidence in zip(kept, labels, confidences):
+            out.objects.append(DetectedObject(label=label, confidence=float(confidence),
+                                              centroid=obj.centroid, cloud=obj.cloud))
+        with clock("publish"):
+            self.objects_pub.publish(out)
+            self.markers_pub.publish(label_markers(out))
+        self.timing_pub.publish(clock.message(msg.header, self.get_name(), len(msg.objects), len(out.objects)))
+        self.get_logger().debug(f"{', '.join(labels) or 'nothing'} in {clock.summary()}")
+
+
+def label_markers(array: DetectedObjectArray) -> MarkerArray:
+    """A DELETEALL (so labels of vanished objects go) then one text marker per object."""
+    markers = MarkerArray()
+    clear = Marker(action=Marker.DELETEALL)
+    clear.header = array.header
+    markers.markers.append(clear)
+    for index, obj in enumerate(array.objects):
+        marker = Marker(ns="labels", id=index, type=Marker.TEXT_VIEW_FACING, action=Marker.ADD,
+                        text=f"{obj.label} {obj.confidence:.2f}")
+        marker.header = array.header
+        marker.pose.position.x = obj.centroid.x
+        marker.pose.position.y = obj.centroid.y
+        marker.pose.position.z = obj.centroid.z + LABEL_HEIGHT
+        marker.pose.orientation.w = 1.0
+        marker.scale.z = 0.05
+        marker.color.r = marker.color.g = marker.color.b = marker.color.a = 1.0
+        markers.markers.append(marker)
+    return markers
+
+
+def main(args=None) -> int:
+    return spin_node(ClassifierNode, args)

@@ -1,0 +1,340 @@
+"""The tabletop pipeline, shared by the three nodes, ``detect_cloud`` and the training tool.
+
+    filter_scene:   crop to the table -> voxel grid -> statistical outliers -> RANSAC plane
+    cluster_objects: Euclidean clustering of the non-table points
+    featurise / recognise: feature vector per cluster -> classifier
+
+Why this order: the input is ~640k world-frame points (the camera cloud plus
+a displaced 2 cm voxel copy, the "haze"). Cropping first is a handful of
+whole-array comparisons and leaves ~150k points; the voxel grid then brings
+the table region to ~27k points, so the k-nearest-neighbour outlier filter,
+the only costly stage, works on 4 % of the input. Outlier removal still runs
+before the plane fit, so the haze just above the table and around the
+objects is removed rather than being left in the objects' clusters (running
+it after the plane fit, on the object points only, was faster but left
+haze in the clusters). Measured numbers are in ``bench/bench_core.py``.
+
+Parameters are grouped per node (``FilterParams``, ``ClusterParams``,
+``ClassifierParams``); every field is a ROS parameter of that node, with its
+description and valid range in the field's metadata, so the nodes declare
+them with descriptors straight from here (:func:`parameter_specs`).
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ._checks import check_cloud, check_float, check_int, check_interval
+from .cloud import Cloud
+from .features import COLOUR_SPACES, FeatureConfig, compute_features
+from .filters import TABLE_CROP_LIMITS, crop_box, remove_statistical_outliers, voxel_downsample
+from .segmentation import euclidean_clusters, fit_plane
+
+# The PR2 torso camera in the world frame (reference facts); normals are
+# oriented towards it.
+DEFAULT_VIEWPOINT = (0.015, 0.022, 1.39)
+NODE_NAMES = ("filter_node", "cluster_node", "classifier_node")
+
+
+def _param(default, description: str, low=None, high=None):
+    meta = {"description": description, "range": (low, high)}
+    if isinstance(default, (list, tuple)):
+        return field(default_factory=lambda: list(default), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+class _NodeParams:
+    """Shared behaviour of the per-node parameter groups."""
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            low, high = f.metadata["range"]
+            if isinstance(f.default, bool):
+                if not isinstance(value, bool):
+                    raise ValueError(f"{f.name} must be true or false, got {value!r}")
+            elif isinstance(f.default, int):
+                object.__setattr__(self, f.name, check_int(value, f.name, low, high))
+            elif isinstance(f.default, float):
+                object.__setattr__(self, f.name, check_float(value, f.name, low, high))
+            elif isinstance(f.default, str):
+                if not isinstance(value, str):
+                    raise ValueError(f"{f.name} must be a string, got {value!r}")
+            else:  # number lists: crop intervals and the viewpoint
+                length = len(f.default_factory())
+                if not isinstance(value, (list, tuple)) or len(value) != length:
+                    raise ValueError(f"{f.name} must be a list of {length} numbers, got {value!r}")
+                values = [check_float(v, f"{f.name}[{i}]", low, high) for i, v in enumerate(value)]
+                if f.name.startswith("crop_"):
+                    check_interval(values[0], values[1], f.name)
+                object.__setattr__(self, f.name, values)
+        self._validate()
+
+    def _validate(self):
+        pass
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: Mapping, source: str = "parameters"):
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(
+                f"unknown parameter(s) {unknown} in {source}; {cls.NODE} accepts {sorted(known)}"
+            )
+        return cls(**dict(values))
+
+
+@dataclass(frozen=True)
+class FilterParams(_NodeParams):
+    NODE = "filter_node"
+    crop_x: list = _param(list(TABLE_CROP_LIMITS["x"]),
+                          "pass-through crop [min, max] on world x, m (front table edges)", -100.0, 100.0)
+    crop_y: list = _param(list(TABLE_CROP_LIMITS["y"]),
+                          "pass-through crop [min, max] on world y, m (front table edges)", -100.0, 100.0)
+    crop_z: list = _param(list(TABLE_CROP_LIMITS["z"]),
+                          "pass-through crop [min, max] on world z, m (table top 0.61 - 5 mm "
+                          "to 30 cm above it)", -100.0, 100.0)
+    voxel_leaf: float = _param(0.005, "voxel grid leaf size, m (applied after the crop)",
+                               0.0005, 1.0)
+    outlier_mean_k: int = _param(10, "statistical outlier filter: neighbours per point", 1, 200)
+    outlier_std_dev_mul: float = _param(
+        0.5, "statistical outlier filter: a point is an outlier when its mean neighbour "
+        "distance exceeds mean + std_dev_mul * stddev", 0.01, 20.0)
+    plane_distance_threshold: float = _param(
+        0.01, "RANSAC: max distance of a table point from the plane, m", 0.0001, 0.5)
+    plane_iterations: int = _param(200, "RANSAC: number of plane hypotheses", 1, 100_000)
+    plane_max_angle_deg: float = _param(
+        20.0, "RANSAC: max angle between the plane normal and world z, degrees", 0.0, 90.0)
+    plane_seed: int = _param(0, "RANSAC: random seed (fixed, so results are reproducible)",
+                             0, 2**31 - 1)
+
+    @property
+    def crop_limits(self) -> dict[str, tuple[float, float]]:
+        return {"x": tuple(self.crop_x), "y": tuple(self.crop_y), "z": tuple(self.crop_z)}
+
+
+@dataclass(frozen=True)
+class ClusterParams(_NodeParams):
+    NODE = "cluster_node"
+    cluster_tolerance: float = _param(
+        0.015, "Euclidean clustering: max gap between neighbouring points of one object, m "
+        "(must exceed the voxel leaf; objects closer than this merge)", 0.0001, 1.0)
+    cluster_min_size: int = _param(30, "smallest cluster kept, points", 1, 10_000_000)
+    cluster_max_size: int = _param(20000, "largest cluster kept, points", 1, 10_000_000)
+
+    def _validate(self):
+        if self.cluster_max_size < self.cluster_min_size:
+            raise ValueError(
+                f"cluster_max_size must be >= cluster_min_size ({self.cluster_min_size}), "
+                f"got {self.cluster_max_size}"
+            )
+
+
+@dataclass(frozen=True)
+class ClassifierParams(_NodeParams):
+    NODE = "classifier_node"
+    model_path: str = _param("models/classifier/model.skops",
+                             "trained classifier file (made by train_svm)")
+    viewpoint: list = _param(list(DEFAULT_VIEWPOINT),
+                             "camera position in the cloud's frame, m; normals face it",
+                             -100.0, 100.0)
+    min_confidence: float = _param(
+        0.0, "detections below this confidence are labelled 'unknown'", 0.0, 1.0)
+    feature_colour_space: str = _param("hsv", f"colour histogram space, one of {COLOUR_SPACES}")
+    feature_colour_bins: int = _param(32, "bins per colour channel", 2, 256)
+    feature_normal_bins: int = _param(32, "bins per normal component over [-1, 1]", 2, 256)
+    feature_normal_radius: float = _param(0.02, "normal estimation radius, m", 0.001, 1.0)
+    feature_normal_max_nn: int = _param(30, "normal estimation: max neighbours", 3, 1000)
+    feature_use_normals: bool = _param(True, "append surface-normal histograms")
+
+    def _validate(self):
+        self.feature_config  # noqa: B018 -- raises ValueError on a bad combination
+
+    @property
+    def feature_config(self) -> FeatureConfig:
+        return FeatureConfig(
+            colour_space=self.feature_colour_space,
+            colour_bins=self.feature_colour_bins,
+            normal_bins=self.feature_normal_bins,
+            normal_radius=self.feature_normal_radius,
+            normal_max_nn=self.feature_normal_max_nn,
+            use_normals=self.feature_use_normals,
+        )
+
+
+_GROUPS = {"filter_node": FilterParams, "cluster_node": ClusterParams,
+           "classifier_node": ClassifierParams}
+
+
+@dataclass(frozen=True)
+class PerceptionParams:
+    """All pipeline parameters, one group per node."""
+
+    filter: FilterParams = field(default_factory=FilterParams)
+    cluster: ClusterParams = field(default_factory=ClusterParams)
+    classifier: ClassifierParams = field(default_factory=ClassifierParams)
+
+    def group(self, node: str):
+        return {"filter_node": self.filter, "cluster_node": self.cluster,
+                "classifier_node": self.classifier}[node]
+
+    @classmethod
+    def from_yaml(cls, path) -> "PerceptionParams":
+        return load_params(path)
+
+    def to_yaml_dict(self) -> dict:
+        """The ROS 2 params-file structure ``{node: {ros__parameters: {...}}}``."""
+        return {node: {"ros__parameters": self.group(node).to_dict()} for node in NODE_NAMES}
+
+
+def parameter_specs(node: str) -> list[tuple[str, object, str, tuple]]:
+    """``(name, default, description, (low, high))`` of every parameter of ``node``."""
+    if node not in _GROUPS:
+        raise ValueError(f"node must be one of {NODE_NAMES}, got {node!r}")
+    defaults = _GROUPS[node]()
+    return [(f.name, getattr(defaults, f.name), f.metadata["description"], f.metadata["range"])
+            for f in dataclasses.fields(_GROUPS[node])]
+
+
+def load_params(path=None) -> PerceptionParams:
+    """Read a ROS 2 params file; missing nodes/keys keep their defaults, unknown keys are errors.
+
+    Sections are matched by node name, also as ``/filter_node`` or
+    ``/namespace/filter_node``; a ``/**`` section applies to every node
+    (keys another node owns are ignored there, as ROS would).
+    """
+    import yaml
+
+    if path is None:
+        return PerceptionParams()
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"parameters file not found: {path}")
+    try:
+        document = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as error:
+        raise ValueError(f"{path} is not valid YAML: {error}") from None
+    if not isinstance(document, dict):
+        raise ValueError(f"{path}: expected a mapping of node names, got {type(document).__name__}")
+    wildcard: dict = {}
+    per_node: dict[str, dict] = {node: {} for node in NODE_NAMES}
+    for key, section in document.items():
+        name = str(key).rstrip("/").split("/")[-1]
+        if not isinstance(section, dict) or "ros__parameters" not in section:
+            raise ValueError(f"{path}: section {key!r} must contain 'ros__parameters'")
+        values = section["ros__parameters"] or {}
+        if not isinstance(values, dict):
+            raise ValueError(f"{path}: {key}.ros__parameters must be a mapping")
+        if name == "**":
+            wildcard.update(values)
+        elif name in per_node:
+            per_node[name].update(values)
+        # sections for other nodes (e.g. the simulator) are not ours to check
+    groups = {}
+    for node, cls in _GROUPS.items():
+        known = {f.name for f in dataclasses.fields(cls)}
+        values = {k: v for k, v in wildcard.items() if k in known}
+        values.update(per_node[node])
+        groups[node] = cls.from_dict(values, f"{path} [{node}]")
+    return PerceptionParams(groups["filter_node"], groups["cluster_node"], groups["classifier_node"])
+
+
+def _filter_params(params) -> FilterParams:
+    if isinstance(params, PerceptionParams):
+        return params.filter
+    if isinstance(params, FilterParams):
+        return params
+    raise TypeError(f"params must be PerceptionParams or FilterParams, got {type(params).__name__}")
+
+
+def warm_up() -> None:
+    """Import the lazily imported libraries (Open3D: ~1 s), so a node's first
+    frame and the stage times do not pay for it. Call once at start-up."""
+    import open3d  # noqa: F401
+
+
+def filter_scene(cloud: Cloud, params=None) -> tuple[Cloud, Cloud, dict[str, float]]:
+    """``(objects_cloud, table_cloud, stage_times)`` of a world-frame scene cloud.
+
+    ``stage_times`` maps each stage (crop, voxel, outliers, plane) to seconds.
+    """
+    check_cloud(cloud)
+    p = _filter_params(params if params is not None else PerceptionParams())
+    times: dict[str, float] = {}
+    start = time.perf_counter()
+    cropped = crop_box(cloud, p.crop_limits)
+    times["crop"] = _lap(start)
+    start = time.perf_counter()
+    voxels = voxel_downsample(cropped, p.voxel_leaf)
+    times["voxel"] = _lap(start)
+    start = time.perf_counter()
+    clean = remove_statistical_outliers(voxels, p.outlier_mean_k, p.outlier_std_dev_mul)
+    times["outliers"] = _lap(start)
+    start = time.perf_counter()
+    if len(clean) >= 3:
+        _, on_plane = fit_plane(clean, p.plane_distance_threshold, p.plane_iterations,
+                                max_angle_deg=p.plane_max_angle_deg, seed=p.plane_seed)
+    else:
+        on_plane = np.zeros(len(clean), bool)
+    table, objects = clean.select(on_plane), clean.select(~on_plane)
+    times["plane"] = _lap(start)
+    return objects, table, times
+
+
+def cluster_objects(objects_cloud: Cloud, params=None) -> tuple[list[Cloud], dict[str, float]]:
+    """One Cloud per Euclidean cluster (largest first) and ``{'cluster': seconds}``."""
+    check_cloud(objects_cloud, "objects_cloud")
+    if params is None:
+        params = PerceptionParams()
+    p = params.cluster if isinstance(params, PerceptionParams) else params
+    if not isinstance(p, ClusterParams):
+        raise TypeError(f"params must be PerceptionParams or ClusterParams, got {type(p).__name__}")
+    start = time.perf_counter()
+    indices = euclidean_clusters(objects_cloud, p.cluster_tolerance, p.cluster_min_size,
+                                 p.cluster_max_size)
+    clusters = [objects_cloud.select(index) for index in indices]
+    return clusters, {"cluster": _lap(start)}
+
+
+def featurise(cluster_cloud: Cloud, feature_config: FeatureConfig,
+              viewpoint=DEFAULT_VIEWPOINT) -> np.ndarray:
+    """The feature vector of one cluster (normals oriented towards ``viewpoint``)."""
+    return compute_features(cluster_cloud, feature_config, viewpoint=viewpoint)
+
+
+def recognise(clusters, model, params=None) -> tuple[list[str], np.ndarray, dict[str, float]]:
+    """Labels and confidences of ``clusters`` with a loaded model (see ``classifier.py``).
+
+    Without a model (``None``) every cluster is ``'unknown'`` with confidence 0.
+    Detections below ``min_confidence`` are relabelled ``'unknown'``.
+    """
+    from .classifier import UNKNOWN_LABEL, predict
+
+    if params is None:
+        params = PerceptionParams()
+    p = params.classifier if isinstance(params, PerceptionParams) else params
+    times: dict[str, float] = {}
+    clusters = list(clusters)
+    if model is None or not clusters:
+        return [UNKNOWN_LABEL] * len(clusters), np.zeros(len(clusters)), times
+    start = time.perf_counter()
+    features = np.stack([featurise(c, model.feature_config, p.viewpoint) for c in clusters])
+    times["features"] = _lap(start)
+    start = time.perf_counter()
+    labels, confidences = predict(model, features)
+    labels = [label if conf >= p.min_confidence else UNKNOWN_LABEL
+              for label, conf in zip(labels, confidences)]
+    times["classify"] = _lap(start)
+    return labels, confidences, times
+
+
+def _lap(start: float) -> float:
+    return time.perf_counter() - start

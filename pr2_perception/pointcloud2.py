@@ -1,0 +1,261 @@
+"""sensor_msgs/PointCloud2 <-> NumPy, vectorised with structured dtypes.
+
+Reading builds one structured dtype from the message's fields (offsets,
+types, point_step, byte order) and views ``msg.data`` through it without a
+copy; writing fills one (N, 4) float32 block (x, y, z, packed colour) and
+hands its bytes to the message in one ``array.array.frombytes`` call.
+
+Colour conventions (PCL's): a field ``rgb`` is a float32 whose bits are the
+uint32 ``0x00RRGGBB``; a field ``rgba`` is the uint32 ``0xAARRGGBB``
+(declared UINT32 or FLOAT32). Separate ``r``, ``g``, ``b`` uint8 fields are
+read too.
+"""
+from __future__ import annotations
+
+import array
+import sys
+
+import numpy as np
+
+from .cloud import Cloud
+
+# PointField datatype constants (sensor_msgs/PointField).
+INT8, UINT8, INT16, UINT16, INT32, UINT32, FLOAT32, FLOAT64 = range(1, 9)
+_NUMPY_TYPES = {INT8: "i1", UINT8: "u1", INT16: "i2", UINT16: "u2",
+                INT32: "i4", UINT32: "u4", FLOAT32: "f4", FLOAT64: "f8"}
+DEFAULT_GREY = (128, 128, 128)
+COLOUR_FIELDS = ("rgb", "rgba")
+
+
+def fields_dtype(fields, point_step: int, is_bigendian: bool) -> np.dtype:
+    """The structured dtype of one point described by PointFields.
+
+    Packed colour fields are typed ``u4`` whatever they are declared as, so
+    their bits can be unpacked with integer shifts.
+    """
+    order = ">" if is_bigendian else "<"
+    names, formats, offsets = [], [], []
+    for f in fields:
+        if not f.name:
+            continue  # unnamed padding
+        if f.datatype not in _NUMPY_TYPES:
+            raise ValueError(f"PointField {f.name!r} has unknown datatype {f.datatype} (valid 1..8)")
+        base = _NUMPY_TYPES[f.datatype]
+        if f.name in COLOUR_FIELDS:
+            if np.dtype(base).itemsize != 4:
+                raise ValueError(f"colour field {f.name!r} must be 4 bytes wide, got type {base}")
+            base = "u4"
+        fmt = np.dtype(order + base)
+        count = max(int(f.count), 1)
+        if count > 1:
+            fmt = np.dtype((fmt, (count,)))
+        if f.name in names:
+            raise ValueError(f"PointField {f.name!r} appears twice")
+        if f.offset + fmt.itemsize > point_step:
+            raise ValueError(
+                f"PointField {f.name!r} (offset {f.offset}, {fmt.itemsize} bytes) does not fit in "
+                f"point_step {point_step}"
+            )
+        names.append(f.name)
+        formats.append(fmt)
+        offsets.append(int(f.offset))
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets,
+                     "itemsize": int(point_step)})
+
+
+def msg_to_structured(msg) -> np.ndarray:
+    """A (height, width) structured array viewing ``msg.data`` (no copy when rows are unpadded)."""
+    height, width, point_step, row_step = int(msg.height), int(msg.width), int(msg.point_step), \
+        int(msg.row_step)
+    if point_step <= 0 and width * height > 0:
+        raise ValueError(f"malformed PointCloud2: point_step must be > 0, got {point_step}")
+    names = {f.name for f in msg.fields}
+    missing = [axis for axis in "xyz" if axis not in names]
+    if missing:
+        raise ValueError(
+            f"malformed PointCloud2: missing field(s) {missing}; it has {sorted(names)}"
+        )
+    dtype = fields_dtype(msg.fields, point_step, bool(msg.is_bigendian))
+    data = msg.data
+    buffer = np.frombuffer(data, np.uint8) if isinstance(data, (bytes, bytearray, memoryview,
+                                                                array.array)) \
+        else np.asarray(data, np.uint8)
+    expected = width * height * point_step
+    if row_step not in (0, width * point_step) and height > 0:
+        # Rows padded beyond width * point_step: allowed by the message spec.
+        if row_step < width * point_step:
+            raise ValueError(
+                f"malformed PointCloud2: row_step {row_step} < width * point_step "
+                f"({width} * {point_step})"
+            )
+        if buffer.size != row_step * height:
+            raise ValueError(
+                f"malformed PointCloud2: data has {buffer.size} bytes, expected row_step * height "
+                f"= {row_step} * {height} = {row_step * height}"
+            )
+        rows = buffer.reshape(height, row_step)[:, : width * point_step]
+        return np.ascontiguousarray(rows).view(dtype).reshape(height, width)
+    if buffer.size != expected:
+        raise ValueError(
+            f"malformed PointCloud2: data has {buffer.size} bytes, expected width * height * "
+            f"point_step = {width} * {height} * {point_step} = {expected}"
+        )
+    return buffer.view(dtype).reshape(height, width)
+
+
+def has_colour(msg) -> bool:
+    names = {f.name for f in msg.fields}
+    return bool(names & set(COLOUR_FIELDS)) or {"r", "g", "b"} <= names
+
+
+def msg_to_arrays(msg, *, drop_invalid: bool = True):
+    """``(xyz (N, 3) float32, rgb (N, 3) uint8 or None)``; ``rgb`` is None without colour fields.
+
+    Points with a non-finite coordinate are dropped (``drop_invalid``), so
+    an organised cloud comes back unorganised; with ``drop_invalid=False``
+    the arrays keep all height * width points in row-major order.
+    """
+    points = msg_to_structured(msg).reshape(-1)
+    n = len(points)
+    raw = points.view(np.uint8).reshape(n, points.dtype.itemsize) if n else None
+    dtype = points.dtype
+    xyz = np.empty((n, 3), np.float32)
+    offsets = [dtype.fields[axis][1] for axis in "xyz"]
+    native_f4 = all(dtype.fields[a][0] == np.dtype("=f4") for a in "xyz")
+    if n and native_f4 and offsets == [offsets[0], offsets[0] + 4, offsets[0] + 8]:
+        # The common layout: one strided copy of 12 contiguous bytes per point.
+        xyz.view(np.uint8).reshape(n, 12)[:] = raw[:, offsets[0]:offsets[0] + 12]
+    else:
+        for column, axis in enumerate("xyz"):
+            xyz[:, column] = points[axis]
+    rgb = _colours(points, raw)
+    if drop_invalid and not np.isfinite(xyz.reshape(-1)).all():
+        # Row-wise `all(axis=1)` on (N, 3) is ~10x slower than combining columns.
+        finite = np.isfinite(xyz)
+        valid = finite[:, 0] & finite[:, 1] & finite[:, 2]
+        if not valid.all():
+            index = np.flatnonzero(valid)
+            xyz = xyz.take(index, axis=0)
+            rgb = None if rgb is None else rgb.take(index, axis=0)
+    return xyz, rgb
+
+
+def msg_to_cloud(msg, *, default_rgb=DEFAULT_GREY) -> Cloud:
+    """The message's valid points as a Cloud; colourless clouds get ``default_rgb``
+    (check :func:`has_colour` to tell them apart)."""
+    xyz, rgb = msg_to_arrays(msg)
+    if rgb is None:
+        rgb = np.empty(xyz.shape, np.uint8)
+        rgb[:] = np.asarray(default_rgb, np.uint8)
+    return Cloud(xyz, rgb)
+
+
+def _colours(points: np.ndarray, raw):
+    names = points.dtype.names
+    field = next((f for f in COLOUR_FIELDS if f in names), None)
+    if field is not None:
+        fmt, offset = points.dtype.fields[field][:2]
+        rgb = np.empty((len(points), 3), np.uint8)
+        if len(points) == 0:
+            return rgb
+        # 0x..RRGGBB: in little-endian memory the bytes are B, G, R, (A).
+        r, g, b = (offset + 1, offset + 2, offset + 3) if fmt.byteorder == ">" else \
+            (offset + 2, offset + 1, offset)
+        rgb[:, 0] = raw[:, r]
+        rgb[:, 1] = raw[:, g]
+        rgb[:, 2] = raw[:, b]
+        return rgb
+    if {"r", "g", "b"} <= set(names):
+        return np.stack([points[c].astype(np.uint8) for c in "rgb"], axis=1)
+    return None
+
+
+def pack_rgb(rgb: np.ndarray, alpha: int | None = None) -> np.ndarray:
+    """(N, 3) uint8 to uint32 ``0xAARRGGBB`` (alpha 0 when None, i.e. PCL's ``rgb`` float bits)."""
+    rgb = np.asarray(rgb, np.uint32)
+    packed = (rgb[..., 0] << 16) | (rgb[..., 1] << 8) | rgb[..., 2]
+    if alpha is not None:
+        packed |= np.uint32(int(alpha) & 0xFF) << 24
+    return packed
+
+
+def _point_fields(colour_field):
+    from sensor_msgs.msg import PointField
+
+    fields = [PointField(name=axis, offset=4 * i, datatype=FLOAT32, count=1)
+              for i, axis in enumerate("xyz")]
+    if colour_field == "rgb":
+        fields.append(PointField(name="rgb", offset=12, datatype=FLOAT32, count=1))
+    elif colour_field == "rgba":
+        fields.append(PointField(name="rgba", offset=12, datatype=UINT32, count=1))
+    elif colour_field is not None:
+        raise ValueError(f"colour_field must be 'rgb', 'rgba' or None, got {colour_field!r}")
+    return fields
+
+
+def arrays_to_msg(xyz, rgb=None, *, frame_id: str = "world", stamp=None,
+                  colour_field: str | None = "rgb", alpha: int = 255):
+    """A PointCloud2 from (N, 3) points (unorganised) or (H, W, 3) points (organised).
+
+    Layout: x, y, z float32 then the packed colour at offset 12, point_step
+    16 (12 without colour), native byte order. NaN points of an organised
+    cloud are kept (``is_dense`` is then False). ``alpha`` is used by
+    ``colour_field='rgba'``.
+    """
+    from sensor_msgs.msg import PointCloud2
+
+    xyz = np.asarray(xyz, np.float32)
+    if xyz.ndim == 2 and xyz.shape[1] == 3:
+        height, width = 1, xyz.shape[0]
+    elif xyz.ndim == 3 and xyz.shape[2] == 3:
+        height, width = xyz.shape[:2]
+    else:
+        raise ValueError(f"xyz must have shape (N, 3) or (H, W, 3), got {xyz.shape}")
+    fields = _point_fields(colour_field)
+    with_colour = colour_field is not None
+    n = height * width
+    block = np.empty((n, 4 if with_colour else 3), np.float32)
+    block[:, :3] = xyz.reshape(n, 3)
+    if with_colour:
+        if rgb is None:
+            rgb = np.broadcast_to(np.asarray(DEFAULT_GREY, np.uint8), (n, 3))
+        rgb = np.asarray(rgb)
+        if rgb.reshape(-1, 3).shape != (n, 3):
+            raise ValueError(f"rgb must match xyz's points ({n}, 3), got {rgb.shape}")
+        # Write the packed colour's bytes directly (B, G, R, A in little-endian
+        # memory) instead of shifting uint32s: one pass, no temporaries.
+        colour_bytes = block.view(np.uint8).reshape(n, 16)[:, 12:]
+        rgb = rgb.reshape(n, 3)
+        a = np.uint8(alpha & 0xFF) if colour_field == "rgba" else np.uint8(0)
+        if sys.byteorder == "little":
+            colour_bytes[:, :3] = rgb[:, ::-1]
+            colour_bytes[:, 3] = a
+        else:
+            colour_bytes[:, 1:] = rgb
+            colour_bytes[:, 0] = a
+    msg = PointCloud2()
+    msg.header.frame_id = frame_id
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.height, msg.width = int(height), int(width)
+    msg.fields = fields
+    msg.is_bigendian = sys.byteorder == "big"
+    msg.point_step = block.shape[1] * 4
+    msg.row_step = msg.point_step * int(width)
+    msg.is_dense = bool(np.isfinite(xyz.reshape(-1)).all())
+    # The message stores an array.array('B'), and its setter keeps an
+    # array.array as is. frombytes on the block's buffer is one memcpy.
+    # Measured for 9 MB (577k points): frombytes + set 1.3 ms, setting
+    # block.tobytes() 1.3 ms (two copies), array('B', memoryview) 290 ms and
+    # setting the NumPy array itself 520 ms (both iterate per byte).
+    data = array.array("B")
+    data.frombytes(memoryview(block.reshape(-1)).cast("B") if n else b"")
+    msg.data = data
+    return msg
+
+
+def cloud_to_msg(cloud: Cloud, *, frame_id: str = "world", stamp=None,
+                 colour_field: str = "rgb", alpha: int = 255):
+    """An unorganised PointCloud2 (height 1) of ``cloud``."""
+    return arrays_to_msg(cloud.xyz, cloud.rgb, frame_id=frame_id, stamp=stamp,
+                         colour_field=colour_field, alpha=alpha)

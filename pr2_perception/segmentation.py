@@ -1,0 +1,126 @@
+"""Plane segmentation (RANSAC) and Euclidean clustering."""
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from ._checks import check_cloud, check_float, check_int
+from .cloud import Cloud
+
+
+def fit_plane(
+    cloud: Cloud,
+    distance_threshold: float,
+    num_iterations: int = 200,
+    *,
+    score_points: int = 4096,
+    normal_axis=(0.0, 0.0, 1.0),
+    max_angle_deg: float = 20.0,
+    seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """RANSAC plane fit; returns ``(coefficients (a, b, c, d), inlier mask)``.
+
+    All ``num_iterations`` hypotheses are drawn and scored at once: each is
+    scored on the same random subset of ``score_points`` points (a matrix of
+    residuals), and the winner is refined by a least-squares fit to all of its
+    inliers. With ``normal_axis`` set, hypotheses whose normal is more than
+    ``max_angle_deg`` from that axis are discarded, so a large box face can
+    never win over the table (``normal_axis=None`` accepts any plane).
+    Seeded, so the same cloud always gives the same plane.
+    """
+    check_cloud(cloud)
+    distance_threshold = check_float(distance_threshold, "distance_threshold", 0.0, 1.0,
+                                     low_open=True)
+    num_iterations = check_int(num_iterations, "num_iterations", 1, 100_000)
+    score_points = check_int(score_points, "score_points", 3, 10_000_000)
+    max_angle_deg = check_float(max_angle_deg, "max_angle_deg", 0.0, 90.0)
+    n = len(cloud)
+    if n < 3:
+        raise ValueError(f"segment_plane needs at least 3 points, the cloud has {n}")
+    xyz = cloud.xyz.astype(np.float64)
+    rng = np.random.default_rng(seed)
+
+    triples = xyz[rng.integers(0, n, size=(num_iterations, 3))]
+    normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
+    lengths = np.linalg.norm(normals, axis=1)
+    valid = lengths > 1e-12
+    normals[valid] /= lengths[valid, None]
+    if normal_axis is not None:
+        axis = np.asarray(normal_axis, np.float64)
+        if axis.shape != (3,) or not np.isfinite(axis).all() or np.linalg.norm(axis) == 0:
+            raise ValueError(f"normal_axis must be a non-zero 3-vector or None, got {normal_axis!r}")
+        axis /= np.linalg.norm(axis)
+        valid &= np.abs(normals @ axis) >= np.cos(np.radians(max_angle_deg))
+    if not valid.any():
+        return np.array([0.0, 0.0, 0.0, 0.0]), np.zeros(n, bool)
+    normals = normals[valid]
+    offsets = -np.einsum("ij,ij->i", normals, triples[valid, 0])
+
+    subset = xyz if n <= score_points else xyz[rng.choice(n, score_points, replace=False)]
+    scores = (np.abs(subset @ normals.T + offsets) <= distance_threshold).sum(axis=0)
+    best = int(np.argmax(scores))
+    normal, offset = normals[best], offsets[best]
+
+    inliers = np.abs(xyz @ normal + offset) <= distance_threshold
+    if inliers.sum() >= 3:
+        # Least-squares refinement: the plane through the inliers' centroid
+        # along their covariance's smallest eigenvector.
+        centroid = xyz[inliers].mean(axis=0)
+        centred = xyz[inliers] - centroid
+        _, vectors = np.linalg.eigh(centred.T @ centred)
+        refined = vectors[:, 0]
+        if refined @ normal < 0:
+            refined = -refined
+        normal, offset = refined, -refined @ centroid
+        inliers = np.abs(xyz @ normal + offset) <= distance_threshold
+    return np.append(normal, offset), inliers
+
+
+def segment_plane(
+    cloud: Cloud,
+    distance_threshold: float,
+    num_iterations: int = 200,
+    **kwargs,
+) -> tuple[Cloud, Cloud]:
+    """Split ``cloud`` into ``(plane inliers, the rest)``; see :func:`fit_plane` for options."""
+    _, inliers = fit_plane(cloud, distance_threshold, num_iterations, **kwargs)
+    return cloud.select(inliers), cloud.select(~inliers)
+
+
+def euclidean_clusters(
+    cloud: Cloud, tolerance: float, min_size: int, max_size: int
+) -> list[np.ndarray]:
+    """Index arrays of the Euclidean clusters of ``cloud`` (PCL EuclideanClusterExtraction).
+
+    Two points are in the same cluster when a chain of points links them with
+    every step at most ``tolerance`` metres. Clusters with fewer than
+    ``min_size`` or more than ``max_size`` points are dropped. The result is
+    ordered by decreasing size (ties by lowest point index), each array sorted.
+
+    Implementation: all point pairs within ``tolerance`` from a kd-tree, then
+    connected components of that sparse graph (both in C).
+    """
+    check_cloud(cloud)
+    tolerance = check_float(tolerance, "tolerance", 0.0, 10.0, low_open=True)
+    min_size = check_int(min_size, "min_size", 1)
+    max_size = check_int(max_size, "max_size", 1)
+    if max_size < min_size:
+        raise ValueError(f"max_size must be >= min_size ({min_size}), got {max_size}")
+    n = len(cloud)
+    if n == 0:
+        return []
+    pairs = cKDTree(cloud.xyz).query_pairs(tolerance, output_type="ndarray")
+    graph = coo_matrix(
+        (np.ones(len(pairs), np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n)
+    ).tocsr()
+    _, labels = connected_components(graph, directed=False)
+    sizes = np.bincount(labels)
+    order = np.argsort(labels, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    kept = np.flatnonzero((sizes >= min_size) & (sizes <= max_size))
+    # Decreasing size; ties by first point index (members are sorted by index).
+    first_index = order[starts[kept]] if len(kept) else kept
+    kept = kept[np.lexsort((first_index, -sizes[kept]))]
+    return [order[starts[k]:starts[k] + sizes[k]] for k in kept]

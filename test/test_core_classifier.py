@@ -1,0 +1,93 @@
+"""Model files: safe save/load, refusal of bad files, feature-config checks, predict."""
+import pickle
+
+import numpy as np
+import pytest
+
+from pr2_perception.classifier import (FeatureConfigMismatch, ModelError, ModelNotFoundError,
+                                       fit_classifier, load_model, predict, save_model)
+from pr2_perception.features import FeatureConfig
+
+CONFIG = FeatureConfig()
+
+
+def _data(seed=0):
+    rng = np.random.default_rng(seed)
+    centres = rng.uniform(0, 1, (3, CONFIG.length))
+    labels = np.repeat(["soap", "glue", "book"], 20)
+    features = centres[np.repeat([0, 1, 2], 20)] + rng.normal(0, 0.05, (60, CONFIG.length))
+    return features, labels
+
+
+def test_save_load_round_trip(tmp_path):
+    features, labels = _data()
+    model = fit_classifier(features, labels, CONFIG, metadata={"samples": 60})
+    path = tmp_path / "model.skops"
+    save_model(path, model)
+    loaded = load_model(path, CONFIG)
+    assert loaded.labels == model.labels and loaded.feature_config == CONFIG
+    assert loaded.metadata == {"samples": 60}
+    a = predict(model, features)
+    b = predict(loaded, features)
+    assert a[0] == b[0] and np.allclose(a[1], b[1])
+    assert a[0] == list(labels)  # separable data: all right
+    assert ((a[1] > 1 / 3) & (a[1] <= 1)).all()
+
+
+def test_predict_single_vector_and_two_classes():
+    features, labels = _data()
+    keep = labels != "book"
+    model = fit_classifier(features[keep], labels[keep], CONFIG)
+    label, confidence = predict(model, features[0])
+    assert label == ["soap"] and 0.5 < confidence[0] <= 1
+    with pytest.raises(ValueError, match=f"\\(n, {CONFIG.length}\\)"):
+        predict(model, features[:, :10])
+
+
+def test_missing_file_names_path_and_training_command(tmp_path):
+    with pytest.raises(ModelNotFoundError, match=r"nope\.skops.*train_svm"):
+        load_model(tmp_path / "nope.skops")
+
+
+def test_garbage_and_pickle_files_are_refused(tmp_path):
+    (tmp_path / "junk.skops").write_bytes(b"\x00garbage" * 10)
+    with pytest.raises(ModelError, match="not a valid model file"):
+        load_model(tmp_path / "junk.skops")
+    # A pickle would run code on load; it must be refused, not unpickled.
+    (tmp_path / "model.pkl").write_bytes(pickle.dumps({"classifier": "x"}))
+    with pytest.raises(ModelError, match="not a valid model file"):
+        load_model(tmp_path / "model.pkl")
+
+
+class Untrusted:
+    pass
+
+
+def test_untrusted_types_are_refused(tmp_path):
+    import skops.io as sio
+
+    path = tmp_path / "evil.skops"
+    sio.dump({"format": "pr2_perception.classifier", "payload": Untrusted()}, path)
+    with pytest.raises(ModelError, match="untrusted types"):
+        load_model(path)
+
+
+def test_wrong_structure_is_refused(tmp_path):
+    import skops.io as sio
+
+    path = tmp_path / "other.skops"
+    sio.dump({"something": [1, 2, 3]}, path)
+    with pytest.raises(ModelError, match="format marker"):
+        load_model(path)
+
+
+def test_feature_config_mismatch_names_the_fields(tmp_path):
+    features, labels = _data()
+    path = tmp_path / "model.skops"
+    save_model(path, fit_classifier(features, labels, CONFIG))
+    runtime = FeatureConfig(colour_space="rgb", normal_radius=0.03)
+    with pytest.raises(FeatureConfigMismatch) as error:
+        load_model(path, runtime)
+    assert set(error.value.differences) == {"colour_space", "normal_radius"}
+    assert "colour_space: model 'hsv' vs runtime 'rgb'" in str(error.value)
+    assert load_model(path).feature_config == CONFIG  # no runtime config: no check

@@ -1,0 +1,99 @@
+"""Feature vectors and FeatureConfig."""
+import numpy as np
+import pytest
+
+from pr2_perception.cloud import Cloud
+from pr2_perception.features import (FeatureConfig, compute_features, estimate_normals,
+                                     rgb_to_hsv)
+from pr2_perception.synthetic import box_surface, plane_grid
+
+VIEWPOINT = (0.0, 0.0, 1.4)
+COLOURS = [(200, 40, 40), (40, 200, 40), (40, 40, 200), (200, 200, 40), (0, 0, 0),
+           (200, 40, 200)]
+
+
+def _box(yaw=0.0, spacing=0.004, colours=COLOURS, seed=0):
+    """A box with 0.5 mm of sensor noise (exact planes put every normal on a bin edge)."""
+    box = box_surface((0.6, 0.0, 0.66), (0.12, 0.06, 0.1), spacing, colours, yaw=yaw)
+    noise = np.random.default_rng(seed).normal(0, 0.0005, box.xyz.shape)
+    return Cloud(box.xyz + noise, box.rgb)
+
+
+def _l1(a, b):
+    return np.abs(a - b).sum()
+
+
+def test_feature_vector_layout_and_normalisation():
+    config = FeatureConfig()
+    features = compute_features(_box(), config, VIEWPOINT)
+    assert features.shape == (config.length,) == (6 * 32,)
+    for block in features.reshape(6, 32):
+        assert block.sum() == pytest.approx(1.0)  # each histogram is a distribution
+
+
+def test_normals_are_binned_over_minus_one_to_one_and_face_the_viewpoint():
+    plane = plane_grid((0.4, 0.8), (-0.2, 0.2), 0.61, 0.005)
+    normals = estimate_normals(plane, 0.02, 30, VIEWPOINT)
+    assert np.allclose(normals, [0, 0, 1], atol=1e-4)
+    features = compute_features(plane, FeatureConfig(), VIEWPOINT)
+    nx, ny, nz = features[96:].reshape(3, 32)
+    assert nz[-1] == pytest.approx(1.0)  # nz = +1: the top bin (a (0, 256) range would say bin 0)
+    assert nx[16] == pytest.approx(1.0) and ny[16] == pytest.approx(1.0)  # 0 is mid-range
+    below = estimate_normals(plane, 0.02, 30, (0.6, 0.0, 0.0))
+    assert np.allclose(below, [0, 0, -1], atol=1e-4)
+
+
+def test_features_do_not_depend_on_the_point_count():
+    config = FeatureConfig()
+    box = _box()
+    full = compute_features(box, config, VIEWPOINT)
+    doubled = compute_features(Cloud.concatenate([box, box]), config, VIEWPOINT)
+    assert np.allclose(full[:96], doubled[:96])  # the colour part exactly
+    rng = np.random.default_rng(0)
+    half = compute_features(box.select(rng.permutation(len(box))[: len(box) // 2]), config,
+                            VIEWPOINT)
+    dense = compute_features(_box(spacing=0.002), config, VIEWPOINT)  # 4x the points
+    grey = compute_features(_box(colours=[(90, 90, 90)] * 6), config, VIEWPOINT)
+    slab = box_surface((0.6, 0.0, 0.62), (0.2, 0.2, 0.02), 0.004, COLOURS)
+    slab = Cloud(slab.xyz + np.random.default_rng(1).normal(0, 0.0005, slab.xyz.shape), slab.rgb)
+    flat = compute_features(slab, config, VIEWPOINT)
+    for resampled in (half, dense):
+        # Colour: only sampling noise; normals: the density changes their noise a little,
+        # far less than another shape does.
+        assert _l1(full[:96], resampled[:96]) < 0.02 * _l1(full[:96], grey[:96])
+        assert _l1(full[96:], resampled[96:]) < 0.35 * _l1(full[96:], flat[96:])
+
+
+def test_colour_part_is_invariant_to_a_rotation_about_z():
+    config = FeatureConfig()
+    upright = compute_features(_box(), config, VIEWPOINT)
+    rotated = compute_features(_box(yaw=1.1), config, VIEWPOINT)
+    assert np.array_equal(upright[:96], rotated[:96])
+    # nz does not change under a rotation about z either (up to noise); nx, ny do.
+    nz_change = _l1(upright[96 + 64:], rotated[96 + 64:])
+    assert nz_change < 0.1
+    assert _l1(upright[96:96 + 64], rotated[96:96 + 64]) > 10 * nz_change
+
+
+def test_rgb_to_hsv_matches_known_colours():
+    hsv = rgb_to_hsv(np.array([[255, 0, 0], [0, 255, 0], [0, 0, 255], [128, 128, 128],
+                               [0, 0, 0]]))
+    assert np.allclose(hsv[:, 0], [0, 1 / 3, 2 / 3, 0, 0], atol=1e-6)
+    assert np.allclose(hsv[:, 1], [1, 1, 1, 0, 0])
+    assert np.allclose(hsv[:, 2], [1, 1, 1, 128 / 255, 0], atol=1e-6)
+
+
+def test_feature_config_differences_and_validation():
+    a = FeatureConfig()
+    b = FeatureConfig(colour_bins=16, normal_radius=0.03)
+    assert a.differences(b) == {"colour_bins": (32, 16), "normal_radius": (0.02, 0.03)}
+    assert FeatureConfig.from_dict(b.to_dict()) == b
+    assert FeatureConfig(use_normals=False).length == 96
+    with pytest.raises(ValueError, match="colour_space"):
+        FeatureConfig(colour_space="lab")
+    with pytest.raises(ValueError, match="colour_bins"):
+        FeatureConfig(colour_bins=1)
+    with pytest.raises(ValueError, match="unknown FeatureConfig fields"):
+        FeatureConfig.from_dict({"bins": 3})
+    with pytest.raises(ValueError, match="empty"):
+        compute_features(Cloud.empty(), a)

@@ -1,0 +1,100 @@
+"""Filters: crops, voxel grid, statistical outlier removal."""
+import numpy as np
+import pytest
+
+from pr2_perception.cloud import Cloud
+from pr2_perception.filters import (TABLE_CROP_LIMITS, crop_box, crop_pass_through,
+                                    remove_statistical_outliers, statistical_outlier_mask,
+                                    voxel_downsample)
+from pr2_perception.synthetic import box_surface, plane_grid
+
+
+def test_crop_pass_through_keeps_the_closed_interval():
+    cloud = Cloud(np.array([[0, 0, 0.5], [0, 0, 0.6], [0, 0, 0.7], [0, 0, 0.9]]), np.zeros((4, 3)))
+    kept = crop_pass_through(cloud, "z", 0.6, 0.7)
+    assert np.allclose(kept.xyz[:, 2], [0.6, 0.7])
+    assert len(crop_pass_through(cloud, 2, 0.0, 1.0)) == 4
+
+
+@pytest.mark.parametrize("axis", ["w", 3, None])
+def test_crop_rejects_unknown_axis(axis):
+    with pytest.raises(ValueError, match="axis"):
+        crop_pass_through(Cloud.empty(), axis, 0.0, 1.0)
+
+
+def test_crop_rejects_reversed_interval():
+    with pytest.raises(ValueError, match="minimum <= maximum"):
+        crop_pass_through(Cloud.empty(), "x", 1.0, 0.0)
+
+
+def test_default_table_crop_drops_dropbox_and_floor_keeps_objects():
+    points = np.array([
+        [0.6, 0.0, 0.70],   # an object on the table
+        [0.6, 0.0, 0.61],   # table top
+        [0.0, 0.71, 0.70],  # inside the left dropbox
+        [2.0, 0.0, 0.0],    # floor
+        [0.6, 0.0, 0.95],   # above the tallest object
+    ])
+    kept = crop_box(Cloud(points, np.zeros((5, 3))))
+    assert np.allclose(kept.xyz, points[:2])
+    assert TABLE_CROP_LIMITS["z"][0] < 0.61 < TABLE_CROP_LIMITS["z"][1]
+
+
+def test_voxel_downsample_averages_position_and_colour():
+    xyz = np.array([[0.001, 0.001, 0.001], [0.003, 0.003, 0.003], [0.011, 0.0, 0.0]])
+    rgb = np.array([[0, 100, 200], [10, 110, 210], [50, 50, 50]])
+    out = voxel_downsample(Cloud(xyz, rgb), 0.01)
+    assert len(out) == 2
+    order = np.argsort(out.xyz[:, 0])
+    assert np.allclose(out.xyz[order[0]], [0.002, 0.002, 0.002], atol=1e-6)
+    assert out.rgb[order[0]].tolist() == [5, 105, 205]
+    assert out.rgb[order[1]].tolist() == [50, 50, 50]
+
+
+def test_voxel_downsample_one_point_per_voxel_on_a_large_sparse_cloud():
+    rng = np.random.default_rng(1)
+    xyz = rng.uniform(-50, 50, size=(5000, 3))  # too many cells for the dense path
+    out = voxel_downsample(Cloud(xyz, np.zeros_like(xyz)), 0.5)
+    cells = np.floor(out.xyz / 0.5)
+    assert len(np.unique(cells, axis=0)) == len(out) == len(np.unique(np.floor(xyz / 0.5), axis=0))
+
+
+@pytest.mark.parametrize("leaf", [0, -0.01, float("nan"), "1"])
+def test_voxel_downsample_rejects_bad_leaf(leaf):
+    with pytest.raises(ValueError, match="leaf"):
+        voxel_downsample(Cloud.empty(), leaf)
+
+
+def test_outlier_removal_removes_haze_and_keeps_surfaces():
+    rng = np.random.default_rng(0)
+    surface = Cloud.concatenate([
+        plane_grid((0.35, 0.85), (-0.3, 0.3), 0.61, 0.005),
+        box_surface((0.6, 0.0, 0.66), (0.1, 0.06, 0.1), 0.005),
+    ])
+    # The task's haze: a 2 cm voxel copy displaced by sigma 2.5 cm.
+    seeds = voxel_downsample(surface, 0.02)
+    haze_xyz = seeds.xyz + rng.normal(0, 0.025, seeds.xyz.shape)
+    cloud = Cloud.concatenate([surface, Cloud(haze_xyz, seeds.rgb)])
+    is_haze = np.arange(len(cloud)) >= len(surface)
+    # Haze that is clearly off the surfaces (the harmful part).
+    from scipy.spatial import cKDTree
+    off_surface = cKDTree(surface.xyz).query(cloud.xyz)[0] > 0.01
+
+    kept = statistical_outlier_mask(cloud, 10, 0.5)
+    assert kept[~is_haze].mean() > 0.97
+    assert kept[is_haze & off_surface].mean() < 0.05
+    assert len(remove_statistical_outliers(cloud, 10, 0.5)) == kept.sum()
+
+
+@pytest.mark.parametrize("name,value", [("mean_k", 0), ("mean_k", 2.5), ("std_dev_mul", 0.0),
+                                        ("std_dev_mul", float("inf"))])
+def test_outlier_removal_rejects_bad_parameters(name, value):
+    args = {"mean_k": 10, "std_dev_mul": 1.0, name: value}
+    with pytest.raises(ValueError, match=name):
+        remove_statistical_outliers(Cloud.empty(), **args)
+
+
+def test_filters_accept_empty_clouds():
+    assert len(voxel_downsample(Cloud.empty(), 0.01)) == 0
+    assert len(remove_statistical_outliers(Cloud.empty(), 10, 1.0)) == 0
+    assert len(crop_box(Cloud.empty())) == 0

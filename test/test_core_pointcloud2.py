@@ -1,0 +1,119 @@
+"""PointCloud2 <-> NumPy conversion."""
+import sys
+
+import numpy as np
+import pytest
+from sensor_msgs.msg import PointCloud2, PointField
+
+from pr2_perception.cloud import Cloud
+from pr2_perception.pointcloud2 import (arrays_to_msg, cloud_to_msg, has_colour, msg_to_arrays,
+                                        msg_to_cloud)
+
+
+def _cloud(n=500, seed=0):
+    rng = np.random.default_rng(seed)
+    return Cloud(rng.normal(size=(n, 3)), rng.integers(0, 256, (n, 3)))
+
+
+@pytest.mark.parametrize("colour_field", ["rgb", "rgba"])
+def test_round_trip(colour_field):
+    cloud = _cloud()
+    msg = cloud_to_msg(cloud, frame_id="world", colour_field=colour_field)
+    assert (msg.height, msg.width, msg.point_step) == (1, len(cloud), 16)
+    assert [f.name for f in msg.fields] == ["x", "y", "z", colour_field]
+    assert len(msg.data) == len(cloud) * 16 and msg.is_dense
+    back = msg_to_cloud(msg)
+    assert np.array_equal(back.xyz, cloud.xyz) and np.array_equal(back.rgb, cloud.rgb)
+
+
+def test_packed_colour_layout_is_pcls():
+    cloud = Cloud(np.zeros((1, 3)), np.array([[0x12, 0x34, 0x56]]))
+    packed = np.frombuffer(cloud_to_msg(cloud).data, np.uint32)[3]
+    assert packed == 0x00123456
+    packed = np.frombuffer(cloud_to_msg(cloud, colour_field="rgba", alpha=0x7F).data, np.uint32)[3]
+    assert packed == 0x7F123456
+
+
+def test_organised_cloud_with_nans_drops_the_invalid_points():
+    rng = np.random.default_rng(1)
+    xyz = rng.normal(size=(4, 6, 3)).astype(np.float32)
+    rgb = rng.integers(0, 256, (4, 6, 3)).astype(np.uint8)
+    xyz[0, 0] = np.nan
+    xyz[2, 3, 1] = np.nan
+    xyz[3, 5, 2] = np.inf
+    msg = arrays_to_msg(xyz, rgb)
+    assert (msg.height, msg.width, msg.row_step) == (4, 6, 6 * 16) and not msg.is_dense
+    back = msg_to_cloud(msg)
+    valid = np.isfinite(xyz).all(axis=2).ravel()
+    assert len(back) == 21
+    assert np.array_equal(back.xyz, xyz.reshape(-1, 3)[valid])
+    assert np.array_equal(back.rgb, rgb.reshape(-1, 3)[valid])
+    all_points, _ = msg_to_arrays(msg, drop_invalid=False)
+    assert all_points.shape == (24, 3)
+
+
+def test_cloud_without_colour_is_grey_and_flagged():
+    xyz = np.arange(12, dtype=np.float32).reshape(4, 3)
+    msg = arrays_to_msg(xyz, colour_field=None)
+    assert msg.point_step == 12 and not has_colour(msg)
+    points, colours = msg_to_arrays(msg)
+    assert colours is None and np.array_equal(points, xyz)
+    assert (msg_to_cloud(msg).rgb == 128).all()
+    assert msg_to_cloud(msg, default_rgb=(1, 2, 3)).rgb.tolist() == [[1, 2, 3]] * 4
+
+
+def _msg(fields, point_step, data, width, height=1, big=False, row_step=None):
+    return PointCloud2(height=height, width=width, fields=fields, is_bigendian=big,
+                       point_step=point_step, row_step=row_step or point_step * width,
+                       data=data, is_dense=True)
+
+
+def test_big_endian_float64_and_padding_are_read():
+    dtype = np.dtype([("x", ">f8"), ("y", ">f8"), ("z", ">f8"), ("pad", "V4"), ("rgba", ">u4")])
+    points = np.zeros(3, dtype)
+    points["x"], points["y"], points["z"] = [1, 2, 3], [4, 5, 6], [7, 8, 9]
+    points["rgba"] = [0xFF010203, 0xFF0A0B0C, 0x00FFFEFD]
+    fields = [PointField(name=a, offset=8 * i, datatype=PointField.FLOAT64, count=1)
+              for i, a in enumerate("xyz")]
+    fields.append(PointField(name="rgba", offset=28, datatype=PointField.UINT32, count=1))
+    msg = _msg(fields, 32, points.tobytes(), 3, big=True)
+    cloud = msg_to_cloud(msg)
+    assert cloud.xyz.tolist() == [[1, 4, 7], [2, 5, 8], [3, 6, 9]]
+    assert cloud.rgb.tolist() == [[1, 2, 3], [10, 11, 12], [255, 254, 253]]
+
+
+def test_padded_rows_are_read():
+    cloud = _cloud(6)
+    msg = arrays_to_msg(cloud.xyz.reshape(2, 3, 3), cloud.rgb.reshape(2, 3, 3))
+    rows = np.frombuffer(msg.data, np.uint8).reshape(2, 48)
+    padded = np.concatenate([rows, np.zeros((2, 8), np.uint8)], axis=1)
+    msg2 = _msg(msg.fields, 16, padded.tobytes(), 3, height=2, row_step=56)
+    back = msg_to_cloud(msg2)
+    assert np.array_equal(back.xyz, cloud.xyz) and np.array_equal(back.rgb, cloud.rgb)
+
+
+def test_malformed_clouds_raise_clear_errors():
+    msg = cloud_to_msg(_cloud(10))
+    short = _msg(msg.fields, 16, bytes(msg.data)[:-1], 10)
+    with pytest.raises(ValueError, match=r"data has 159 bytes, expected .*160"):
+        msg_to_cloud(short)
+    no_z = _msg(msg.fields[:2] + msg.fields[3:], 16, bytes(msg.data), 10)
+    with pytest.raises(ValueError, match=r"missing field\(s\) \['z'\]"):
+        msg_to_cloud(no_z)
+    outside = [PointField(name="x", offset=0, datatype=7, count=1),
+               PointField(name="y", offset=4, datatype=7, count=1),
+               PointField(name="z", offset=14, datatype=7, count=1)]
+    with pytest.raises(ValueError, match="does not fit in point_step"):
+        msg_to_cloud(_msg(outside, 16, bytes(msg.data), 10))
+    bad_type = [PointField(name=a, offset=4 * i, datatype=42, count=1) for i, a in enumerate("xyz")]
+    with pytest.raises(ValueError, match="unknown datatype 42"):
+        msg_to_cloud(_msg(bad_type, 16, bytes(msg.data), 10))
+
+
+def test_empty_cloud_round_trips():
+    msg = cloud_to_msg(Cloud.empty())
+    assert msg.width == 0 and len(msg_to_cloud(msg)) == 0
+
+
+def test_native_byte_order_flag():
+    assert cloud_to_msg(_cloud(2)).is_bigendian == (sys.byteorder == "big")

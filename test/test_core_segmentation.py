@@ -1,0 +1,88 @@
+"""RANSAC plane segmentation and Euclidean clustering."""
+import numpy as np
+import pytest
+
+from pr2_perception.cloud import Cloud
+from pr2_perception.segmentation import euclidean_clusters, fit_plane, segment_plane
+from pr2_perception.synthetic import box_surface, plane_grid
+
+
+def _table_with(*boxes):
+    table = plane_grid((0.35, 0.85), (-0.4, 0.4), 0.61, 0.005)
+    return table, Cloud.concatenate([table, *boxes])
+
+
+def test_plane_removal_drops_the_table_and_keeps_the_objects():
+    box = box_surface((0.6, 0.0, 0.66), (0.1, 0.06, 0.1), 0.005)
+    table, cloud = _table_with(box)
+    on_table, rest = segment_plane(cloud, 0.01)
+    coefficients, inliers = fit_plane(cloud, 0.01)
+    assert np.allclose(np.abs(coefficients[:3]), [0, 0, 1], atol=1e-6)
+    assert abs(abs(coefficients[3]) - 0.61) < 1e-3
+    assert inliers[: len(table)].all()  # every table point
+    # The box keeps everything more than the threshold above the table.
+    box_high = box.xyz[:, 2] > 0.61 + 0.01 + 1e-6
+    assert not inliers[len(table):][box_high].any()
+    assert len(rest) == box_high.sum()
+    assert len(on_table) + len(rest) == len(cloud)
+
+
+def test_plane_fit_prefers_the_horizontal_table_over_a_large_wall():
+    table, _ = _table_with()
+    wall = plane_grid((-0.4, 0.4), (0.0, 1.5), 0.0, 0.004)  # more points than the table
+    wall = Cloud(wall.xyz[:, [2, 0, 1]] + np.float32([0.9, 0.0, 0.0]), wall.rgb)  # x = 0.9 plane
+    assert len(wall) > len(table)
+    coefficients, _ = fit_plane(Cloud.concatenate([table, wall]), 0.01)
+    assert abs(coefficients[2]) > 0.99
+    coefficients, _ = fit_plane(Cloud.concatenate([table, wall]), 0.01, normal_axis=None)
+    assert abs(coefficients[0]) > 0.99  # unconstrained: the bigger plane wins
+
+
+def test_plane_fit_is_deterministic():
+    _, cloud = _table_with(box_surface((0.6, 0.0, 0.66), (0.1, 0.06, 0.1), 0.005))
+    a = fit_plane(cloud, 0.01, seed=3)
+    b = fit_plane(cloud, 0.01, seed=3)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+
+
+@pytest.mark.parametrize("kwargs,name", [({"distance_threshold": 0}, "distance_threshold"),
+                                         ({"num_iterations": 0}, "num_iterations")])
+def test_plane_rejects_bad_parameters(kwargs, name):
+    _, cloud = _table_with()
+    args = {"distance_threshold": 0.01, "num_iterations": 10, **kwargs}
+    with pytest.raises(ValueError, match=name):
+        segment_plane(cloud, **args)
+
+
+def test_two_boxes_3cm_apart_are_two_clusters_and_a_box_stays_one():
+    a = box_surface((0.6, 0.0, 0.66), (0.1, 0.06, 0.1), 0.005)
+    b = box_surface((0.6, 0.06 + 0.03, 0.66), (0.1, 0.06, 0.1), 0.005)  # 3 cm gap in y
+    cloud = Cloud.concatenate([a, b])
+    clusters = euclidean_clusters(cloud, 0.015, 10, 100000)
+    assert len(clusters) == 2
+    members = sorted((sorted(set(np.asarray(c) < len(a))) for c in clusters))
+    assert members == [[False], [True]]  # each cluster is one whole box
+    assert sorted(map(len, clusters)) == sorted([len(a), len(b)])
+    assert len(euclidean_clusters(a, 0.015, 10, 100000)) == 1
+    # With a tolerance bigger than the gap the boxes merge.
+    assert len(euclidean_clusters(cloud, 0.04, 10, 100000)) == 1
+
+
+def test_cluster_size_limits_and_order():
+    big = box_surface((0.6, 0.0, 0.66), (0.1, 0.06, 0.1), 0.005)
+    small = box_surface((0.6, 0.3, 0.62), (0.02, 0.02, 0.02), 0.005)
+    speck = Cloud(np.array([[0.2, -0.3, 0.7]]), np.zeros((1, 3)))
+    cloud = Cloud.concatenate([small, speck, big])
+    clusters = euclidean_clusters(cloud, 0.015, 2, 100000)
+    assert [len(c) for c in clusters] == [len(big), len(small)]  # largest first, speck dropped
+    assert len(euclidean_clusters(cloud, 0.015, 2, len(small))) == 1  # big one over max_size
+    assert all(np.all(np.diff(c) > 0) for c in clusters)
+
+
+@pytest.mark.parametrize("kwargs,name", [({"tolerance": 0}, "tolerance"),
+                                         ({"min_size": 0}, "min_size"),
+                                         ({"max_size": 5, "min_size": 10}, "max_size")])
+def test_clustering_rejects_bad_parameters(kwargs, name):
+    args = {"tolerance": 0.01, "min_size": 1, "max_size": 100, **kwargs}
+    with pytest.raises(ValueError, match=name):
+        euclidean_clusters(Cloud.empty(), **args)

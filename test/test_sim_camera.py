@@ -1,0 +1,125 @@
+"""The head camera: mount and intrinsics from the facts, projection, noise model, ground truth."""
+import math
+
+import numpy as np
+import pytest
+
+from pr2_perception.cloud import Cloud
+from pr2_sim.camera import HAZE, Intrinsics, project, reference_noise, voxel_downsample
+from pr2_sim.scenes import Scene
+from pr2_sim.simulator import Simulator
+
+MOUNT = np.array([0.015, 0.022, 1.39])
+PITCH = 0.75
+
+
+def reference_pixel(point, width=1024, height=576, hfov=1.5):
+    """Where the facts say a world point appears (pinhole, pixel centres at integers)."""
+    forward = np.array([math.cos(PITCH), 0.0, -math.sin(PITCH)])
+    right = np.array([0.0, -1.0, 0.0])
+    down = np.cross(forward, right)
+    d = np.asarray(point) - MOUNT
+    focal = (width / 2) / math.tan(hfov / 2)
+    return (width - 1) / 2 + focal * d @ right / (d @ forward), (height - 1) / 2 + focal * d @ down / (d @ forward)
+
+
+@pytest.fixture(scope="module")
+def empty_room():
+    sim = Simulator(Scene("empty", "tabletop", ()), noise=False)
+    yield sim
+    sim.close()
+
+
+def test_camera_mount_and_field_of_view(empty_room):
+    frame = empty_room.capture()
+    assert frame.pose.position == pytest.approx(MOUNT, abs=1e-3)
+    optical_axis = frame.pose.rotation[:, 2]
+    assert optical_axis == pytest.approx([math.cos(PITCH), 0, -math.sin(PITCH)], abs=2e-3)
+    assert frame.intrinsics.horizontal_fov == pytest.approx(1.5, abs=1e-6)
+    assert (frame.intrinsics.width, frame.intrinsics.height) == (1024, 576)
+    assert frame.rgb.shape == (576, 1024, 3)
+
+
+def test_known_point_projects_to_the_expected_pixel_and_back(empty_room):
+    frame = empty_room.capture()
+    point = np.array([0.6, 0.1, 0.61])  # on the front table top
+    expected = reference_pixel(point)
+    pixel, depth = project(point[None], frame.intrinsics, frame.pose)
+    assert pixel[0] == pytest.approx(expected, abs=1.0)
+    u, v = np.rint(pixel[0]).astype(int)
+    index = np.searchsorted(frame.pixels, v * frame.intrinsics.width + u)
+    assert frame.pixels[index] == v * frame.intrinsics.width + u
+    assert frame.cloud.xyz[index] == pytest.approx(point, abs=0.005)
+
+
+def test_table_top_height_seen_by_the_camera(empty_room):
+    frame = empty_room.capture()
+    xyz = frame.cloud.xyz
+    over_front_table = (np.abs(xyz[:, 0] - 0.6) < 0.2) & (np.abs(xyz[:, 1]) < 0.35) & (xyz[:, 2] > 0.3)
+    assert np.median(xyz[over_front_table, 2]) == pytest.approx(0.61, abs=0.002)
+    # Points are kept between 0.5 and 4.5 m from the camera.
+    distance = np.linalg.norm(xyz - frame.pose.position, axis=1)
+    assert distance.min() >= 0.5 - 1e-4 and distance.max() <= 4.5 + 1e-4
+
+
+def test_lower_resolution_keeps_the_field_of_view():
+    sim = Simulator("test1", width=256, height=144, noise=False)
+    frame = sim.capture()
+    assert frame.rgb.shape == (144, 256, 3)
+    assert frame.intrinsics.horizontal_fov == pytest.approx(1.5, abs=1e-6)
+    pixel, _ = project(np.array([[0.6, 0.1, 0.61]]), frame.intrinsics, frame.pose)
+    assert pixel[0] == pytest.approx(reference_pixel((0.6, 0.1, 0.61), 256, 144), abs=0.5)
+    sim.close()
+
+
+def test_intrinsics_from_fovy():
+    fovy = math.degrees(2 * math.atan(math.tan(0.75) * 576 / 1024))
+    k = Intrinsics.from_fovy(1024, 576, fovy)
+    assert k.fx == pytest.approx(512 / math.tan(0.75)) and k.fx == k.fy
+    assert (k.cx, k.cy) == (511.5, 287.5)
+
+
+def synthetic_cloud(rng, n=40000):
+    xyz = np.concatenate([rng.uniform([0.3, -0.4, 0.61], [0.9, 0.4, 0.61], (n, 3)),
+                          rng.uniform([0.5, 0.0, 0.61], [0.6, 0.1, 0.75], (n // 4, 3))])
+    return Cloud(xyz.astype(np.float32), rng.integers(0, 256, (len(xyz), 3)).astype(np.uint8))
+
+
+def test_noise_model_density_and_spread():
+    cloud = synthetic_cloud(np.random.default_rng(1))
+    haze = reference_noise(cloud, np.random.default_rng(2))
+    occupied = len(np.unique(np.floor(cloud.xyz / 0.02).astype(np.int64), axis=0))
+    assert len(haze) == occupied
+    centroids, colours = voxel_downsample(cloud.xyz, cloud.rgb, 0.02)
+    displacement = haze.xyz - centroids
+    assert displacement.mean(axis=0) == pytest.approx([0, 0, 0], abs=0.002)
+    assert displacement.std(axis=0) == pytest.approx([0.025] * 3, rel=0.05)
+    assert np.array_equal(haze.rgb, colours)  # colours kept
+
+
+def test_frames_carry_the_reference_haze_and_are_seeded():
+    first = Simulator("test1", width=256, height=144, seed=7)
+    second = Simulator("test1", width=256, height=144, seed=7)
+    a, b = first.capture(), second.capture()
+    assert np.array_equal(a.cloud.xyz, b.cloud.xyz)
+    camera = a.camera_cloud
+    occupied = len(np.unique(np.floor(camera.xyz / 0.02).astype(np.int64), axis=0))
+    assert len(a.cloud) - a.n_camera_points == occupied
+    assert (a.object_ids[a.n_camera_points:] == HAZE).all()
+    assert len(first.capture(noise=False).cloud) == a.n_camera_points
+    first.close()
+    second.close()
+
+
+def test_ground_truth_centroids_from_segmentation():
+    sim = Simulator("test3", width=512, height=288, noise=False)
+    truth = {g.name: g for g in sim.ground_truth()}
+    assert set(truth) == set(sim.object_names)
+    for name, g in truth.items():
+        assert g.n_points > 0, name
+        # The visible points' centroid lies within the object's bounding box (plus a margin).
+        assert np.linalg.norm(g.centroid[:2] - sim.object_centre(name)[:2]) < 0.08, name
+        assert 0.61 < g.centroid[2] < 0.61 + sim.catalogue[name].top_z + 0.01, name
+    assert truth["snacks"].n_points > truth["glue"].n_points * 5  # glue is small and hidden
+    assert set(truth["snacks"].to_dict()) == {"name", "n_points", "centroid", "position"}
+    sim.close()

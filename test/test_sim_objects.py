@@ -1,0 +1,129 @@
+"""The object catalogue: reference sizes, label-like textures with the reference colour
+shares, and user-added mesh objects."""
+import numpy as np
+import pytest
+from PIL import Image
+
+from pr2_sim.objects import load_catalogue, load_object
+from pr2_sim.textures import colour_shares, paint_texture, texture_seed
+
+REFERENCE = {  # name: (mass, box size) from the facts
+    "biscuits": (0.10, (0.19, 0.06, 0.15)), "book": (0.08, (0.13, 0.02, 0.206)),
+    "eraser": (0.10, (0.135, 0.06, 0.05)), "glue": (0.08, (0.054, 0.032, 0.133)),
+    "snacks": (0.08, (0.165, 0.06, 0.235)), "soap": (0.08, (0.14, 0.065, 0.10)),
+    "soap2": (0.08, (0.065, 0.04, 0.105)), "sticky_notes": (0.08, (0.043, 0.055, 0.12)),
+}
+DOMINANT = {  # name: (rgb, share) of the dominant colour, from the facts
+    "biscuits": ((32, 96, 224), 0.64), "book": ((160, 224, 32), 0.45),
+    "eraser": ((32, 32, 96), 0.41), "snacks": ((160, 32, 32), 0.67),
+    "soap2": ((96, 32, 32), 0.38), "sticky_notes": ((224, 224, 32), 0.66),
+    "soda_can": ((32, 160, 224), 0.99),
+}
+
+
+@pytest.fixture(scope="module")
+def catalogue():
+    return load_catalogue()
+
+
+def test_catalogue_holds_the_task_objects(catalogue):
+    assert set(catalogue) == set(REFERENCE) | {"soda_can"}
+    for name, (mass, size) in REFERENCE.items():
+        assert catalogue[name].shape == "box"
+        assert catalogue[name].mass == pytest.approx(mass)
+        assert catalogue[name].size == pytest.approx(size)
+    can = catalogue["soda_can"]
+    assert can.shape == "cylinder" and can.radius == pytest.approx(0.033)
+    assert can.mass == pytest.approx(0.39)
+
+
+def test_textures_have_the_listed_colour_shares(catalogue):
+    for model in catalogue.values():
+        image = np.asarray(Image.open(model.texture).convert("RGB"))
+        shares = colour_shares(image, model.colours)
+        assert shares == pytest.approx([c.share for c in model.colours], abs=0.005), model.name
+        assert sum(c.share for c in model.colours) == pytest.approx(1.0)
+
+
+def test_dominant_colours_match_the_facts(catalogue):
+    for name, (rgb, share) in DOMINANT.items():
+        first = catalogue[name].colours[0]
+        assert first.rgb == rgb and first.share == pytest.approx(share)
+
+
+def test_textures_are_patterns_not_flat_colours(catalogue):
+    for model in catalogue.values():
+        if model.name == "soda_can":
+            continue
+        image = np.asarray(Image.open(model.texture).convert("RGB")).astype(int)
+        # Lots of colour edges between neighbouring texels: print, not paint.
+        edges = (np.abs(np.diff(image, axis=1)).sum(axis=2) > 60).mean()
+        assert edges > 0.005, model.name
+
+
+def test_committed_textures_are_what_the_generator_paints(catalogue):
+    for model in catalogue.values():
+        painted = paint_texture(model.colours, texture_seed(model.name))
+        assert np.array_equal(painted, np.asarray(Image.open(model.texture).convert("RGB"))), model.name
+
+
+def test_hard_pairs_share_colours(catalogue):
+    def names(obj):
+        return {c.name for c in catalogue[obj].colours}
+    assert {"white", "red"} <= names("soap") & names("soap2")
+    assert "white" in names("glue") & names("soap2")
+
+
+CUBE_OBJ = """# a 4 cm cube with texture coordinates
+v -0.02 -0.02 0.0
+v 0.02 -0.02 0.0
+v 0.02 0.02 0.0
+v -0.02 0.02 0.0
+v -0.02 -0.02 0.04
+v 0.02 -0.02 0.04
+v 0.02 0.02 0.04
+v -0.02 0.02 0.04
+vt 0 0
+vt 1 0
+vt 1 1
+vt 0 1
+f 1/1 3/3 2/2
+f 1/1 4/4 3/3
+f 5/1 6/2 7/3
+f 5/1 7/3 8/4
+f 1/1 2/2 6/3
+f 1/1 6/3 5/4
+f 2/1 3/2 7/3
+f 2/1 7/3 6/4
+f 3/1 4/2 8/3
+f 3/1 8/3 7/4
+f 4/1 1/2 5/3
+f 4/1 5/3 8/4
+"""
+
+
+def make_mesh_catalogue(root):
+    folder = root / "dice"
+    folder.mkdir()
+    (folder / "dice.obj").write_text(CUBE_OBJ)
+    Image.fromarray(np.full((16, 16, 3), (200, 30, 30), np.uint8)).save(folder / "dice.png")
+    (folder / "object.yaml").write_text(
+        "mass: 0.05\nshape:\n  type: mesh\n  file: dice.obj\n  scale: 1.5\n"
+        "appearance:\n  texture: dice.png\n")
+    return load_catalogue(root)
+
+
+def test_mesh_object_folder_loads(tmp_path):
+    catalogue = make_mesh_catalogue(tmp_path)
+    dice = catalogue["dice"]
+    assert dice.shape == "mesh" and dice.mesh_file.name == "dice.obj"
+    assert dice.size == pytest.approx((0.06, 0.06, 0.06))
+    assert dice.bottom_z == pytest.approx(0.0) and dice.top_z == pytest.approx(0.06)
+
+
+def test_invalid_object_folder_names_the_problem(tmp_path):
+    folder = tmp_path / "broken"
+    folder.mkdir()
+    (folder / "object.yaml").write_text("mass: 0.1\nshape: {type: pyramid}\n")
+    with pytest.raises(ValueError, match="broken.*shape.type"):
+        load_object(folder)
