@@ -1,6 +1,7 @@
 """What every node shares: parameters with descriptors, timing reports, main()."""
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -143,6 +144,10 @@ def spin_node(node_factory: Callable[[], Node], args=None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (ValueError, FileNotFoundError) as error:
+        # A configuration mistake (unknown scene, bad parameter): say it in one line.
+        print(f"[ERROR] {error}", file=sys.stderr)
+        return 1
     finally:
         if node is not None:
             node.destroy_node()

@@ -12,6 +12,7 @@ import time
 from collections import deque
 from pathlib import Path
 
+import yaml
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.node import Node
 from std_msgs.msg import String
@@ -107,7 +108,7 @@ class MoverNode(Node):
         self.error = reason
         self.state = "error"
         self.get_logger().error(reason)
-        self.report_pub.publish(String(data=f"error: {reason}"))
+        self.report_pub.publish(String(data=self.report_yaml()))
 
     def on_run(self, request, response):
         self.results, self.missing, self.output_path = [], [], None
@@ -188,7 +189,18 @@ class MoverNode(Node):
         if self.missing:
             summary += f"; not found: {', '.join(self.missing)}"
         self.get_logger().info(summary)
-        self.report_pub.publish(String(data=summary))
+        self.report_pub.publish(String(data=self.report_yaml()))
+
+    def report_yaml(self) -> str:
+        """The outcome as YAML on /pr2/mover/report, for people and for the demo's scorecard."""
+        return yaml.safe_dump({
+            "test_scene_num": self.scene,
+            "state": self.state,
+            "error": self.error,
+            "output": str(self.output_path) if self.output_path else None,
+            "not_found": list(self.missing),
+            "picks": [{"object": name, "arm": arm, "success": ok} for name, arm, ok in self.results],
+        }, sort_keys=False)
 
 
 def to_service_request(request) -> PickPlace.Request:

@@ -1,0 +1,130 @@
+"""bringup: start one scene's whole graph and keep it running (our stand-in for a launch file).
+
+    bringup scene:=test2 [seed:=0] [rate:=15.0] [noise:=true] [execute_picks:=true]
+            [width:=1024] [height:=576] [output_dir:=outputs] [composed:=true]
+
+Processes: tabletop_sim, perception_container (filter, cluster and classifier
+in one process; composed:=false runs them as three processes), and for the
+test scenes the mover_node with config/pick_list_N.yaml and config/dropbox.yaml.
+Ctrl-C stops them all. Then, in another terminal: `ros2 topic list`,
+`ros2 topic echo /pr2/detected_objects --once`, `ros2 param set /filter_node ...`.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+
+from pr2_perception.paths import config_dir
+
+TEST_SCENES = {"test1": 1, "test2": 2, "test3": 3}
+DEFAULTS = {"scene": "test1", "seed": "0", "rate": "15.0", "noise": "true", "execute_picks": "true",
+            "width": "1024", "height": "576", "output_dir": "outputs", "composed": "true"}
+
+
+def parse_launch_args(argv) -> dict:
+    """`name:=value` arguments, as ros2 launch takes them; unknown names are errors."""
+    settings = dict(DEFAULTS)
+    for arg in argv:
+        name, sep, value = arg.partition(":=")
+        if not sep:
+            raise ValueError(f"arguments look like name:=value, got '{arg}'")
+        if name not in DEFAULTS:
+            raise ValueError(f"unknown argument '{name}'; known: {', '.join(DEFAULTS)}")
+        settings[name] = value
+    return settings
+
+
+def check_scene(scene: str) -> None:
+    from pr2_sim.scenes import list_scenes
+
+    if scene != "random" and scene not in list_scenes() and not os.path.isfile(scene):
+        raise ValueError(f"unknown scene '{scene}'; choose one of {', '.join(list_scenes() + ['random'])} "
+                         "or give a path to a scene YAML")
+
+
+def graph_commands(settings: dict) -> list[list[str]]:
+    """The command line of each process of the graph."""
+    check_scene(settings["scene"])
+    config = config_dir()
+    sim = ["tabletop_sim", "--ros-args"] + [
+        arg for name in ("scene", "seed", "rate", "noise", "width", "height")
+        for arg in ("-p", f"{name}:={settings[name]}")]
+    perception_params = ["--ros-args", "--params-file", str(config / "perception.yaml")]
+    if settings["composed"].lower() == "true":
+        perception = [["perception_container"] + perception_params]
+    else:
+        perception = [[exe] + perception_params for exe in ("filter_node", "cluster_node", "classifier_node")]
+    commands = [sim] + perception
+    number = TEST_SCENES.get(settings["scene"])
+    if number is not None:
+        commands.append([
+            "mover_node", "--ros-args",
+            "--params-file", str(config / f"pick_list_{number}.yaml"),
+            "--params-file", str(config / "dropbox.yaml"),
+            "-p", f"output_dir:={settings['output_dir']}",
+            "-p", f"execute_picks:={settings['execute_picks']}",
+        ])
+    return commands
+
+
+@dataclass
+class Graph:
+    """The running processes of a scene's graph."""
+
+    processes: list = field(default_factory=list)
+
+    @classmethod
+    def start(cls, settings: dict, **popen_kwargs) -> "Graph":
+        graph = cls()
+        for command in graph_commands(settings):
+            graph.processes.append(subprocess.Popen(command, **popen_kwargs))
+        return graph
+
+    def poll_failed(self):
+        """The first process that has exited, or None while all run."""
+        return next((p for p in self.processes if p.poll() is not None), None)
+
+    def stop(self, timeout_s: float = 10.0) -> None:
+        for process in self.processes:
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + timeout_s
+        for process in self.processes:
+            try:
+                process.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if any(arg in ("-h", "--help") for arg in argv):
+        print(__doc__)
+        return 0
+    try:
+        settings = parse_launch_args(argv)
+        graph = Graph.start(settings)
+    except ValueError as error:
+        print(f"bringup: {error}", file=sys.stderr)
+        return 2
+    print(f"bringup: scene {settings['scene']} running ({len(graph.processes)} processes); Ctrl-C stops",
+          file=sys.stderr)
+    try:
+        while (failed := graph.poll_failed()) is None:
+            time.sleep(0.5)
+        print(f"bringup: '{' '.join(failed.args[:1])}' exited with code {failed.returncode}; stopping",
+              file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        graph.stop()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,260 @@
+"""demo: the whole task on test scenes 1, 2 and 3, end to end, with a scorecard.
+
+For each scene it starts the graph (simulator, perception, mover; see bringup),
+waits for the mover to write outputs/output_N.yaml and finish its picks, and
+scores the result against the simulator's ground truth:
+recognised / total (a pick-list object counts when its pick pose lies within
+RECOGNISED_WITHIN of that object's true centroid), pass/fail against the
+course bar, centroid error, picks that ended in the right bin, and the
+perception time per frame. Pictures go to outputs/scene_N_labels.png and
+outputs/scene_N_clusters.png.
+
+    demo [--scenes 1,2,3] [--output-dir outputs] [--timeout 240]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+COURSE_BAR = {1: 3, 2: 4, 3: 6}
+RECOGNISED_WITHIN = 0.05  # m; a mislabel puts the pick pose on another object, further away
+
+
+@dataclass
+class SceneScore:
+    scene: int
+    total: int
+    recognised: int = 0
+    errors_cm: list = field(default_factory=list)
+    picks_ok: int = 0
+    picks: int = 0
+    perception_ms: float = float("nan")
+    latency_ms: float = float("nan")
+    wall_s: float = 0.0
+    problem: str | None = None
+
+    @property
+    def passed(self) -> bool:
+        return self.problem is None and self.recognised >= COURSE_BAR.get(self.scene, self.total)
+
+
+def score_output(output: dict, truth: dict[str, np.ndarray]) -> tuple[int, list[float]]:
+    """(recognised count, centroid errors in cm) of an output_N.yaml against true centroids."""
+    recognised, errors = 0, []
+    for entry in output.get("object_list", []):
+        position = entry["pick_pose"]["position"]
+        true = truth.get(entry["object_name"])
+        if true is None:
+            continue
+        error = float(np.linalg.norm(np.array([position["x"], position["y"], position["z"]]) - true))
+        if error <= RECOGNISED_WITHIN:
+            recognised += 1
+            errors.append(100.0 * error)
+    return recognised, errors
+
+
+class Observer:
+    """A node of the demo process that listens to the graph."""
+
+    def __init__(self, context):
+        from geometry_msgs.msg import PoseStamped
+        from rclpy.node import Node
+        from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+        from std_msgs.msg import String
+
+        from pr2_perception import qos
+        from pr2_perception_interfaces.msg import DetectedObjectArray, StageTimes
+
+        self.node = Node("demo_observer", context=context)
+        self.reset()
+        sub = self.node.create_subscription
+        sub(DetectedObjectArray, "/pr2/sim/ground_truth", self.on_truth, qos.LATCHED)
+        sub(DetectedObjectArray, "/pr2/detected_objects", self.on_detections, qos.CLOUD)
+        sub(PointCloud2, "/pr2/clusters/points", lambda m: self.keep("clusters", m), qos.CLOUD)
+        sub(Image, "/camera/rgb/image_raw", lambda m: self.keep("image", m), qos.CLOUD)
+        sub(CameraInfo, "/camera/rgb/camera_info", lambda m: setattr(self, "camera_info", m), qos.LATCHED)
+        sub(PoseStamped, "/camera/pose", lambda m: setattr(self, "camera_pose", m), qos.LATCHED)
+        sub(String, "/pr2/mover/report", lambda m: setattr(self, "report", yaml.safe_load(m.data)), qos.LATCHED)
+        for name in ("filter", "cluster", "classifier"):
+            sub(StageTimes, f"/pr2/{name}/timing", self.on_timing, qos.DETECTIONS)
+
+    def reset(self):
+        self.truth = None
+        self.detections = []
+        self.by_stamp = {"image": {}, "clusters": {}}
+        self.camera_info = self.camera_pose = self.report = None
+        self.timing: dict[str, list[float]] = {}
+        self.latency_ms: list[float] = []
+
+    @staticmethod
+    def stamp_key(header):
+        return (header.stamp.sec, header.stamp.nanosec)
+
+    def keep(self, kind, msg):
+        store = self.by_stamp[kind]
+        store[self.stamp_key(msg.header)] = msg
+        while len(store) > 20:
+            store.pop(next(iter(store)))
+
+    def on_truth(self, msg):
+        if self.truth is None:  # the scene before any pick
+            self.truth = msg
+
+    def on_detections(self, msg):
+        now = self.node.get_clock().now().nanoseconds
+        self.latency_ms.append((now - (msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)) / 1e6)
+        self.detections.append((time.time(), msg))
+        del self.detections[:-20]
+
+    def on_timing(self, msg):
+        self.timing.setdefault(msg.node, []).append(msg.total_milliseconds)
+
+    def snapshot_before(self, wall_time: float):
+        """The newest detections received before `wall_time`, with the image and clusters of that frame."""
+        earlier = [msg for t, msg in self.detections if t <= wall_time]
+        if not earlier:
+            return None, None, None
+        detections = earlier[-1]
+        key = self.stamp_key(detections.header)
+        return detections, self.by_stamp["image"].get(key), self.by_stamp["clusters"].get(key)
+
+
+def run_scene(number: int, context, executor, observer: Observer, output_dir: Path, timeout_s: float,
+              log_dir: Path) -> SceneScore:
+    from pr2_perception.tools.bringup import DEFAULTS, Graph
+
+    observer.reset()
+    output = output_dir / f"output_{number}.yaml"
+    output.unlink(missing_ok=True)
+    settings = dict(DEFAULTS, scene=f"test{number}", output_dir=str(output_dir))
+    log_path = log_dir / f"scene_{number}.log"
+    started = time.monotonic()
+    with open(log_path, "w") as log:
+        graph = Graph.start(settings, stdout=log, stderr=subprocess.STDOUT)
+        written_at = None
+        try:
+            deadline = started + timeout_s
+            while time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+                if written_at is None and output.exists():
+                    written_at = time.time()
+                if observer.report and observer.report.get("state") in ("done", "error"):
+                    break
+                if graph.poll_failed() is not None:
+                    break
+        finally:
+            graph.stop()
+    score = SceneScore(number, total=len(observer.truth.objects) if observer.truth else 0)
+    score.wall_s = time.monotonic() - started
+    report = observer.report or {}
+    if not output.exists():
+        score.problem = report.get("error") or f"no {output} within {timeout_s:.0f} s (log: {log_path})"
+        return score
+    truth = {o.label: np.array([o.centroid.x, o.centroid.y, o.centroid.z]) for o in observer.truth.objects}
+    score.recognised, score.errors_cm = score_output(yaml.safe_load(output.read_text()) or {}, truth)
+    picks = report.get("picks", [])
+    score.picks, score.picks_ok = len(picks), sum(1 for p in picks if p.get("success"))
+    if report.get("error"):
+        score.problem = report["error"]
+    per_node = [np.mean(v) for v in observer.timing.values() if v]
+    score.perception_ms = float(np.sum(per_node)) if per_node else float("nan")
+    score.latency_ms = float(np.median(observer.latency_ms)) if observer.latency_ms else float("nan")
+    detections, image, clusters = observer.snapshot_before(written_at or time.time())
+    save_pictures(number, output_dir, detections, image, clusters, observer.camera_info, observer.camera_pose)
+    return score
+
+
+def save_pictures(number, output_dir: Path, detections, image, clusters, info, pose) -> None:
+    """outputs/scene_N_labels.png (camera view + labels) and scene_N_clusters.png."""
+    if image is None or info is None or pose is None:
+        return
+    from pr2_perception.pointcloud2 import msg_to_cloud
+    from pr2_perception.tools.pictures import draw_clusters, draw_labels, image_array
+
+    rgb = image_array(image)
+    if detections is not None:
+        draw_labels(rgb, detections, info, pose).save(output_dir / f"scene_{number}_labels.png")
+    if clusters is not None:
+        draw_clusters(rgb, msg_to_cloud(clusters), info, pose).save(output_dir / f"scene_{number}_clusters.png")
+
+
+def scorecard(scores) -> str:
+    lines = [
+        "| scene | recognised | course bar | centroid error mean / max (cm) | in the right bin | "
+        "perception per frame (ms) | cloud->detections (ms) | wall time (s) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for s in scores:
+        errors = f"{np.mean(s.errors_cm):.2f} / {np.max(s.errors_cm):.2f}" if s.errors_cm else "-"
+        bar = f"{'PASS' if s.passed else 'FAIL'} (>= {COURSE_BAR[s.scene]}/{s.total})"
+        lines.append(f"| {s.scene} | {s.recognised}/{s.total} | {bar} | {errors} | {s.picks_ok}/{s.picks} | "
+                     f"{s.perception_ms:.0f} | {s.latency_ms:.0f} | {s.wall_s:.0f} |")
+    for s in scores:
+        if s.problem:
+            lines.append(f"scene {s.scene}: {s.problem}")
+    return "\n".join(lines)
+
+
+def machine() -> str:
+    cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")),
+               platform.processor())
+    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="demo", description=__doc__.split("\n")[0])
+    parser.add_argument("--scenes", default="1,2,3", help="comma-separated test scene numbers")
+    parser.add_argument("--output-dir", default="outputs", type=Path)
+    parser.add_argument("--timeout", default=240.0, type=float, help="seconds allowed per scene")
+    options = parser.parse_args(argv)
+    try:
+        numbers = [int(n) for n in options.scenes.split(",")]
+    except ValueError:
+        parser.error(f"--scenes takes numbers like 1,2,3, got {options.scenes!r}")
+    if bad := [n for n in numbers if n not in COURSE_BAR]:
+        parser.error(f"no test scene {bad}; the test scenes are 1, 2 and 3")
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    output_dir = options.output_dir.resolve()
+    log_dir = output_dir / "logs"
+    log_dir.mkdir(parents=True, exist_ok=True)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    executor = SingleThreadedExecutor(context=context)
+    observer = Observer(context)
+    executor.add_node(observer.node)
+    scores = []
+    started = time.monotonic()
+    try:
+        for number in numbers:
+            print(f"demo: scene {number} ...", flush=True)
+            scores.append(run_scene(number, context, executor, observer, output_dir, options.timeout, log_dir))
+            s = scores[-1]
+            print(f"demo: scene {number}: {s.recognised}/{s.total} recognised, {s.picks_ok}/{s.picks} picks "
+                  f"in the right bin ({s.wall_s:.0f} s)", flush=True)
+    except KeyboardInterrupt:
+        print("demo: interrupted", file=sys.stderr)
+    finally:
+        observer.node.destroy_node()
+        executor.shutdown()
+        rclpy.shutdown(context=context)
+    card = scorecard(scores)
+    total = time.monotonic() - started
+    print("\n" + card + f"\n\ndemo took {total:.0f} s on {machine()}; outputs in {output_dir}")
+    (output_dir / "scorecard.md").write_text(card + f"\n\nTotal {total:.0f} s on {machine()}\n")
+    return 0 if scores and all(s.passed for s in scores) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,201 @@
+"""tabletop_sim: the simulated PR2 and its scene, as a ROS node.
+
+Publishes /pr2/world/points (the noisy world-frame camera cloud),
+/camera/rgb/image_raw (sensor_msgs/Image, rgb8) and /pr2/sim/ground_truth
+(DetectedObjectArray: each object on the table, label = its name, centroid of
+its visible points, latched), /camera/rgb/camera_info and /camera/pose (the
+optical frame's pose in the world: there is no tf here), and serves
+/pick_place_routine (PickPlace).
+
+The camera runs in its own thread so frames keep coming while a pick-place
+(which blocks the service callback until the object is in a bin) runs.
+"""
+from __future__ import annotations
+
+import array
+import threading
+import time
+
+import numpy as np
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from geometry_msgs.msg import PoseStamped
+from scipy.spatial.transform import Rotation
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+
+from pr2_perception import qos
+from pr2_perception.nodes.common import ParamSpec, ThrottledWarning, spin_node
+from pr2_perception.pointcloud2 import cloud_to_msg
+from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
+from pr2_perception_interfaces.srv import PickPlace
+
+FRAME_ID = "world"
+# name, default, spec. Read-only ones shape the simulated world and are fixed at start.
+PARAMETERS = [
+    ("scene", "test1", ParamSpec("scene", "scene to load: test1, test2, test3, challenge, random, "
+                                          "or a path to a scene YAML", read_only=True)),
+    ("seed", 0, ParamSpec("seed", "seed of the noise model and of the random scene", 0, 2**31 - 1,
+                          read_only=True)),
+    ("n_objects", 5, ParamSpec("n_objects", "number of objects of scene:=random", 1, 20, read_only=True)),
+    ("width", 1024, ParamSpec("width", "camera image width, px (16:9 with height)", 16, 4096, read_only=True)),
+    ("height", 576, ParamSpec("height", "camera image height, px", 9, 2304, read_only=True)),
+    ("shadows", True, ParamSpec("shadows", "render shadows (off is faster)", read_only=True)),
+    ("rate", 15.0, ParamSpec("rate", "camera frame rate to aim for, Hz (rendering caps it)", 0.1, 60.0)),
+    ("noise", True, ParamSpec("noise", "add the reference noise haze to every cloud")),
+    ("publish_image", True, ParamSpec("publish_image", "publish /camera/rgb/image_raw")),
+    ("pick_real_time_factor", 0.0, ParamSpec(
+        "pick_real_time_factor", "pace pick-place physics against the wall clock (1 = real time, "
+                                 "0 = as fast as possible)", 0.0, 100.0)),
+]
+
+
+def build_simulator(scene: str, seed: int, n_objects: int, width: int, height: int, shadows: bool):
+    """The Simulator for the node's parameters; ValueError (naming the choices) for a bad scene."""
+    from pr2_sim.scenes import random_scene
+    from pr2_sim.simulator import Simulator
+
+    from pr2_sim.scenes import list_scenes
+
+    if scene != "random" and scene not in list_scenes() and not scene.endswith((".yaml", ".yml")):
+        raise ValueError(f"unknown scene '{scene}'; choose one of {', '.join(list_scenes() + ['random'])} "
+                         "or give a path to a scene YAML")
+    chosen = random_scene(n_objects, seed) if scene == "random" else scene
+    return Simulator(chosen, width=width, height=height, seed=seed, shadows=shadows)
+
+
+class TabletopSimNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("tabletop_sim", **kwargs)
+        for name, default, spec in PARAMETERS:
+            self.declare_parameter(name, default, spec.descriptor(default))
+        value = lambda name: self.get_parameter(name).value  # noqa: E731
+        self.sim = build_simulator(value("scene"), value("seed"), value("n_objects"),
+                                   value("width"), value("height"), value("shadows"))
+        self.rate, self.noise = value("rate"), value("noise")
+        self.publish_image, self.real_time_factor = value("publish_image"), value("pick_real_time_factor")
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+
+        self.warn = ThrottledWarning(self)
+        self.cloud_pub = self.create_publisher(PointCloud2, "/pr2/world/points", qos.CLOUD)
+        self.image_pub = self.create_publisher(Image, "/camera/rgb/image_raw", qos.CLOUD)
+        self.truth_pub = self.create_publisher(DetectedObjectArray, "/pr2/sim/ground_truth", qos.LATCHED)
+        self.info_pub = self.create_publisher(CameraInfo, "/camera/rgb/camera_info", qos.LATCHED)
+        self.pose_pub = self.create_publisher(PoseStamped, "/camera/pose", qos.LATCHED)
+        self.create_service(PickPlace, "/pick_place_routine", self.on_pick_place)
+        self.frames = 0
+        self.latest_truth: DetectedObjectArray | None = None
+        self._stop = threading.Event()
+        self._camera = threading.Thread(target=self.camera_loop, name="camera", daemon=True)
+        self._camera.start()
+        self.get_logger().info(
+            f"scene {self.sim.scene.name}: {', '.join(self.sim.object_names)}; "
+            f"camera {value('width')}x{value('height')}, noise {'on' if self.noise else 'off'}")
+
+    def on_set_parameters(self, parameters) -> SetParametersResult:
+        for parameter in parameters:
+            if parameter.name in ("rate", "noise", "publish_image", "pick_real_time_factor"):
+                setattr(self, {"pick_real_time_factor": "real_time_factor"}.get(parameter.name, parameter.name),
+                        parameter.value)
+        return SetParametersResult(successful=True)
+
+    # --- camera ----------------------------------------------------------------
+    def camera_loop(self) -> None:
+        while not self._stop.is_set() and self.context.ok():
+            started = time.monotonic()
+            try:
+                self.publish_frame()
+            except Exception as error:  # a bad frame must not end the camera
+                if not self.context.ok():  # shutting down: publishers are gone
+                    return
+                self.warn("frame", f"camera frame failed: {error}")
+            self._stop.wait(max(0.0, 1.0 / self.rate - (time.monotonic() - started)))
+
+    def publish_frame(self) -> None:
+        frame = self.sim.capture(noise=self.noise)
+        stamp = self.get_clock().now().to_msg()
+        self.cloud_pub.publish(cloud_to_msg(frame.cloud, frame_id=FRAME_ID, stamp=stamp))
+        if self.publish_image:
+            self.image_pub.publish(image_msg(frame.rgb, stamp))
+        self.info_pub.publish(camera_info_msg(frame.intrinsics, stamp))
+        self.pose_pub.publish(camera_pose_msg(frame.pose, stamp))
+        self.latest_truth = self.ground_truth_msg(frame, stamp)
+        self.truth_pub.publish(self.latest_truth)
+        self.frames += 1
+
+    def ground_truth_msg(self, frame, stamp) -> DetectedObjectArray:
+        truth = DetectedObjectArray()
+        truth.header.frame_id, truth.header.stamp = FRAME_ID, stamp
+        camera_ids = frame.object_ids[:frame.n_camera_points]
+        camera = frame.camera_cloud
+        for item in self.sim.ground_truth(frame):
+            if item.centroid is None:  # on the table but hidden
+                continue
+            index = self.sim.object_names.index(item.name)
+            obj = DetectedObject(label=item.name, confidence=1.0,
+                                 cloud=cloud_to_msg(camera.select(camera_ids == index), frame_id=FRAME_ID,
+                                                    stamp=stamp))
+            obj.centroid.x, obj.centroid.y, obj.centroid.z = (float(v) for v in item.centroid)
+            truth.objects.append(obj)
+        return truth
+
+    # --- pick and place --------------------------------------------------------
+    def on_pick_place(self, request, response):
+        name, arm = request.object_name.data, request.arm_name.data
+        pick = request.pick_pose.position
+        place = request.place_pose.position
+        self.get_logger().info(f"pick-place request: {name} with the {arm} arm")
+        success, reason = self.sim.pick_place(name, arm, (pick.x, pick.y, pick.z), (place.x, place.y, place.z),
+                                              real_time_factor=self.real_time_factor or None)
+        response.success = bool(success)
+        if success:
+            self.get_logger().info(f"pick-place of {name}: {reason}")
+        else:
+            self.get_logger().warning(f"pick-place of {name} refused or failed: {reason}")
+        return response
+
+    def destroy_node(self):
+        self._stop.set()
+        if self._camera.is_alive():
+            self._camera.join(timeout=5.0)
+        self.sim.close()
+        return super().destroy_node()
+
+
+OPTICAL_FRAME = "camera_rgb_optical_frame"
+
+
+def camera_info_msg(intrinsics, stamp) -> CameraInfo:
+    """A distortion-free pinhole model: K and P from the simulator's intrinsics."""
+    msg = CameraInfo(width=intrinsics.width, height=intrinsics.height, distortion_model="plumb_bob")
+    msg.header.frame_id, msg.header.stamp = OPTICAL_FRAME, stamp
+    k = intrinsics.matrix()
+    msg.k = [float(v) for v in k.reshape(-1)]
+    msg.d = [0.0] * 5
+    msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    msg.p = [float(v) for v in np.hstack([k, np.zeros((3, 1))]).reshape(-1)]
+    return msg
+
+
+def camera_pose_msg(pose, stamp) -> PoseStamped:
+    """The optical frame (x right, y down, z forward) in the world frame."""
+    msg = PoseStamped()
+    msg.header.frame_id, msg.header.stamp = FRAME_ID, stamp
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in pose.position)
+    x, y, z, w = Rotation.from_matrix(pose.rotation).as_quat()
+    msg.pose.orientation.x, msg.pose.orientation.y = float(x), float(y)
+    msg.pose.orientation.z, msg.pose.orientation.w = float(z), float(w)
+    return msg
+
+
+def image_msg(rgb: np.ndarray, stamp) -> Image:
+    height, width, _ = rgb.shape
+    msg = Image(height=height, width=width, encoding="rgb8", is_bigendian=0, step=3 * width)
+    msg.header.frame_id, msg.header.stamp = OPTICAL_FRAME, stamp
+    data = array.array("B")
+    data.frombytes(np.ascontiguousarray(rgb, np.uint8).tobytes())
+    msg.data = data
+    return msg
+
+
+def main(args=None) -> int:
+    return spin_node(TabletopSimNode, args)

@@ -1,0 +1,76 @@
+"""tabletop_sim as a node: clouds, ground truth, camera model and the pick-place service."""
+import numpy as np
+import pytest
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+
+from pr2_perception import qos
+from pr2_perception.pointcloud2 import msg_to_cloud
+from pr2_perception_interfaces.msg import DetectedObjectArray
+from pr2_perception_interfaces.srv import PickPlace
+from pr2_sim.sim_node import TabletopSimNode
+from rosutil import RosHarness, overrides
+
+pytestmark = pytest.mark.dds
+
+
+@pytest.fixture
+def ros():
+    harness = RosHarness()
+    yield harness
+    harness.close()
+
+
+def latest(store):
+    return store[-1] if store else None
+
+
+def test_sim_node_publishes_and_picks(ros):
+    sim = ros.add(TabletopSimNode(context=ros.context, parameter_overrides=overrides(
+        scene="test1", width=256, height=144, shadows=False, rate=10.0)))
+    probe = ros.add(Node("probe", context=ros.context))
+    clouds, images, infos, truths = [], [], [], []
+    probe.create_subscription(PointCloud2, "/pr2/world/points", clouds.append, qos.CLOUD)
+    probe.create_subscription(Image, "/camera/rgb/image_raw", images.append, qos.CLOUD)
+    probe.create_subscription(CameraInfo, "/camera/rgb/camera_info", infos.append, qos.LATCHED)
+    probe.create_subscription(DetectedObjectArray, "/pr2/sim/ground_truth", truths.append, qos.LATCHED)
+    assert ros.spin_until(lambda: clouds and images and infos and truths, timeout_s=20)
+
+    cloud = msg_to_cloud(clouds[-1])
+    assert clouds[-1].header.frame_id == "world"
+    assert len(cloud) > 10_000
+    # Points on the front table top exist at the reference height.
+    on_table = (np.abs(cloud.xyz[:, 2] - 0.61) < 0.005) & (np.abs(cloud.xyz[:, 0] - 0.6) < 0.2)
+    assert on_table.sum() > 500
+    assert (images[-1].width, images[-1].height, images[-1].encoding) == (256, 144, "rgb8")
+    assert infos[-1].k[0] == pytest.approx(128 / np.tan(0.75), rel=1e-3)  # fx from the 1.5 rad horizontal FOV
+
+    truth = {o.label: o for o in truths[-1].objects}
+    assert sorted(truth) == ["biscuits", "soap", "soap2"]
+    assert truth["soap"].centroid.x == pytest.approx(0.56, abs=0.05)
+
+    client = probe.create_client(PickPlace, "/pick_place_routine")
+    assert client.wait_for_service(timeout_sec=5)
+
+    def call(name, arm, position):
+        request = PickPlace.Request()
+        request.test_scene_num.data = 1
+        request.object_name.data, request.arm_name.data = name, arm
+        request.pick_pose.position.x, request.pick_pose.position.y, request.pick_pose.position.z = position
+        request.place_pose.position.y = 0.71 if arm == "left" else -0.71
+        future = client.call_async(request)
+        assert ros.spin_until(future.done, timeout_s=60)
+        return future.result().success
+
+    soap = truth["soap"].centroid
+    assert call("banana", "right", (0.5, 0.0, 0.7)) is False
+    assert call("soap", "middle", (soap.x, soap.y, soap.z)) is False
+    assert call("soap", "right", (soap.x, soap.y, soap.z)) is True
+    truths.clear()
+    assert ros.spin_until(lambda: truths and "soap" not in {o.label for o in truths[-1].objects}, timeout_s=10)
+    assert sorted(o.label for o in truths[-1].objects) == ["biscuits", "soap2"]
+
+
+def test_unknown_scene_is_a_clear_error(ros):
+    with pytest.raises(ValueError, match="unknown scene 'kitchen'.*test1"):
+        TabletopSimNode(context=ros.context, parameter_overrides=overrides(scene="kitchen"))
