@@ -33,7 +33,8 @@ def draw_labels(rgb: np.ndarray, detections, info, pose) -> Image.Image:
     picture = Image.fromarray(rgb)
     draw = ImageDraw.Draw(picture)
     for obj in detections.objects:
-        (u, v), z = project(np.array([[obj.centroid.x, obj.centroid.y, obj.centroid.z + 0.08]]), info, pose)
+        pixels, z = project(np.array([[obj.centroid.x, obj.centroid.y, obj.centroid.z + 0.08]]), info, pose)
+        u, v = pixels[0]
         if z[0] <= 0:
             continue
         text = f"{obj.label} {obj.confidence:.2f}"

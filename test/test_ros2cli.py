@@ -1,0 +1,434 @@
+"""The `ros2` subset (pr2_perception.tools.ros2cli) against live nodes over Fast DDS.
+
+A talker node in a background executor of this process publishes a String
+and a DetectedObjectArray holding a PointCloud2, a listener subscribes to the
+String, and the talker declares parameters; each test runs the command as a
+subprocess and reads its output.
+"""
+import os
+import re
+import selectors
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+# Isolate DDS even without the suite's conftest (which sets these first).
+if not os.environ.get("ROS_DOMAIN_ID"):
+    os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+DOMAIN_ID = int(os.environ["ROS_DOMAIN_ID"])
+
+REPO = Path(__file__).resolve().parents[1]
+PICK_PLACE_SRV = REPO / "interfaces" / "pr2_perception_interfaces" / "srv" / "PickPlace.srv"
+TALKER = "ros2cli_test_talker"
+CHATTER = "/ros2cli_test/chatter"
+OBJECTS = "/ros2cli_test/objects"
+CLOUD_POINTS = 20_000  # 320 kB of cloud data: far too long to print
+RATE_HZ = 5.0
+COMMAND_TIMEOUT = 30
+
+dds = pytest.mark.dds
+
+
+def cli_env(**extra):
+    env = dict(os.environ)
+    env.update(ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               PR2_PERCEPTION_ROS2CLI_SUBSET="1", PYTHONUNBUFFERED="1")
+    env.update(extra)
+    return env
+
+
+def ros2_command(*args):
+    return [sys.executable, "-m", "pr2_perception.tools.ros2cli", *args]
+
+
+def ros2(*args, env=None, timeout=COMMAND_TIMEOUT):
+    return subprocess.run(ros2_command(*args), capture_output=True, text=True,
+                          env=env or cli_env(), timeout=timeout)
+
+
+# -- the live graph -------------------------------------------------------------
+class Talker:
+    """Publishes CHATTER and OBJECTS at RATE_HZ; a listener subscribes to CHATTER."""
+
+    def __init__(self):
+        import numpy as np
+        import rclpy
+        from rcl_interfaces.msg import SetParametersResult
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import PointCloud2, PointField
+        from std_msgs.msg import String
+
+        from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=DOMAIN_ID)
+        self.node = rclpy.create_node(TALKER, context=self.context)
+        self.listener = rclpy.create_node("ros2cli_test_listener", context=self.context)
+        node = self.node
+        node.declare_parameter("leaf_size", 0.01)
+        node.declare_parameter("max_points", 5)
+        node.declare_parameter("frame", "world")
+
+        def validate(parameters):
+            for parameter in parameters:
+                if parameter.name == "max_points" and parameter.value < 0:
+                    return SetParametersResult(successful=False,
+                                               reason="max_points must not be negative")
+            return SetParametersResult(successful=True)
+
+        node.add_on_set_parameters_callback(validate)
+
+        self.chatter = node.create_publisher(String, CHATTER, 10)
+        reliable = QoSProfile(depth=2, reliability=ReliabilityPolicy.RELIABLE)
+        self.objects = node.create_publisher(DetectedObjectArray, OBJECTS, reliable)
+        self.listener.create_subscription(String, CHATTER, lambda msg: None, 10)
+
+        cloud = PointCloud2(
+            height=1, width=CLOUD_POINTS, point_step=16, row_step=16 * CLOUD_POINTS,
+            is_dense=True,
+            fields=[PointField(name=axis, offset=4 * i, datatype=PointField.FLOAT32, count=1)
+                    for i, axis in enumerate("xyz")])
+        cloud.header.frame_id = "world"
+        cloud.data = np.arange(16 * CLOUD_POINTS, dtype=np.uint32).astype(np.uint8).tobytes()
+        self.array = DetectedObjectArray()
+        self.array.header.frame_id = "world"
+        self.array.objects = [DetectedObject(label="biscuits", confidence=0.5, cloud=cloud)]
+        self.count = 0
+        node.create_timer(1.0 / RATE_HZ, self._publish)
+
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(node)
+        self.executor.add_node(self.listener)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        from rclpy.executors import ExternalShutdownException
+        try:
+            while self.context.ok():
+                self.executor.spin_once(timeout_sec=0.05)
+        except ExternalShutdownException:
+            pass
+
+    def _publish(self):
+        from std_msgs.msg import String
+        self.count += 1
+        self.chatter.publish(String(data=f"hello {self.count}"))
+        self.array.header.stamp = self.node.get_clock().now().to_msg()
+        self.objects.publish(self.array)
+
+    def close(self):
+        self.context.try_shutdown()
+        self.thread.join(timeout=5)
+        self.executor.shutdown(timeout_sec=1)
+        self.listener.destroy_node()
+        self.node.destroy_node()
+
+
+@pytest.fixture(scope="module")
+def talker():
+    talker = Talker()
+    yield talker
+    talker.close()
+
+
+def document(stdout):
+    """The first YAML document `ros2 topic echo` printed."""
+    first, separator, _ = stdout.partition("---\n")
+    assert separator, stdout
+    return yaml.safe_load(first)
+
+
+# -- help -----------------------------------------------------------------------
+def test_help_says_it_is_a_subset_and_lists_the_commands():
+    result = ros2("--help")
+    assert result.returncode == 0, result.stderr
+    assert "pr2_perception subset of ros2cli" in result.stdout
+    assert "takes precedence" in result.stdout
+    for command in ("interface", "node", "param", "run", "topic"):
+        assert re.search(rf"^  {command} +\S", result.stdout, re.M), command
+
+
+def test_command_help_lists_its_verbs():
+    result = ros2("topic", "--help")
+    assert result.returncode == 0
+    for verb in ("echo", "hz", "info", "list"):
+        assert re.search(rf"^  {verb} +\S", result.stdout, re.M), verb
+    assert "--once" in ros2("topic", "echo", "--help").stdout
+
+
+def test_installed_wrapper_runs_the_subset():
+    wrapper = Path(sys.prefix) / "bin" / "ros2"
+    if not wrapper.exists() or "pr2_perception" not in wrapper.read_text(errors="replace"):
+        pytest.skip("the venv's ros2 is not this subset's wrapper")
+    result = subprocess.run([str(wrapper), "--help"], capture_output=True, text=True,
+                            env=cli_env(), timeout=COMMAND_TIMEOUT)
+    assert result.returncode == 0
+    assert "pr2_perception subset" in result.stdout
+
+
+# -- topic ----------------------------------------------------------------------
+@dds
+def test_topic_list_shows_the_topics_with_types(talker):
+    result = ros2("topic", "list", "-t")
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert f"{CHATTER} [std_msgs/msg/String]" in lines
+    assert f"{OBJECTS} [pr2_perception_interfaces/msg/DetectedObjectArray]" in lines
+
+
+@dds
+def test_echo_once_prints_the_message_as_yaml_with_the_cloud_data_summarised(talker):
+    result = ros2("topic", "echo", "--once", OBJECTS)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.endswith("---\n")
+    message = document(result.stdout)
+    assert message["header"]["frame_id"] == "world"
+    assert set(message["header"]["stamp"]) == {"sec", "nanosec"}
+    (obj,) = message["objects"]
+    assert obj["label"] == "biscuits"
+    assert obj["confidence"] == 0.5
+    assert obj["centroid"] == {"x": 0.0, "y": 0.0, "z": 0.0}
+    cloud = obj["cloud"]
+    assert cloud["width"] == CLOUD_POINTS
+    assert [field["name"] for field in cloud["fields"]] == ["x", "y", "z"]
+    assert cloud["data"] == f"<sequence type: uint8, length: {16 * CLOUD_POINTS}>"
+    # nested fields are indented under their parent, in .msg order
+    assert "\n  cloud:\n    header:\n      stamp:\n" in result.stdout
+
+
+@dds
+def test_echo_of_a_string_topic_and_of_one_field(talker):
+    result = ros2("topic", "echo", CHATTER, "std_msgs/msg/String", "--once")
+    assert result.returncode == 0, result.stderr
+    assert re.match(r"data: hello \d+\n---\n$", result.stdout), result.stdout
+
+    result = ros2("topic", "echo", "--once", "--field", "header.frame_id", OBJECTS)
+    assert result.stdout == "world\n---\n"
+
+    result = ros2("topic", "echo", "--once", "--no-arr", OBJECTS)
+    assert document(result.stdout)["objects"] == (
+        "<sequence type: pr2_perception_interfaces/msg/DetectedObject, length: 1>")
+
+
+@dds
+def test_echo_of_an_unknown_topic_fails_after_a_short_wait(talker):
+    result = ros2("topic", "echo", "--spin-time", "1", "/ros2cli_test/nothing")
+    assert result.returncode == 1
+    assert "does not appear to be published yet" in result.stderr
+    assert "Could not determine the type for the passed topic" in result.stderr
+
+
+def rates(stdout):
+    return [float(rate) for rate in re.findall(r"^average rate: ([\d.]+)$", stdout, re.M)]
+
+
+@dds
+def test_hz_reports_the_publishing_rate(talker):
+    result = ros2("topic", "hz", CHATTER, "--count", "2")
+    assert result.returncode == 0, result.stderr
+    assert len(rates(result.stdout)) == 2, result.stdout
+    assert 3.0 <= rates(result.stdout)[-1] <= 7.0
+    assert re.search(r"^\tmin: [\d.]+s max: [\d.]+s std dev: [\d.]+s window: \d+$",
+                     result.stdout, re.M), result.stdout
+
+
+@dds
+def test_hz_with_a_window_on_the_reliable_cloud_topic(talker):
+    result = ros2("topic", "hz", "--window", "3", "-n", "2", OBJECTS)
+    assert result.returncode == 0, result.stderr
+    assert 3.0 <= rates(result.stdout)[-1] <= 7.0
+    windows = [int(n) for n in re.findall(r"window: (\d+)$", result.stdout, re.M)]
+    assert windows and max(windows) == 3
+
+
+@dds
+def test_topic_info_counts_publishers_and_subscriptions(talker):
+    result = ros2("topic", "info", CHATTER)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.splitlines() == [
+        "Type: std_msgs/msg/String", "Publisher count: 1", "Subscription count: 1"]
+
+    verbose = ros2("topic", "info", "-v", OBJECTS).stdout
+    assert "Publisher count: 1\n\n" in verbose
+    assert f"Node name: {TALKER}" in verbose
+    assert "Endpoint type: PUBLISHER" in verbose
+    assert "  Reliability: RELIABLE" in verbose
+    assert "Subscription count: 0" in verbose
+
+
+@dds
+def test_topic_info_of_an_unknown_topic(talker):
+    result = ros2("topic", "info", "--spin-time", "1", "/ros2cli_test/nothing")
+    assert result.returncode == 1
+    assert "Unknown topic '/ros2cli_test/nothing'" in result.stderr
+
+
+def _wait_for_output(process, pattern, timeout):
+    """Read `process`'s stdout until `pattern` appears; the text read so far."""
+    selector = selectors.DefaultSelector()
+    selector.register(process.stdout, selectors.EVENT_READ)
+    text, deadline = "", time.monotonic() + timeout
+    while pattern not in text and time.monotonic() < deadline:
+        if selector.select(timeout=0.2):
+            chunk = os.read(process.stdout.fileno(), 65536).decode()
+            if not chunk:
+                break
+            text += chunk
+    selector.close()
+    return text
+
+
+@dds
+@pytest.mark.parametrize("verb, expected", [("echo", "---\n"), ("hz", "average rate")])
+def test_ctrl_c_stops_streaming_verbs_without_a_traceback(talker, verb, expected):
+    process = subprocess.Popen(ros2_command("topic", verb, CHATTER), env=cli_env(),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        text = _wait_for_output(process, expected, timeout=COMMAND_TIMEOUT)
+        assert expected in text
+        process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=COMMAND_TIMEOUT)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    assert "Traceback" not in stderr.decode()
+    assert process.returncode == 130
+
+
+# -- node -----------------------------------------------------------------------
+@dds
+def test_node_list_shows_the_nodes_but_not_itself(talker):
+    result = ros2("node", "list")
+    assert result.returncode == 0, result.stderr
+    names = result.stdout.splitlines()
+    assert f"/{TALKER}" in names
+    assert "/ros2cli_test_listener" in names
+    assert not any(name.startswith("/_ros2cli") for name in names)
+
+
+# -- param ----------------------------------------------------------------------
+@dds
+def test_param_list(talker):
+    result = ros2("param", "list", f"/{TALKER}")
+    assert result.returncode == 0, result.stderr
+    names = result.stdout.splitlines()
+    for name in ("frame", "leaf_size", "max_points", "use_sim_time"):
+        assert f"  {name}" in names
+    assert names == sorted(names)
+
+    typed = ros2("param", "list", "--param-type", TALKER).stdout
+    assert "  leaf_size (type: double)" in typed.splitlines()
+
+
+@dds
+def test_param_get_prints_the_typed_value(talker):
+    result = ros2("param", "get", f"/{TALKER}", "leaf_size")
+    assert result.returncode == 0, result.stderr
+    assert result.stdout == "Double value is: 0.01\n"
+    assert ros2("param", "get", TALKER, "frame").stdout == "String value is: world\n"
+    hidden = ros2("param", "get", "--hide-type", TALKER, "use_sim_time").stdout
+    assert hidden == "False\n"
+
+
+@dds
+def test_param_set_changes_the_nodes_value_or_reports_the_rejection(talker):
+    result = ros2("param", "set", f"/{TALKER}", "max_points", "9")
+    assert result.returncode == 0, result.stderr
+    assert result.stdout == "Set parameter successful\n"
+    assert talker.node.get_parameter("max_points").value == 9
+    assert ros2("param", "get", TALKER, "max_points").stdout == "Integer value is: 9\n"
+
+    rejected = ros2("param", "set", f"/{TALKER}", "max_points", "-1")
+    assert rejected.returncode == 1
+    assert "Setting parameter failed: max_points must not be negative" in rejected.stderr
+    assert talker.node.get_parameter("max_points").value == 9
+
+    result = ros2("param", "set", f"/{TALKER}", "leaf_size", "0.02")
+    assert result.returncode == 0, result.stderr
+    assert talker.node.get_parameter("leaf_size").value == pytest.approx(0.02)
+
+
+@dds
+def test_param_of_an_unknown_node():
+    result = ros2("param", "get", "--spin-time", "1", "/no_such_node", "x")
+    assert result.returncode == 1
+    assert "Node not found" in result.stderr
+
+
+# -- interface ------------------------------------------------------------------
+def test_interface_show_prints_the_srv_text_with_nested_types_expanded():
+    result = ros2("interface", "show", "pr2_perception_interfaces/srv/PickPlace")
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    top_level = [line for line in lines if not line.startswith("\t")]
+    assert top_level == [line.rstrip() for line in PICK_PLACE_SRV.read_text().splitlines()]
+    after_scene = lines[lines.index("std_msgs/Int32 test_scene_num") + 1]
+    assert after_scene == "\tint32 data"
+    assert "\tPoint position" in lines and "\t\tfloat64 x" in lines
+
+
+def test_interface_show_of_unknown_interfaces():
+    result = ros2("interface", "show", "pr2_perception_interfaces/msg/NoSuchThing")
+    assert result.returncode == 1 and "Could not find the interface" in result.stderr
+    result = ros2("interface", "show", "no_such_pkg/msg/Thing")
+    assert result.returncode == 1 and "package 'no_such_pkg' not found" in result.stderr
+
+
+# -- run ------------------------------------------------------------------------
+@pytest.fixture
+def fake_prefix(tmp_path):
+    """An ament prefix holding package 'ros2cli_fake_pkg' with one executable."""
+    index = tmp_path / "share" / "ament_index" / "resource_index" / "packages"
+    index.mkdir(parents=True)
+    (index / "ros2cli_fake_pkg").touch()
+    lib = tmp_path / "lib" / "ros2cli_fake_pkg"
+    lib.mkdir(parents=True)
+    exe = lib / "say_args"
+    exe.write_text("#!/bin/sh\necho \"args: $*\"\nexit 3\n")
+    exe.chmod(0o755)
+    paths = [str(tmp_path), os.environ.get("AMENT_PREFIX_PATH", "")]
+    return cli_env(AMENT_PREFIX_PATH=os.pathsep.join(p for p in paths if p))
+
+
+def test_run_execs_the_packages_executable_with_its_arguments(fake_prefix):
+    result = ros2("run", "ros2cli_fake_pkg", "say_args", "a", "-b", "--ros-args", "-p",
+                  "x:=1", env=fake_prefix)
+    assert result.stdout == "args: a -b --ros-args -p x:=1\n"
+    assert result.returncode == 3  # the executable's own exit code
+
+
+def test_run_of_an_unknown_package_or_executable(fake_prefix):
+    result = ros2("run", "no_such_pkg", "anything", env=fake_prefix)
+    assert result.returncode == 1
+    assert result.stderr.strip() == "Package 'no_such_pkg' not found"
+    result = ros2("run", "ros2cli_fake_pkg", "no_such_exe", env=fake_prefix)
+    assert result.returncode == 1
+    assert result.stderr.strip() == "No executable found"
+
+
+# -- message to YAML, without DDS -----------------------------------------------
+def test_yaml_summaries_follow_the_field_types():
+    from rcl_interfaces.msg import ParameterDescriptor
+    from sensor_msgs.msg import CameraInfo
+
+    from pr2_perception.tools.ros2cli._msgyaml import message_to_yaml, summarise_array
+
+    info = CameraInfo(d=[0.1] * 200)
+    plain = yaml.safe_load(message_to_yaml(info))
+    assert plain["k"] == [0.0] * 9  # short fixed arrays are printed in full
+    assert plain["d"] == "<sequence type: double, length: 200>"
+    assert yaml.safe_load(message_to_yaml(info, no_arr=True))["k"] == "<array type: double[9]>"
+    assert summarise_array([1], "sequence<rcl_interfaces/FloatingPointRange, 1>") == (
+        "<sequence type: rcl_interfaces/msg/FloatingPointRange[1], length: 1>")
+    long_text = yaml.safe_load(message_to_yaml(ParameterDescriptor(description="x" * 300)))
+    assert long_text["description"] == "x" * 128 + "..."
