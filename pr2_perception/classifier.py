@@ -110,11 +110,12 @@ def fit_classifier(features, labels, feature_config: FeatureConfig, *, kernel: s
 
 
 def save_model(path, model: TrainedClassifier) -> None:
+    """Write the model file atomically: a running node never reads half a model."""
     import skops.io as sio
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    sio.dump({
+    from .atomic import write_bytes_atomic
+
+    write_bytes_atomic(path, sio.dumps({
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "classifier": model.classifier,
@@ -123,7 +124,7 @@ def save_model(path, model: TrainedClassifier) -> None:
         "feature_config": model.feature_config.to_dict(),
         "metadata": dict(model.metadata),
         "clip": model.clip,
-    }, path)
+    }))
 
 
 def load_model(path, runtime_feature_config: FeatureConfig | None = None) -> TrainedClassifier:

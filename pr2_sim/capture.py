@@ -85,3 +85,141 @@ class CaptureStation:
 
     def close(self) -> None:
         self.camera.close()
+
+
+# --------------------------------------------------------------------------- on the table
+
+POSES = ("upright", "faces")
+"""How ``TableCaptureStation`` orients an object: ``upright`` stands it on its base as in
+the task's scenes; ``faces`` rests it on a random one of its bounding box's six faces."""
+
+
+@dataclass(frozen=True)
+class TableCapture:
+    name: str
+    frame: Frame
+    """The whole camera frame, exactly as the simulator publishes it (haze included when
+    noise was asked for); ``frame.object_ids`` tells which camera points are the object's."""
+    position: np.ndarray
+    quaternion: np.ndarray
+    """(w, x, y, z) of the object's orientation."""
+
+    @property
+    def cloud(self) -> Cloud:
+        """The world-frame scene cloud the perception pipeline would receive."""
+        return self.frame.cloud
+
+    @property
+    def object_cloud(self) -> Cloud:
+        """The object's own camera points (no haze): the ground truth of its cluster."""
+        ids = self.frame.object_ids[:self.frame.n_camera_points]
+        mine = ids == self.frame.object_names.index(self.name)
+        return self.frame.cloud.select(np.flatnonzero(mine))
+
+
+# Lying a box on each of its faces: rotations of its own axes (identity = standing on its base).
+_FACE_DOWN = (Rotation.identity(),
+              Rotation.from_euler("x", 90, degrees=True), Rotation.from_euler("x", -90, degrees=True),
+              Rotation.from_euler("x", 180, degrees=True),
+              Rotation.from_euler("y", 90, degrees=True), Rotation.from_euler("y", -90, degrees=True))
+PARKING_Z = -20.0  # below the floor and beyond the camera's 4.5 m range
+
+
+class TableCaptureStation:
+    """Training captures in the task's own world, one catalogue object on the front table.
+
+    The world is a :class:`~pr2_sim.simulator.Simulator` scene: the robot at home, the
+    tabletop furniture, the head camera at the resolution given (the real one by default),
+    shadows and the reference noise model, so a capture is the cloud the perception
+    pipeline receives at run time with a single object in it. Every catalogue object is in
+    the scene, parked below the floor; a capture moves one onto the table (kinematically,
+    no physics), renders one frame and parks it again. One station serves many captures.
+
+    Args:
+        region: ``{"x": (min, max), "y": (min, max)}`` where the object's bounding-box
+            centre may go (default: the random scene generator's region of the table).
+        edge_margin: the object's footprint stays this far inside the table edge.
+        tilt: standard deviation (rad) of a small random roll and pitch, as of an object
+            that does not sit quite flat (test scene 3's snacks box: ~0.03 rad).
+    """
+
+    def __init__(self, catalogue: dict[str, ObjectModel] | None = None, width: int = 1024,
+                 height: int = 576, shadows: bool = True, region: dict | None = None,
+                 edge_margin: float = 0.03, tilt: float = 0.02):
+        from .scenes import RANDOM_REGION, PlacedObject, Scene
+        from .simulator import Simulator
+
+        self.catalogue = load_catalogue() if catalogue is None else catalogue
+        self.names = list(self.catalogue)
+        parked = tuple(PlacedObject(name, float(i), 0.0, PARKING_Z)
+                       for i, name in enumerate(self.names))
+        self.simulator = Simulator(Scene("capture_table", "tabletop", parked), self.catalogue,
+                                   width=width, height=height, noise=True, shadows=shadows)
+        self.table = self.simulator.layout.table(self.simulator.layout.work_table)
+        self.region = dict(RANDOM_REGION if region is None else region)
+        self.edge_margin, self.tilt = float(edge_margin), float(tilt)
+        model = self.simulator.model
+        self._qpos = {}
+        for name in self.names:
+            joint = model.body(world.body_name(name)).jntadr[0]
+            self._qpos[name] = int(model.jnt_qposadr[joint])
+        self._parking = self.simulator.data.qpos.copy()
+
+    @property
+    def width(self) -> int:
+        return self.simulator.camera.width
+
+    @property
+    def height(self) -> int:
+        return self.simulator.camera.height
+
+    def random_pose(self, name: str, rng: np.random.Generator,
+                    pose: str = "upright") -> tuple[np.ndarray, np.ndarray]:
+        """``(position, quaternion (w, x, y, z))`` of ``name`` resting on the table at a
+        random place and yaw, its footprint inside the table (see the class docstring)."""
+        if pose not in POSES:
+            raise ValueError(f"pose must be one of {POSES}, got {pose!r}")
+        model = self.catalogue[name]
+        box_yaw = Rotation.from_euler("z", model.yaw)
+        face = (_FACE_DOWN[0] if pose == "upright"
+                else _FACE_DOWN[int(rng.integers(len(_FACE_DOWN)))])
+        for _ in range(1000):
+            roll, pitch = rng.normal(0.0, self.tilt, 2) if self.tilt > 0 else (0.0, 0.0)
+            yaw = rng.uniform(-np.pi, np.pi)
+            # Turn the box about its own axes (face down), then tilt and yaw it in the world.
+            rotation = (Rotation.from_euler("zyx", [yaw, pitch, roll])
+                        * box_yaw * face * box_yaw.inv())
+            corners = rotation.apply(model.box_corners())
+            centre = rotation.apply(model.box_centre)
+            x, y = rng.uniform(*self.region["x"]), rng.uniform(*self.region["y"])
+            position = np.array([x - centre[0], y - centre[1],
+                                 self.table.height - corners[:, 2].min()])
+            footprint = corners[:, :2] + position[:2]
+            if self.table.covers(footprint, margin=self.edge_margin).all():
+                qx, qy, qz, qw = rotation.as_quat()
+                return position, np.array([qw, qx, qy, qz])
+        raise ValueError(f"{name!r} does not fit inside the table region {self.region}")
+
+    def capture(self, name: str, rng: np.random.Generator | int | None = None,
+                noise: bool = True, pose: str = "upright") -> TableCapture:
+        """``name`` at a random pose on the table (see :meth:`random_pose`), one frame.
+
+        ``rng`` (a Generator or a seed) makes the pose and the noise reproducible.
+        """
+        if name not in self._qpos:
+            raise ValueError(f"unknown object {name!r}; catalogue: {', '.join(self.names)}")
+        rng = np.random.default_rng(rng) if not isinstance(rng, np.random.Generator) else rng
+        position, quaternion = self.random_pose(name, rng, pose)
+        sim = self.simulator
+        address = self._qpos[name]
+        with sim._physics:
+            sim.data.qpos[:] = self._parking
+            sim.data.qpos[address:address + 3] = position
+            sim.data.qpos[address + 3:address + 7] = quaternion
+            mujoco.mj_forward(sim.model, sim.data)
+        sim.rng = rng
+        frame = sim.capture(noise=noise)
+        return TableCapture(name, frame, position, quaternion)
+
+    def close(self) -> None:
+        self.simulator.close()

@@ -1,7 +1,6 @@
 """Our interfaces over the real Fast DDS middleware: in one process and across two."""
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 

@@ -4,7 +4,7 @@ import yaml
 
 from pr2_perception import paths
 from pr2_perception.pick_plan import (
-    Detection, StableLabels, check_pick_list, make_dropboxes, make_pick_list, output_yaml, plan_picks,
+    Detection, StableLabels, check_pick_list, make_dropboxes, make_pick_list, plan_picks,
     write_output,
 )
 

@@ -26,7 +26,7 @@ def latest(store):
 
 
 def test_sim_node_publishes_and_picks(ros):
-    sim = ros.add(TabletopSimNode(context=ros.context, parameter_overrides=overrides(
+    ros.add(TabletopSimNode(context=ros.context, parameter_overrides=overrides(
         scene="test1", width=256, height=144, shadows=False, rate=10.0)))
     probe = ros.add(Node("probe", context=ros.context))
     clouds, images, infos, truths = [], [], [], []

@@ -1,0 +1,357 @@
+"""capture_features: a training dataset from simulated captures, through the runtime path.
+
+    capture_features [--objects a,b] [--per-object N] [--seed S] [--train]
+
+Each capture puts one catalogue object on the front table of the task's world (the robot,
+the furniture, the head camera at its real 1024 x 576 resolution, shadows, the reference
+noise model) at a random place and yaw (standing upright as in the task's scenes, or, for
+a quarter of the captures by default, lying on a random face of its box, so that a
+toppled object is still recognised), and runs exactly what the perception nodes run on
+the frame: ``filter_scene`` and ``cluster_objects`` with the runtime parameters
+(``--params``), then ``featurise`` of the object's cluster with the runtime feature
+configuration. What is trained is therefore what is recognised. A capture whose object
+yields no cluster of its own is retried at a new pose (and counted).
+
+Every capture draws its pose and noise from a generator seeded by (seed, object name,
+capture index), so a dataset does not depend on the number of worker processes, and the
+same arguments always write a byte-identical file. Workers (``--jobs``, default: one per
+core) each own a renderer (EGL contexts are per process).
+
+``--train`` then runs ``train_svm`` on the new dataset (model, report, confusion
+matrices): adding an object is adding its folder to models/objects and running
+``capture_features --train``.
+"""
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import os
+import sys
+import time
+import zlib
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+
+from .. import paths  # noqa: E402
+from ..pipeline import cluster_objects, featurise, filter_scene, load_params  # noqa: E402
+from .dataset import Dataset, write_dataset  # noqa: E402
+
+DEFAULT_PER_OBJECT = 100
+DEFAULT_LYING_SHARE = 0.25
+MAX_ATTEMPTS = 20
+# A voxel centroid lies within half a voxel diagonal (4.3 mm at 5 mm) of a camera point
+# of its own object; 1 cm leaves room for the haze the outlier filter keeps.
+MATCH_DISTANCE = 0.01
+
+
+def default_params_file() -> Path | None:
+    candidate = paths.config_dir() / "perception.yaml"
+    return candidate if candidate.is_file() else None
+
+
+def default_dataset_path() -> Path:
+    return paths.models_dir() / "classifier" / "training_set.npz"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="capture_features",
+        description="Capture training features of catalogue objects in the simulator, "
+                    "through the runtime filter/cluster/feature path.")
+    parser.add_argument("--models-dir", action="append", metavar="DIR",
+                        help="folder of object models (one sub-folder with an object.yaml per "
+                             "object); repeat to combine folders (default: the simulator's "
+                             "catalogue, models/objects or $PR2_SIM_OBJECTS_DIR)")
+    parser.add_argument("--objects", help="comma-separated object names (default: all)")
+    parser.add_argument("--per-object", type=int, default=DEFAULT_PER_OBJECT, metavar="N",
+                        help=f"captures per object (default {DEFAULT_PER_OBJECT})")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--params", help="perception params file (default: config/perception.yaml)")
+    parser.add_argument("--width", type=int, default=1024,
+                        help="camera width, px (default 1024, the real camera)")
+    parser.add_argument("--height", type=int, default=576,
+                        help="camera height, px (default 576; keep 16:9)")
+    parser.add_argument("--lying-share", type=float, default=DEFAULT_LYING_SHARE, metavar="F",
+                        help="share of captures with the object lying on a random face of its "
+                             f"box instead of standing upright (default {DEFAULT_LYING_SHARE})")
+    parser.add_argument("--tilt", type=float, default=0.02, metavar="RAD",
+                        help="std of a small random roll and pitch (default 0.02 rad)")
+    parser.add_argument("--no-shadows", action="store_true",
+                        help="render without shadows (faster; the runtime has them)")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                        help="worker processes (default: one per core)")
+    parser.add_argument("--output", "-o", help="dataset file (default "
+                                               "models/classifier/training_set.npz)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    training = parser.add_argument_group("one-command retrain")
+    training.add_argument("--train", action="store_true",
+                          help="train_svm on the new dataset afterwards (model, report, images)")
+    training.add_argument("--model", help="with --train: model file (default: the params "
+                                          "file's model_path, models/classifier/model.skops)")
+    training.add_argument("--report-dir", help="with --train: confusion matrix folder "
+                                               "(default docs/images)")
+    training.add_argument("--check-scenes", nargs="?", const="test1,test2,test3",
+                          help="with --train: recognise these simulator scenes with the new "
+                               "model (default test1,test2,test3)")
+    return parser
+
+
+# --------------------------------------------------------------------------- one capture
+
+def capture_seed(seed: int, name: str, index: int) -> np.random.SeedSequence:
+    """The seed of capture ``index`` of ``name``: independent of the other objects and of
+    how captures are spread over workers."""
+    return np.random.SeedSequence([seed, zlib.crc32(name.encode("utf-8")), index])
+
+
+def object_cluster(clusters, object_cloud, match_distance: float = MATCH_DISTANCE):
+    """The cluster made of the object's points (most points within ``match_distance`` of
+    its true camera points, and at least half of its points), or None."""
+    from scipy.spatial import cKDTree
+
+    if not clusters or len(object_cloud) == 0:
+        return None
+    tree = cKDTree(object_cloud.xyz)
+    best, best_matched = None, 0
+    for cluster in clusters:
+        distance, _ = tree.query(cluster.xyz, distance_upper_bound=match_distance)
+        matched = int(np.isfinite(distance).sum())
+        if matched > best_matched and matched >= len(cluster) / 2:
+            best, best_matched = cluster, matched
+    return best
+
+
+def capture_sample(station, name: str, index: int, seed: int, params, lying_share: float):
+    """``(features or None, points, attempts)`` of capture ``index`` of ``name``."""
+    config = params.classifier.feature_config
+    rng = np.random.default_rng(capture_seed(seed, name, index))
+    for attempt in range(1, MAX_ATTEMPTS + 1):
+        pose = "faces" if rng.random() < lying_share else "upright"
+        capture = station.capture(name, rng, noise=True, pose=pose)
+        objects, _, _ = filter_scene(capture.cloud, params)
+        clusters, _ = cluster_objects(objects, params)
+        cluster = object_cluster(clusters, capture.object_cloud)
+        if cluster is not None:
+            return featurise(cluster, config, params.classifier.viewpoint), len(cluster), attempt
+    return None, 0, MAX_ATTEMPTS
+
+
+# --------------------------------------------------------------------------- workers
+
+_WORKER: dict = {}
+
+
+def _start_worker(catalogue, width, height, shadows, tilt, params, seed, lying_share):
+    from pr2_sim.capture import TableCaptureStation
+
+    _WORKER.update(station=TableCaptureStation(catalogue, width, height, shadows=shadows,
+                                               tilt=tilt),
+                   params=params, seed=seed, lying_share=lying_share)
+
+
+def _work(task):
+    name, index = task
+    w = _WORKER
+    return (name, index, *capture_sample(w["station"], name, index, w["seed"], w["params"],
+                                         w["lying_share"]))
+
+
+def _stop_worker():
+    station = _WORKER.pop("station", None)
+    if station is not None:
+        station.close()
+
+
+class Progress:
+    """A one-line progress bar with ETA on a stream (a line per 10 % when not a terminal)."""
+
+    def __init__(self, total: int, stream=None, width: int = 30, enabled: bool = True):
+        self.total, self.done, self.width = total, 0, width
+        self.stream = sys.stderr if stream is None else stream
+        self.enabled = enabled
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.start = time.monotonic()
+        self._last_decile = -1
+
+    @staticmethod
+    def _clock(seconds: float) -> str:
+        seconds = int(round(seconds))
+        return f"{seconds // 60:d}:{seconds % 60:02d}"
+
+    def update(self, n: int = 1, note: str = "") -> None:
+        self.done += n
+        if not self.enabled:
+            return
+        elapsed = time.monotonic() - self.start
+        fraction = self.done / self.total if self.total else 1.0
+        eta = elapsed / self.done * (self.total - self.done) if self.done else 0.0
+        filled = int(round(self.width * fraction))
+        line = (f"[{'#' * filled}{'-' * (self.width - filled)}] {self.done}/{self.total} "
+                f"{100 * fraction:3.0f}% {self._clock(elapsed)} elapsed, ETA {self._clock(eta)}"
+                f"{'  ' + note if note else ''}")
+        if self.tty:
+            self.stream.write("\r" + line.ljust(100))
+            self.stream.flush()
+        elif int(fraction * 10) > self._last_decile or self.done == self.total:
+            self._last_decile = int(fraction * 10)
+            self.stream.write(line + "\n")
+
+    def close(self) -> None:
+        if self.enabled and self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _run(tasks, catalogue, args, params, progress) -> dict:
+    results = {}
+    init = (catalogue, args.width, args.height, not args.no_shadows, args.tilt, params,
+            args.seed, args.lying_share)
+    jobs = max(1, min(args.jobs, len(tasks)))
+    if jobs == 1:
+        _start_worker(*init)
+        try:
+            for task in tasks:
+                result = _work(task)
+                results[task] = result
+                progress.update(note=task[0])
+        finally:
+            _stop_worker()
+        return results
+    # spawn: a fresh interpreter per worker, so no GL or Open3D state crosses a fork.
+    context = multiprocessing.get_context("spawn")
+    with context.Pool(jobs, initializer=_start_worker, initargs=init) as pool:
+        for result in pool.imap_unordered(_work, tasks):
+            results[result[:2]] = result
+            progress.update(note=result[0])
+    return results
+
+
+# --------------------------------------------------------------------------- main
+
+def select_catalogue(models_dirs, objects):
+    from pr2_sim.objects import load_catalogue
+
+    if models_dirs:
+        catalogue = {}
+        for directory in models_dirs:
+            for name, model in load_catalogue(directory).items():
+                if name in catalogue:
+                    raise ValueError(f"object {name!r} is in two model folders: "
+                                     f"{catalogue[name].folder} and {model.folder}")
+                catalogue[name] = model
+    else:
+        catalogue = load_catalogue()
+    if not catalogue:
+        raise ValueError(f"no object models (folders with an object.yaml) in "
+                         f"{', '.join(models_dirs or ['the default catalogue'])}")
+    if objects:
+        names = [n.strip() for n in objects.split(",") if n.strip()]
+        unknown = [n for n in names if n not in catalogue]
+        if unknown:
+            raise ValueError(f"unknown object(s) {unknown}; the catalogue has "
+                             f"{', '.join(catalogue)}")
+        catalogue = {n: catalogue[n] for n in dict.fromkeys(names)}
+    return catalogue
+
+
+def _check_args(args) -> None:
+    if args.per_object < 1:
+        raise ValueError(f"--per-object must be at least 1, got {args.per_object}")
+    if args.jobs < 1:
+        raise ValueError(f"--jobs must be at least 1, got {args.jobs}")
+    if not 0.0 <= args.lying_share <= 1.0:
+        raise ValueError(f"--lying-share must be within [0, 1], got {args.lying_share}")
+    if args.tilt < 0:
+        raise ValueError(f"--tilt must be >= 0, got {args.tilt}")
+    if not (16 <= args.width <= 4096 and 9 <= args.height <= 4096):
+        raise ValueError(f"camera size {args.width}x{args.height} is out of range")
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    params_file = args.params or default_params_file()
+    try:
+        _check_args(args)
+        params = load_params(params_file)
+        catalogue = select_catalogue(args.models_dir, args.objects)
+    except (OSError, ValueError) as error:
+        print(f"capture_features: error: {error}", file=sys.stderr)
+        return 2
+    output = Path(args.output) if args.output else default_dataset_path()
+    names = list(catalogue)
+    tasks = [(name, index) for index in range(args.per_object) for name in names]
+    print(f"capture_features: {len(names)} objects x {args.per_object} captures at "
+          f"{args.width}x{args.height}, seed {args.seed}, {min(args.jobs, len(tasks))} "
+          f"worker(s)", file=sys.stderr)
+    start = time.monotonic()
+    progress = Progress(len(tasks), enabled=not args.quiet)
+    try:
+        results = _run(tasks, catalogue, args, params, progress)
+    finally:
+        progress.close()
+    elapsed = time.monotonic() - start
+
+    rows, labels, failed, retried, points = [], [], {}, {}, {}
+    for name, index in sorted(tasks, key=lambda t: (names.index(t[0]), t[1])):
+        _, _, features, n_points, attempts = results[(name, index)]
+        retried[name] = retried.get(name, 0) + attempts - 1
+        if features is None:
+            failed[name] = failed.get(name, 0) + 1
+            continue
+        rows.append(features)
+        labels.append(name)
+        points.setdefault(name, []).append(n_points)
+    if not rows:
+        print("capture_features: error: no capture produced a cluster of its object",
+              file=sys.stderr)
+        return 1
+    capture_info = {
+        "width": args.width, "height": args.height, "shadows": not args.no_shadows,
+        "noise": "reference", "per_object": args.per_object, "objects": names,
+        "models_dirs": [str(d) for d in args.models_dir or []],
+        "lying_share": args.lying_share, "tilt": args.tilt,
+        "params_file": str(params_file) if params_file else None,
+        "retried": retried, "failed": failed,
+        "cluster_points": {n: {"min": int(np.min(v)), "median": float(np.median(v)),
+                               "max": int(np.max(v))} for n, v in points.items()},
+    }
+    dataset = Dataset(np.stack(rows), labels, params.classifier.feature_config, args.seed,
+                      params.to_yaml_dict(), capture_info)
+    try:
+        write_dataset(output, dataset)
+    except OSError as error:
+        print(f"capture_features: error: cannot write {output}: {error}", file=sys.stderr)
+        return 2
+    print(f"capture_features: {len(rows)} feature vectors of {len(names)} objects in "
+          f"{elapsed:.1f} s -> {output}", file=sys.stderr)
+    for name in names:
+        summary = capture_info["cluster_points"].get(name)
+        size = f"cluster points median {summary['median']:.0f}" if summary else "no clusters"
+        print(f"  {name:14s} {dataset.counts.get(name, 0):4d} rows, {retried[name]} retried, "
+              f"{failed.get(name, 0)} failed, {size}", file=sys.stderr)
+    if failed:
+        print(f"capture_features: warning: no cluster of its own for {failed} capture(s)",
+              file=sys.stderr)
+    if args.train:
+        from . import train_svm
+
+        train_args = [str(output)]
+        if params_file:
+            train_args += ["--params", str(params_file)]
+        if args.model:
+            train_args += ["--model", args.model]
+        if args.report_dir:
+            train_args += ["--report-dir", args.report_dir]
+        if args.check_scenes:
+            train_args += ["--check-scenes", args.check_scenes]
+            for directory in args.models_dir or []:
+                train_args += ["--models-dir", directory]
+        return train_svm.main(train_args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
