@@ -10,12 +10,9 @@ pixel centres, so the principal point is ((W - 1) / 2, (H - 1) / 2) and fx = fy.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-import mujoco  # noqa: E402
+import mujoco
 import numpy as np  # noqa: E402
 
 from pr2_perception.cloud import Cloud  # noqa: E402

@@ -12,11 +12,13 @@ Ctrl-C stops them all. Then, in another terminal: `ros2 topic list`,
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from pr2_perception.paths import config_dir
 
@@ -46,23 +48,39 @@ def check_scene(scene: str) -> None:
                          "or give a path to a scene YAML")
 
 
+def executable(name: str) -> str:
+    """The path of one of the package's executables.
+
+    They are installed beside the script that is running (the venv's bin/,
+    or lib/pr2_perception/ of a colcon install, which is not on PATH) or
+    beside the interpreter; PATH is the last resort. So `.venv/bin/bringup`
+    works without the venv being activated.
+    """
+    for directory in (Path(sys.argv[0]).absolute().parent, Path(sys.executable).parent):
+        candidate = directory / name
+        if candidate.is_file() and os.access(candidate, os.X_OK):
+            return str(candidate)
+    return shutil.which(name) or name
+
+
 def graph_commands(settings: dict) -> list[list[str]]:
     """The command line of each process of the graph."""
     check_scene(settings["scene"])
     config = config_dir()
-    sim = ["tabletop_sim", "--ros-args"] + [
+    sim = [executable("tabletop_sim"), "--ros-args"] + [
         arg for name in ("scene", "seed", "rate", "noise", "width", "height")
         for arg in ("-p", f"{name}:={settings[name]}")]
     perception_params = ["--ros-args", "--params-file", str(config / "perception.yaml")]
     if settings["composed"].lower() == "true":
-        perception = [["perception_container"] + perception_params]
+        perception = [[executable("perception_container")] + perception_params]
     else:
-        perception = [[exe] + perception_params for exe in ("filter_node", "cluster_node", "classifier_node")]
+        perception = [[executable(name)] + perception_params
+                      for name in ("filter_node", "cluster_node", "classifier_node")]
     commands = [sim] + perception
     number = TEST_SCENES.get(settings["scene"])
     if number is not None:
         commands.append([
-            "mover_node", "--ros-args",
+            executable("mover_node"), "--ros-args",
             "--params-file", str(config / f"pick_list_{number}.yaml"),
             "--params-file", str(config / "dropbox.yaml"),
             "-p", f"output_dir:={settings['output_dir']}",
@@ -79,9 +97,15 @@ class Graph:
 
     @classmethod
     def start(cls, settings: dict, **popen_kwargs) -> "Graph":
+        commands = graph_commands(settings)
         graph = cls()
-        for command in graph_commands(settings):
-            graph.processes.append(subprocess.Popen(command, **popen_kwargs))
+        try:
+            for command in commands:
+                graph.processes.append(subprocess.Popen(command, **popen_kwargs))
+        except BaseException:
+            # A missing executable (or Ctrl-C) half-way: stop what already runs.
+            graph.stop()
+            raise
         return graph
 
     def poll_failed(self):
@@ -101,6 +125,34 @@ class Graph:
                 process.wait()
 
 
+def _raise_keyboard_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def _handle_stop_signals() -> dict:
+    """SIGINT, SIGTERM and SIGHUP all stop the graph; returns the handlers they replace.
+
+    SIGINT is installed explicitly: a shell starting bringup in the
+    background (`bringup ... &` in a script) makes it inherit SIGINT as
+    ignored, and Python then leaves it ignored. SIGTERM and SIGHUP would
+    otherwise end bringup at once and leave every child running.
+    """
+    previous = {signum: signal.getsignal(signum) for signum in STOP_SIGNALS}
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, _raise_keyboard_interrupt)
+    return previous
+
+
+def _ignore_stop_signals() -> None:
+    """While stopping: a second Ctrl-C must not cut the clean-up short (it is bounded)."""
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if any(arg in ("-h", "--help") for arg in argv):
@@ -108,22 +160,33 @@ def main(argv=None) -> int:
         return 0
     try:
         settings = parse_launch_args(argv)
-        graph = Graph.start(settings)
+        commands = graph_commands(settings)
     except ValueError as error:
         print(f"bringup: {error}", file=sys.stderr)
         return 2
-    print(f"bringup: scene {settings['scene']} running ({len(graph.processes)} processes); Ctrl-C stops",
-          file=sys.stderr)
+    previous_handlers = _handle_stop_signals()
+    graph = None
     try:
+        graph = Graph.start(settings)
+        print(f"bringup: scene {settings['scene']} running ({len(commands)} processes); Ctrl-C stops",
+              file=sys.stderr)
         while (failed := graph.poll_failed()) is None:
             time.sleep(0.5)
-        print(f"bringup: '{' '.join(failed.args[:1])}' exited with code {failed.returncode}; stopping",
+        print(f"bringup: '{os.path.basename(failed.args[0])}' exited with code {failed.returncode}; "
+              "stopping", file=sys.stderr)
+        return 1
+    except OSError as error:
+        print(f"bringup: cannot start {error.filename or 'a process'}: {error.strerror or error}",
               file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         return 0
     finally:
-        graph.stop()
+        _ignore_stop_signals()
+        if graph is not None:
+            graph.stop()
+        for signum, handler in previous_handlers.items():
+            signal.signal(signum, handler)
 
 
 if __name__ == "__main__":

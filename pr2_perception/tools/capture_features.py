@@ -31,8 +31,6 @@ import time
 import zlib
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
 import numpy as np  # noqa: E402
 
 from .. import paths  # noqa: E402
@@ -62,9 +60,11 @@ def build_parser() -> argparse.ArgumentParser:
         description="Capture training features of catalogue objects in the simulator, "
                     "through the runtime filter/cluster/feature path.")
     parser.add_argument("--models-dir", action="append", metavar="DIR",
-                        help="folder of object models (one sub-folder with an object.yaml per "
-                             "object); repeat to combine folders (default: the simulator's "
-                             "catalogue, models/objects or $PR2_SIM_OBJECTS_DIR)")
+                        help="a folder of your own object models (one sub-folder with an "
+                             "object.yaml per object), added to the simulator's catalogue "
+                             "(models/objects, then $PR2_SIM_OBJECTS_DIR) as the sim node's "
+                             "objects_dirs adds it; repeat, or separate folders with "
+                             f"'{os.pathsep}'. Object names must be unique across folders")
     parser.add_argument("--objects", help="comma-separated object names (default: all)")
     parser.add_argument("--per-object", type=int, default=DEFAULT_PER_OBJECT, metavar="N",
                         help=f"captures per object (default {DEFAULT_PER_OBJECT})")
@@ -232,21 +232,16 @@ def _run(tasks, catalogue, args, params, progress) -> dict:
 # --------------------------------------------------------------------------- main
 
 def select_catalogue(models_dirs, objects):
+    """The simulator's catalogue with the ``--models-dir`` folders added (as the sim node's
+    ``objects_dirs`` adds them), optionally narrowed to ``objects`` (comma-separated)."""
     from pr2_sim.objects import load_catalogue
+    from pr2_sim.paths import objects_dirs
 
-    if models_dirs:
-        catalogue = {}
-        for directory in models_dirs:
-            for name, model in load_catalogue(directory).items():
-                if name in catalogue:
-                    raise ValueError(f"object {name!r} is in two model folders: "
-                                     f"{catalogue[name].folder} and {model.folder}")
-                catalogue[name] = model
-    else:
-        catalogue = load_catalogue()
+    folders = objects_dirs(models_dirs or [])
+    catalogue = load_catalogue(folders)
     if not catalogue:
         raise ValueError(f"no object models (folders with an object.yaml) in "
-                         f"{', '.join(models_dirs or ['the default catalogue'])}")
+                         f"{', '.join(str(f) for f in folders)}")
     if objects:
         names = [n.strip() for n in objects.split(",") if n.strip()]
         unknown = [n for n in names if n not in catalogue]
@@ -311,7 +306,7 @@ def main(argv=None) -> int:
     capture_info = {
         "width": args.width, "height": args.height, "shadows": not args.no_shadows,
         "noise": "reference", "per_object": args.per_object, "objects": names,
-        "models_dirs": [str(d) for d in args.models_dir or []],
+        "models_dirs": list(dict.fromkeys(str(m.folder.parent) for m in catalogue.values())),
         "lying_share": args.lying_share, "tilt": args.tilt,
         "params_file": str(params_file) if params_file else None,
         "retried": retried, "failed": failed,

@@ -11,11 +11,8 @@ counts as recognised when a cluster of its own carries its label.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from dataclasses import dataclass
-
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
@@ -115,7 +112,9 @@ def main(argv=None) -> int:
     parser.add_argument("--params", help="perception params file (default: config/perception.yaml)")
     parser.add_argument("--scenes", default="test1,test2,test3",
                         help="comma-separated scene names or YAML paths")
-    parser.add_argument("--models-dir", help="object catalogue folder (default: the simulator's)")
+    parser.add_argument("--models-dir", action="append", metavar="DIR",
+                        help="a folder of your own object models, added to the simulator's "
+                             "catalogue (as capture_features --models-dir); repeatable")
     parser.add_argument("--seed", type=int, default=0, help="noise seed of the frames")
     parser.add_argument("--random", type=int, default=0, metavar="N",
                         help="also N random scenes (pr2_sim.scenes.random_scene, seeds 0..N-1)")
@@ -130,9 +129,9 @@ def main(argv=None) -> int:
         model = load_model(model_path, params.classifier.feature_config)
         catalogue = None
         if args.models_dir:
-            from pr2_sim.objects import load_catalogue
+            from .capture_features import select_catalogue
 
-            catalogue = load_catalogue(args.models_dir)
+            catalogue = select_catalogue(args.models_dir, None)
         scenes = [s.strip() for s in args.scenes.split(",") if s.strip()]
         if args.random:
             from pr2_sim.scenes import random_scene

@@ -1,0 +1,296 @@
+"""`bringup` starts a scene's whole graph; the `ros2` subset inspects and tunes it over Fast DDS.
+
+One graph (scene 1 at 512x288, picks off) runs for the module; the tests
+query it in file order and the last one stops it with SIGINT. Discovery on
+this machine takes from a fraction of a second to several seconds per
+process, and the nodes start one after another on two cores, so every wait
+is generous and bounded: the tests poll until what they expect shows up or
+a deadline passes, and never assert how long anything took.
+"""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+import yaml
+
+# Isolate DDS even without the suite's conftest (which sets these first).
+if not os.environ.get("ROS_DOMAIN_ID"):
+    os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+BIN = Path(sys.executable).parent
+GRAPH_NODES = ["/classifier_node", "/cluster_node", "/filter_node", "/mover_node", "/tabletop_sim"]
+SCENE_1_OBJECTS = ["biscuits", "soap", "soap2"]   # config/pick_list_1.yaml, in order
+STARTUP_TIMEOUT = 120.0   # whole graph up and seen by a fresh ros2 process
+COMMAND_TIMEOUT = 90.0    # one ros2 invocation (its own discovery waits included)
+SPIN_TIME = "30"          # --spin-time of targeted look-ups: waits for a node / topic
+STOP_TIMEOUT = 60.0       # bringup's own stop waits up to 10 s, then kills
+
+
+def env(**extra):
+    variables = dict(os.environ, PYTHONUNBUFFERED="1")
+    variables.update(extra)
+    return variables
+
+
+def bringup_command(*args):
+    script = BIN / "bringup"
+    if script.is_file():
+        return [str(script), *args]
+    return [sys.executable, "-m", "pr2_perception.tools.bringup", *args]
+
+
+def ros2(*args, timeout=COMMAND_TIMEOUT):
+    script = BIN / "ros2"
+    command = [str(script)] if script.is_file() else [sys.executable, "-m",
+                                                      "pr2_perception.tools.ros2cli"]
+    return subprocess.run(command + list(args), capture_output=True, text=True, env=env(),
+                          timeout=timeout)
+
+
+def poll(probe, timeout, period=1.0):
+    """`probe()` until it returns something truthy or `timeout` passes; its last value."""
+    deadline = time.monotonic() + timeout
+    while True:
+        result = probe()
+        if result or time.monotonic() >= deadline:
+            return result
+        time.sleep(period)
+
+
+def children_of(process):
+    try:
+        return psutil.Process(process.pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
+
+
+def log_tail(path, size=4000):
+    try:
+        return Path(path).read_text(errors="replace")[-size:]
+    except OSError:
+        return ""
+
+
+def stop_and_clean_up(process, children):
+    """Teardown safety net: whatever a failed test left running goes (by pid only)."""
+    if process.poll() is None:
+        process.send_signal(signal.SIGINT)
+        try:
+            process.wait(timeout=STOP_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+    for child in children:
+        try:
+            child.kill()
+        except psutil.NoSuchProcess:
+            pass
+
+
+class RunningGraph:
+    def __init__(self, output_dir: Path, log_path: Path, extra_args=(), preexec_fn=None):
+        self.output_dir = output_dir
+        self.log_path = log_path
+        self.log = open(log_path, "w")
+        self.process = subprocess.Popen(
+            bringup_command(*extra_args, f"output_dir:={output_dir}"),
+            stdout=self.log, stderr=subprocess.STDOUT, env=env(), preexec_fn=preexec_fn)
+        self.children = []
+
+    def wait_for_children(self, count, timeout=60.0):
+        """The processes bringup started (all of them, once `count` are there)."""
+        poll(lambda: len(children_of(self.process)) >= count, timeout, period=0.2)
+        self.children = children_of(self.process)
+        return self.children
+
+    def wait_for_log(self, text, timeout):
+        return poll(lambda: text in log_tail(self.log_path, 100_000), timeout, period=0.5)
+
+    def close(self):
+        stop_and_clean_up(self.process, self.children + children_of(self.process))
+        self.log.close()
+
+    def describe(self):
+        return f"bringup log ({self.log_path}):\n{log_tail(self.log_path)}"
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory):
+    work = tmp_path_factory.mktemp("bringup")
+    running = RunningGraph(work / "outputs", work / "bringup.log",
+                           ["scene:=test1", "width:=512", "height:=288", "execute_picks:=false"])
+    running.wait_for_children(3)
+    yield running
+    running.close()
+
+
+# -- arguments (no graph) ---------------------------------------------------------
+def test_an_unknown_scene_is_refused_at_once_with_the_scene_names():
+    result = subprocess.run(bringup_command("scene:=nosuch"), capture_output=True, text=True,
+                            env=env(), timeout=60)
+    assert result.returncode != 0
+    assert "unknown scene 'nosuch'" in result.stderr
+    for scene in ("test1", "test2", "test3"):
+        assert scene in result.stderr
+
+
+@pytest.mark.parametrize("argument, message", [
+    ("foo", "arguments look like name:=value, got 'foo'"),
+    ("colour:=red", "unknown argument 'colour'"),
+])
+def test_arguments_that_are_not_known_name_value_pairs_are_refused(argument, message):
+    result = subprocess.run(bringup_command(argument), capture_output=True, text=True,
+                            env=env(), timeout=60)
+    assert result.returncode == 2
+    assert message in result.stderr
+
+
+def test_the_graph_commands_name_executables_that_exist():
+    from pr2_perception.tools.bringup import DEFAULTS, graph_commands
+
+    composed = graph_commands(dict(DEFAULTS, scene="test1"))
+    separate = graph_commands(dict(DEFAULTS, scene="test1", composed="false"))
+    names = [Path(command[0]).name for command in separate]
+    assert names == ["tabletop_sim", "filter_node", "cluster_node", "classifier_node", "mover_node"]
+    assert [Path(command[0]).name for command in composed] == [
+        "tabletop_sim", "perception_container", "mover_node"]
+    for command in composed + separate:
+        assert os.path.isabs(command[0]) and os.access(command[0], os.X_OK), command[0]
+    # a scene with no pick list has no mover
+    assert [Path(c[0]).name for c in graph_commands(dict(DEFAULTS, scene="random"))] == [
+        "tabletop_sim", "perception_container"]
+
+
+# -- the running graph, through the ros2 subset -------------------------------------
+@pytest.mark.dds
+@pytest.mark.slow
+def test_node_list_shows_every_node_of_the_graph(graph):
+    def listed():
+        result = ros2("node", "list", "--spin-time", "10")
+        names = result.stdout.splitlines()
+        return names if all(node in names for node in GRAPH_NODES) else None
+
+    names = poll(listed, STARTUP_TIMEOUT)
+    assert names, f"not all of {GRAPH_NODES} appeared\n{graph.describe()}"
+    assert graph.process.poll() is None, graph.describe()
+
+
+def detected_labels(stdout):
+    message = yaml.safe_load(stdout.partition("---\n")[0]) or {}
+    return [obj["label"] for obj in message.get("objects") or []]
+
+
+@pytest.mark.dds
+@pytest.mark.slow
+def test_echo_once_shows_the_scene_1_objects_recognised(graph):
+    seen = []
+
+    def recognised():
+        result = ros2("topic", "echo", "--once", "--spin-time", SPIN_TIME,
+                      "/pr2/detected_objects")
+        if result.returncode != 0:
+            seen.append(result.stderr.strip()[-300:])
+            return None
+        labels = detected_labels(result.stdout)
+        seen.append(labels)
+        return labels if set(SCENE_1_OBJECTS) <= set(labels) else None
+
+    # A few messages at most: the first frames can come before the classifier is loaded.
+    labels = poll(recognised, STARTUP_TIMEOUT)
+    assert labels, f"echo results: {seen}\n{graph.describe()}"
+    assert sorted(labels) == sorted(SCENE_1_OBJECTS), labels
+
+
+@pytest.mark.dds
+@pytest.mark.slow
+def test_the_mover_writes_output_1_yaml(graph):
+    output = graph.output_dir / "output_1.yaml"
+    assert poll(output.is_file, STARTUP_TIMEOUT), graph.describe()
+    entries = yaml.safe_load(output.read_text())["object_list"]
+    assert [e["object_name"] for e in entries] == SCENE_1_OBJECTS
+    assert {e["test_scene_num"] for e in entries} == {1}
+    assert [e["arm_name"] for e in entries] == ["right", "right", "left"]
+
+
+def param_get(node, name):
+    return ros2("param", "get", "--spin-time", SPIN_TIME, node, name)
+
+
+@pytest.mark.dds
+@pytest.mark.slow
+def test_param_set_changes_the_cluster_tolerance(graph):
+    result = ros2("param", "set", "--spin-time", SPIN_TIME, "/cluster_node",
+                  "cluster_tolerance", "0.02")
+    assert result.returncode == 0, result.stderr + graph.describe()
+    assert result.stdout == "Set parameter successful\n"
+    got = param_get("/cluster_node", "cluster_tolerance")
+    assert got.returncode == 0, got.stderr
+    assert got.stdout == "Double value is: 0.02\n"
+
+
+@pytest.mark.dds
+@pytest.mark.slow
+@pytest.mark.parametrize("name, value, words", [
+    ("cluster_tolerance", "-0.1", ["cluster_tolerance", "out of range"]),
+    ("cluster_min_size", "30000", ["cluster_max_size", "cluster_min_size"]),
+])
+def test_param_set_refuses_a_bad_value_with_its_reason(graph, name, value, words):
+    before = param_get("/cluster_node", name)
+    assert before.returncode == 0, before.stderr + graph.describe()
+
+    result = ros2("param", "set", "--spin-time", SPIN_TIME, "/cluster_node", name, value)
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert result.stderr.startswith("Setting parameter failed: "), result.stderr
+    reason = result.stderr.partition("Setting parameter failed: ")[2]
+    for word in words:
+        assert word in reason, reason
+    assert param_get("/cluster_node", name).stdout == before.stdout  # unchanged
+
+
+@pytest.mark.dds
+@pytest.mark.slow
+def test_sigint_stops_every_process_of_the_graph(graph):
+    """Last in the module: it stops the shared graph."""
+    children = graph.children + [c for c in children_of(graph.process) if c not in graph.children]
+    names = sorted(Path(c.cmdline()[1] if len(c.cmdline()) > 1 else c.name()).name
+                   for c in children if c.is_running())
+    assert names == ["mover_node", "perception_container", "tabletop_sim"], names
+    assert graph.process.poll() is None, graph.describe()
+
+    graph.process.send_signal(signal.SIGINT)
+    assert graph.process.wait(timeout=STOP_TIMEOUT) == 0, graph.describe()
+    _, alive = psutil.wait_procs(children, timeout=10)
+    assert not alive, f"still running after bringup exited: {alive}"
+
+
+# -- stopping in other ways (a small graph of its own each) ---------------------------
+def _ignore_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@pytest.mark.dds
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["SIGTERM", "SIGINT inherited as ignored"])
+def test_bringup_stops_its_children_when_terminated(tmp_path, how):
+    """SIGTERM (what `kill` and process managers send), and SIGINT for a bringup that was
+    started in the background by a shell script (which makes it inherit SIGINT ignored)."""
+    running = RunningGraph(tmp_path / "outputs", tmp_path / "bringup.log",
+                           ["scene:=test1", "width:=128", "height:=72", "execute_picks:=false"],
+                           preexec_fn=_ignore_sigint if how.startswith("SIGINT") else None)
+    try:
+        children = running.wait_for_children(3)
+        assert len(children) == 3, running.describe()
+        assert running.wait_for_log("[tabletop_sim]: scene test1", STARTUP_TIMEOUT), \
+            running.describe()
+        running.process.send_signal(signal.SIGTERM if how == "SIGTERM" else signal.SIGINT)
+        assert running.process.wait(timeout=STOP_TIMEOUT) == 0, running.describe()
+        _, alive = psutil.wait_procs(children, timeout=10)
+        assert not alive, f"still running after bringup exited: {alive}"
+    finally:
+        running.close()
