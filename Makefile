@@ -2,7 +2,7 @@
 VENV := .venv
 ACTIVATE := . $(VENV)/bin/activate
 
-.PHONY: setup demo test test-fast bench clean
+.PHONY: setup demo test bench clean
 
 setup:
 	@bash scripts/setup.sh

@@ -27,6 +27,7 @@ EXECUTABLES = {
     "detect_cloud": "pr2_perception.tools.detect_cloud:main",
     "capture_features": "pr2_perception.tools.capture_features:main",
     "train_svm": "pr2_perception.tools.train_svm:main",
+    "scene_check": "pr2_perception.tools.scene_check:main",
     "demo": "pr2_perception.tools.demo:main",
 }
 

@@ -261,17 +261,24 @@ def warm_up() -> None:
     import open3d  # noqa: F401
 
 
-def filter_scene(cloud: Cloud, params=None) -> tuple[Cloud, Cloud, dict[str, float]]:
+def filter_scene(cloud: Cloud, params=None, *, crop: bool = True
+                 ) -> tuple[Cloud, Cloud, dict[str, float]]:
     """``(objects_cloud, table_cloud, stage_times)`` of a world-frame scene cloud.
 
     ``stage_times`` maps each stage (crop, voxel, outliers, plane) to seconds.
+    ``crop=False`` skips the crop for a cloud already cropped to
+    ``params.crop_limits`` (filter_node crops while decoding the message,
+    see ``pointcloud2.msg_to_cloud(box=...)``); there is then no crop stage.
     """
     check_cloud(cloud)
     p = _filter_params(params if params is not None else PerceptionParams())
     times: dict[str, float] = {}
-    start = time.perf_counter()
-    cropped = crop_box(cloud, p.crop_limits)
-    times["crop"] = _lap(start)
+    if crop:
+        start = time.perf_counter()
+        cropped = crop_box(cloud, p.crop_limits)
+        times["crop"] = _lap(start)
+    else:
+        cropped = cloud
     start = time.perf_counter()
     voxels = voxel_downsample(cropped, p.voxel_leaf)
     times["voxel"] = _lap(start)

@@ -4,6 +4,11 @@
   /pr2/detected_objects (DetectedObjectArray: label, confidence, centroid, cloud),
   /pr2/object_markers (MarkerArray: a text label above each object),
   /pr2/classifier/timing (StageTimes)
+
+Without a usable model (none trained yet, a damaged file, features that do
+not match) every object is published as 'unknown' with confidence 0, with a
+warning repeated every few seconds. A malformed or colourless cluster cloud
+is left out of the output with a warning; the rest of the frame goes on.
 """
 from __future__ import annotations
 
@@ -13,14 +18,16 @@ from visualization_msgs.msg import Marker, MarkerArray
 from pr2_perception import qos
 from pr2_perception.classifier import UNKNOWN_LABEL, ModelError, ModelNotFoundError, load_model
 from pr2_perception.nodes.common import (
-    StageClock, ThrottledWarning, declare_core_parameters, spin_node, validate_updates_with,
+    StageClock, ThrottledWarning, declare_core_parameters, guarded, spin_node,
+    validate_updates_with,
 )
 from pr2_perception.paths import resolve_data_path
 from pr2_perception.pipeline import recognise, warm_up
-from pr2_perception.pointcloud2 import msg_to_cloud
+from pr2_perception.pointcloud2 import has_colour, msg_to_cloud
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray, StageTimes
 
 LABEL_HEIGHT = 0.15  # m above the centroid, clear of the tallest object's top
+INPUT_TOPIC = "/pr2/clusters"
 
 
 class ClassifierNode(Node):
@@ -31,11 +38,12 @@ class ClassifierNode(Node):
         warm_up()
         self.warn = ThrottledWarning(self)
         self.model = None
+        self.model_problem = ""
         self.set_params(params)
         self.objects_pub = self.create_publisher(DetectedObjectArray, "/pr2/detected_objects", qos.CLOUD)
         self.markers_pub = self.create_publisher(MarkerArray, "/pr2/object_markers", qos.DETECTIONS)
         self.timing_pub = self.create_publisher(StageTimes, "/pr2/classifier/timing", qos.DETECTIONS)
-        self.create_subscription(DetectedObjectArray, "/pr2/clusters", self.on_clusters, qos.CLOUD)
+        self.create_subscription(DetectedObjectArray, INPUT_TOPIC, self.on_clusters, qos.CLOUD)
 
     def set_params(self, params) -> None:
         """Install new settings; (re)load the model when its path or the features changed."""
@@ -50,30 +58,40 @@ class ClassifierNode(Node):
             self.model = load_model(path, params.feature_config)
         except (ModelNotFoundError, ModelError) as error:
             self.model = None
-            self.get_logger().error(f"{error}; objects will be labelled '{UNKNOWN_LABEL}'")
+            self.model_problem = f"{error}; objects are labelled '{UNKNOWN_LABEL}'"
+            self.warn.reset("model")  # a new problem is reported at once
+            self.warn("model", self.model_problem)
             return
+        self.model_problem = ""
         self.get_logger().info(f"loaded {path}: {len(self.model.labels)} labels ({', '.join(self.model.labels)})")
 
+    @guarded(INPUT_TOPIC)
     def on_clusters(self, msg: DetectedObjectArray) -> None:
+        params, model = self.params, self.model
         clock = StageClock()
         clusters, kept = [], []
         with clock("decode"):
-            for obj in msg.objects:
+            for index, obj in enumerate(msg.objects):
+                if not has_colour(obj.cloud):
+                    self.warn("colour", f"leaving out object {index} of a frame on {INPUT_TOPIC}: "
+                                        f"its cloud has no colour, which recognition needs")
+                    continue
                 try:
                     cluster = msg_to_cloud(obj.cloud)
                 except ValueError as error:
-                    self.warn("malformed", f"skipping a malformed cluster cloud: {error}")
+                    self.warn("malformed", f"leaving out object {index} of a frame on "
+                                           f"{INPUT_TOPIC}: {error}")
                     continue
                 if len(cluster):
                     clusters.append(cluster)
                     kept.append(obj)
-        if self.model is None:
-            self.warn("model", f"no classifier model loaded ({self.params.model_path}); "
-                               f"run train_svm or set model_path")
-        labels, confidences, core_times = recognise(clusters, self.model, self.params)
+        if model is None and clusters:
+            self.warn("model", self.model_problem)
+        labels, confidences, core_times = recognise(clusters, model, params)
         clock.add({name: seconds * 1000.0 for name, seconds in core_times.items()})
         out = DetectedObjectArray(header=msg.header)
         for obj, label, confidence in zip(kept, labels, confidences):
+            # The cluster's cloud goes out as it came in: no re-encoding.
             out.objects.append(DetectedObject(label=label, confidence=float(confidence),
                                               centroid=obj.centroid, cloud=obj.cloud))
         with clock("publish"):

@@ -3,6 +3,10 @@
 /pr2/objects/points -> Euclidean clustering ->
   /pr2/clusters (DetectedObjectArray, empty labels), /pr2/clusters/points (one colour
   per cluster, for viewing), /pr2/cluster/timing (StageTimes)
+
+A malformed or colourless input cloud is dropped with a warning; no clusters
+(an empty table) give a warning and an empty /pr2/clusters, so the
+classifier and the mover see that the table is empty.
 """
 from __future__ import annotations
 
@@ -13,10 +17,11 @@ from sensor_msgs.msg import PointCloud2
 from pr2_perception import qos
 from pr2_perception.cloud import Cloud
 from pr2_perception.nodes.common import (
-    StageClock, ThrottledWarning, declare_core_parameters, spin_node, validate_updates_with,
+    StageClock, ThrottledWarning, declare_core_parameters, guarded, spin_node,
+    validate_updates_with,
 )
 from pr2_perception.pipeline import cluster_objects
-from pr2_perception.pointcloud2 import cloud_to_msg, msg_to_cloud
+from pr2_perception.pointcloud2 import cloud_to_msg, has_colour, msg_to_cloud
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray, StageTimes
 
 # Distinct colours for viewing clusters, cycled.
@@ -24,6 +29,7 @@ CLUSTER_COLOURS = np.array([
     (230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48),
     (145, 30, 180), (70, 240, 240), (240, 50, 230), (210, 245, 60), (250, 190, 212),
 ], np.uint8)
+INPUT_TOPIC = "/pr2/objects/points"
 
 
 def colour_by_cluster(clusters) -> Cloud:
@@ -44,35 +50,50 @@ class ClusterNode(Node):
         self.clusters_pub = self.create_publisher(DetectedObjectArray, "/pr2/clusters", qos.CLOUD)
         self.points_pub = self.create_publisher(PointCloud2, "/pr2/clusters/points", qos.CLOUD)
         self.timing_pub = self.create_publisher(StageTimes, "/pr2/cluster/timing", qos.DETECTIONS)
-        self.create_subscription(PointCloud2, "/pr2/objects/points", self.on_cloud, qos.CLOUD)
+        self.create_subscription(PointCloud2, INPUT_TOPIC, self.on_cloud, qos.CLOUD)
 
     def set_params(self, params) -> None:
         self.params = params
 
+    @guarded(INPUT_TOPIC)
     def on_cloud(self, msg: PointCloud2) -> None:
+        params = self.params
         clock = StageClock()
+        if not has_colour(msg):
+            self.warn("colour", f"dropping a cloud without colour on {INPUT_TOPIC}: objects are "
+                                f"recognised by colour")
+            return
         try:
             with clock("decode"):
                 cloud = msg_to_cloud(msg)
         except ValueError as error:
-            self.warn("malformed", f"dropping a malformed cloud on /pr2/objects/points: {error}")
+            self.warn("malformed", f"dropping a malformed cloud on {INPUT_TOPIC}: {error}")
             return
-        clusters, core_times = cluster_objects(cloud, self.params)
+        clusters, core_times = cluster_objects(cloud, params)
         clock.add({name: seconds * 1000.0 for name, seconds in core_times.items()})
         if not clusters:
-            self.warn("none", f"no clusters in {len(cloud)} object points (is anything on the table?)")
-        stamp, frame = msg.header.stamp, msg.header.frame_id
+            self.warn("none", f"no clusters of {params.cluster_min_size}..{params.cluster_max_size} "
+                              f"points in {len(cloud)} object points (is anything on the table?); "
+                              f"publishing an empty /pr2/clusters")
+        header = msg.header
         with clock("encode"):
-            array = DetectedObjectArray(header=msg.header)
+            array = DetectedObjectArray(header=header)
             for cluster in clusters:
-                obj = DetectedObject(cloud=cloud_to_msg(cluster, frame_id=frame, stamp=stamp))
-                obj.centroid.x, obj.centroid.y, obj.centroid.z = (float(v) for v in cluster.xyz.mean(axis=0))
+                obj = DetectedObject(cloud=cloud_to_msg(cluster, frame_id=header.frame_id,
+                                                        stamp=header.stamp))
+                obj.centroid.x, obj.centroid.y, obj.centroid.z = (
+                    float(v) for v in cluster.xyz.mean(axis=0, dtype=np.float64))
                 array.objects.append(obj)
-            points = cloud_to_msg(colour_by_cluster(clusters), frame_id=frame, stamp=stamp)
+            # The viewing cloud is built only while someone (RViz, a recorder) listens.
+            points = None
+            if self.points_pub.get_subscription_count() > 0:
+                points = cloud_to_msg(colour_by_cluster(clusters), frame_id=header.frame_id,
+                                      stamp=header.stamp)
         with clock("publish"):
             self.clusters_pub.publish(array)
-            self.points_pub.publish(points)
-        self.timing_pub.publish(clock.message(msg.header, self.get_name(), len(cloud), len(clusters)))
+            if points is not None:
+                self.points_pub.publish(points)
+        self.timing_pub.publish(clock.message(header, self.get_name(), len(cloud), len(clusters)))
         self.get_logger().debug(f"{len(clusters)} clusters in {clock.summary()}")
 
 

@@ -1,8 +1,12 @@
 """What every node shares: parameters with descriptors, timing reports, main()."""
 from __future__ import annotations
 
+import array
+import functools
+import os
 import sys
 import time
+import traceback
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -10,12 +14,48 @@ from typing import Any, Callable, Sequence
 import rclpy
 import yaml
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from pr2_perception.paths import config_dir
 
 DEFAULTS_FILE = "perception.yaml"
+FASTDDS_PROFILE = "fastdds_large_data.xml"
+PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def configure_process(environ=os.environ) -> list[str]:
+    """Process settings for the perception nodes, applied before rclpy and Open3D load;
+    each only when the user has not set it. Returns what was set, for the log.
+
+    - The Fast DDS large-data profile (config/fastdds_large_data.xml): a 9 MB
+      cloud takes ~20 ms instead of ~50-60 ms between processes.
+    - OMP_NUM_THREADS=1 for Open3D, and one BLAS thread: the nodes are a
+      pipeline whose stages already run in parallel (one process each, on a
+      2-core machine), and OpenMP threads that spin while waiting for a busy
+      core made the outlier filter 1.6x slower, not faster, under that load.
+    """
+    applied = []
+    rmw = environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    if rmw.startswith("rmw_fastrtps") and not any(environ.get(v) for v in PROFILE_VARIABLES):
+        profile = Path(config_dir(), FASTDDS_PROFILE)
+        if profile.is_file():
+            environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
+            applied.append(f"FASTRTPS_DEFAULT_PROFILES_FILE={profile}")
+    if "OMP_NUM_THREADS" not in environ:
+        environ["OMP_NUM_THREADS"] = "1"
+        applied.append("OMP_NUM_THREADS=1")
+        # NumPy's OpenBLAS (the RANSAC scoring is a matrix product) has its threads
+        # already, and they spin after each call too; limit them at run time.
+        try:
+            from threadpoolctl import threadpool_limits
+        except ImportError:
+            pass
+        else:
+            threadpool_limits(1, user_api="blas")
+            applied.append("BLAS threads: 1")
+    return applied
 
 
 @dataclass(frozen=True)
@@ -59,8 +99,14 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec], defaults: dict) -
         node.declare_parameter(spec.name, defaults[spec.name], spec.descriptor(defaults[spec.name]))
 
 
+def plain_value(value):
+    """A parameter value as the core takes it: array parameters set at run time (`ros2 param
+    set`) arrive as array.array, which the core's list checks would refuse."""
+    return list(value) if isinstance(value, array.array) else value
+
+
 def parameter_values(node: Node, specs: Sequence[ParamSpec]) -> dict:
-    return {spec.name: node.get_parameter(spec.name).value for spec in specs}
+    return {spec.name: plain_value(node.get_parameter(spec.name).value) for spec in specs}
 
 
 def validate_updates_with(node: Node, specs: Sequence[ParamSpec], build: Callable[[dict], Any],
@@ -75,7 +121,7 @@ def validate_updates_with(node: Node, specs: Sequence[ParamSpec], build: Callabl
 
     def on_set(parameters) -> SetParametersResult:
         values = parameter_values(node, specs)
-        values.update({p.name: p.value for p in parameters if p.name in values})
+        values.update({p.name: plain_value(p.value) for p in parameters if p.name in values})
         try:
             settings = build(values)
         except (ValueError, TypeError) as error:
@@ -136,7 +182,12 @@ class _Stage:
 
 
 def spin_node(node_factory: Callable[[], Node], args=None) -> int:
-    """The body of every node's main(): init, spin until Ctrl-C, shut down."""
+    """The body of every node's main(): init, spin until Ctrl-C, shut down.
+
+    Returns 1 (with the reason in one line on stderr) when the node cannot
+    start, e.g. a parameter given with --ros-args is out of range.
+    """
+    configure_process()
     rclpy.init(args=args)
     node = None
     try:
@@ -145,14 +196,23 @@ def spin_node(node_factory: Callable[[], Node], args=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, FileNotFoundError) as error:
-        # A configuration mistake (unknown scene, bad parameter): say it in one line.
+        # A configuration mistake (unknown scene, bad parameter -- ParameterError is a
+        # ValueError): say it in one line.
         print(f"[ERROR] {error}", file=sys.stderr)
         return 1
+    except Exception:
+        if rclpy.ok():
+            raise
+        # Stopped (Ctrl-C, SIGTERM) while the node was being created: a normal stop.
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+class ParameterError(ValueError):
+    """A node's start-up parameter values are invalid (the message names which and why)."""
 
 
 def declare_core_parameters(node: Node, node_name: str):
@@ -163,25 +223,78 @@ def declare_core_parameters(node: Node, node_name: str):
     specs = []
     for name, default, description, (low, high) in parameter_specs(node_name):
         spec = ParamSpec(name, description, low, high)
-        node.declare_parameter(name, default, spec.descriptor(default))
+        try:
+            node.declare_parameter(name, default, spec.descriptor(default))
+        except (InvalidParameterValueException, InvalidParameterTypeException) as error:
+            raise ParameterError(f"{node.get_name()}: parameter {name}: {error}") from None
         specs.append(spec)
     group = _GROUPS[node_name]
 
     def build(values):
         return group.from_dict(values, f"parameters of {node_name}")
 
-    return specs, build, build(parameter_values(node, specs))
+    try:
+        settings = build(parameter_values(node, specs))
+    except ValueError as error:
+        raise ParameterError(f"{node.get_name()}: {error}") from None
+    return specs, build, settings
 
 
 class ThrottledWarning:
-    """One clear warning per problem per `period_s`, so bad input cannot flood the log."""
+    """One clear warning per problem per `period_s`, so bad input cannot flood the log.
+
+    A repeat within the period is counted, and the next warning of that
+    problem says how many were suppressed.
+    """
 
     def __init__(self, node: Node, period_s: float = 5.0):
         self.node, self.period_s = node, period_s
         self.last: dict[str, float] = {}
+        self.suppressed: dict[str, int] = {}
 
-    def __call__(self, key: str, text: str) -> None:
+    def reset(self, key: str) -> None:
+        """Forget `key`, so its next warning (a new problem of that kind) is logged at once."""
+        self.last.pop(key, None)
+        self.suppressed.pop(key, None)
+
+    def __call__(self, key: str, text: str, *, error: bool = False) -> bool:
+        """Log `text` unless `key` was logged within the period; True when logged."""
         now = time.monotonic()
-        if now - self.last.get(key, -1e9) >= self.period_s:
-            self.last[key] = now
-            self.node.get_logger().warning(text)
+        if now - self.last.get(key, -1e9) < self.period_s:
+            self.suppressed[key] = self.suppressed.get(key, 0) + 1
+            return False
+        self.last[key] = now
+        repeats = self.suppressed.pop(key, 0)
+        if repeats:
+            text += f" ({repeats} more since the last such message)"
+        logger = self.node.get_logger()
+        (logger.error if error else logger.warning)(text)
+        return True
+
+
+def guarded(topic: str):
+    """Decorate a node's callback so that no exception escapes it into the executor.
+
+    An exception raised from a callback stops `rclpy.spin` and so kills the
+    node (and, in a container, every node). Expected bad input is handled in
+    the callbacks themselves with a specific warning; this is the net for
+    the unexpected: a throttled error naming the exception, the traceback at
+    debug level, and the node goes on with the next message. The node needs
+    a `warn` (ThrottledWarning).
+    """
+
+    def decorate(callback):
+        @functools.wraps(callback)
+        def wrapper(self, msg):
+            try:
+                return callback(self, msg)
+            except Exception as error:  # noqa: BLE001 -- see the docstring
+                self.warn(f"exception:{type(error).__name__}",
+                          f"dropped a message on {topic}: {type(error).__name__}: {error}",
+                          error=True)
+                self.get_logger().debug(traceback.format_exc())
+                return None
+
+        return wrapper
+
+    return decorate

@@ -3,7 +3,21 @@
 The Python counterpart of `ros2 component load`: nodes are found by name in
 the `pr2_perception.nodes` entry-point group, so a package of one's own can
 add nodes to it. Usage:
-    perception_container [--nodes filter,cluster,classifier] [--ros-args ...]
+    perception_container [--nodes filter,cluster,classifier] [--executor pipeline]
+                         [--ros-args ...]
+
+Executors: Python callbacks hold the GIL, so threads cannot run two nodes'
+work at once. `pipeline` (the default) runs callbacks one at a time in one
+thread, always the most downstream node's first (classifier, then cluster,
+then filter): a frame is finished before the next one is started, so when
+the process cannot keep up, frames are dropped at the input, not after the
+filter has spent its work on them. `single` is rclpy's
+SingleThreadedExecutor, whose order among nodes is arbitrary (measured: it
+dropped half the frames between filter and cluster at 15 Hz). `multi` is
+rclpy's MultiThreadedExecutor (measured slower here: threads contend for the
+GIL). bench/bench_latency.py measures them. rclpy's experimental
+EventsExecutor was tried and left out: in this Jazzy wheel it kept a core
+busy while idle and ignored SIGTERM.
 """
 from __future__ import annotations
 
@@ -12,10 +26,51 @@ import sys
 from importlib.metadata import entry_points
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor, ShutdownException,
+                             SingleThreadedExecutor, TimeoutException)
+
+from pr2_perception.nodes.common import configure_process
 
 GROUP = "pr2_perception.nodes"
 DEFAULT_NODES = ("filter", "cluster", "classifier")
+EXECUTORS = ("pipeline", "single", "multi")
+
+
+def make_executor(kind: str):
+    if kind in ("pipeline", "single"):
+        return SingleThreadedExecutor()
+    if kind == "multi":
+        return MultiThreadedExecutor()
+    raise ValueError(f"executor must be one of {EXECUTORS}, got {kind!r}")
+
+
+def spin_downstream_first(executor, nodes) -> None:
+    """Spin `executor` running one callback at a time, preferring later `nodes`.
+
+    Each round polls the nodes from the last to the first without waiting and
+    runs the first ready callback; only when none is ready does it block on
+    all of them. A poll costs well under a millisecond against tens of
+    milliseconds of work per frame.
+    """
+    order = list(reversed(nodes))
+    while executor.context.ok():
+        handler = None
+        try:
+            for node in order:
+                try:
+                    handler = executor.wait_for_ready_callbacks(timeout_sec=0.0, nodes=[node])[0]
+                    break
+                except TimeoutException:
+                    continue
+            if handler is None:
+                handler = executor.wait_for_ready_callbacks(timeout_sec=1.0)[0]
+        except TimeoutException:
+            continue
+        except ShutdownException:
+            return
+        handler()
+        if handler.exception() is not None:
+            raise handler.exception()
 
 
 def available_nodes() -> dict:
@@ -41,6 +96,8 @@ def parse_args(argv):
         help=f"comma-separated nodes to load (default: {','.join(DEFAULT_NODES)}); "
              "see --list",
     )
+    parser.add_argument("--executor", choices=EXECUTORS, default="pipeline",
+                        help="how callbacks are run (default: pipeline; see the module docstring)")
     parser.add_argument("--list", action="store_true", help="list the loadable nodes and exit")
     return parser.parse_args(ros_args[1:])
 
@@ -52,6 +109,7 @@ def main(argv=None) -> int:
         for name, ep in sorted(available_nodes().items()):
             print(f"{name}: {ep.value}")
         return 0
+    configure_process()  # before any node module loads Open3D or creates a participant
     names = [name.strip() for name in options.nodes.split(",") if name.strip()]
     try:
         classes = load_node_classes(names)
@@ -59,21 +117,33 @@ def main(argv=None) -> int:
         print(f"perception_container: {error}", file=sys.stderr)
         return 2
     rclpy.init(args=argv)
-    executor = MultiThreadedExecutor()
+    executor = make_executor(options.executor)
     nodes = []
+    status = 0
     try:
         for node_class in classes:
             nodes.append(node_class())
             executor.add_node(nodes[-1])
-        executor.spin()
+        if options.executor == "pipeline":
+            spin_downstream_first(executor, nodes)
+        else:
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (ValueError, FileNotFoundError) as error:  # a configuration mistake, as spin_node
+        print(f"[ERROR] {error}", file=sys.stderr)
+        status = 1
+    except Exception:
+        if rclpy.ok():
+            raise
+        # Ctrl-C or SIGTERM while the nodes were being created: rclpy refuses to create
+        # entities on the shut-down context. That is a normal stop, not a crash.
     finally:
         for node in nodes:
             node.destroy_node()
         executor.shutdown()
         rclpy.try_shutdown()
-    return 0
+    return status
 
 
 if __name__ == "__main__":

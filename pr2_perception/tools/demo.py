@@ -125,7 +125,15 @@ class Observer:
             return None, None, None
         detections = earlier[-1]
         key = self.stamp_key(detections.header)
-        return detections, self.by_stamp["image"].get(key), self.by_stamp["clusters"].get(key)
+        return detections, self.frame_of("image", key), self.frame_of("clusters", key)
+
+    def frame_of(self, kind, key):
+        """The message of that frame, or (when it was dropped) the newest one not after it."""
+        store = self.by_stamp[kind]
+        if key in store:
+            return store[key]
+        earlier = [k for k in store if k <= key]
+        return store[max(earlier)] if earlier else None
 
 
 def run_scene(number: int, context, executor, observer: Observer, output_dir: Path, timeout_s: float,

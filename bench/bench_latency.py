@@ -1,0 +1,377 @@
+"""Latency of the perception nodes over Fast DDS at full size (a benchmark, not a test).
+
+    python bench/bench_latency.py [--mode separate|container|both] [--frames 150] [--rate 15]
+                                  [--scene test3] [--model models/classifier/model.skops]
+                                  [--transport large-data|default] [--executor single|multi]
+
+A driver process (this one) publishes full-resolution simulator frames
+(1024 * 576 camera, ~576k points, 9 MB) on /pr2/world/points at --rate Hz,
+each with a fresh header stamp, and subscribes to /pr2/detected_objects and
+the nodes' StageTimes topics. The nodes run either as three processes
+(filter_node, cluster_node, classifier_node) or in one perception_container.
+
+Reported per mode:
+  - each node's work per frame: StageTimes total (the callback, from decode
+    to publish) and its stages, median / 90th percentile / max;
+  - each node process's CPU time per published frame (psutil: everything the
+    process did, rclpy deserialisation and DDS threads included);
+  - end-to-end latency: header stamp (set just before publication) to the
+    detections' arrival here, median / 90th percentile / max, and to the
+    arrival here of the filter's and the cluster node's outputs (so the
+    cloud's transfer shows as stamp -> objects minus the filter's work);
+  - frames published, and how many reached each node and the end.
+--transport large-data (the default) gives every process, this driver
+included, config/fastdds_large_data.xml (as the nodes pick by themselves);
+default runs all of them on Fast DDS's built-in transports.
+The classifier uses --model if it exists, else a small model trained here on
+synthetic renders (timing depends on the feature computation, not on how
+well the model was trained).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+NODE_TOPICS = {"filter_node": "/pr2/filter/timing", "cluster_node": "/pr2/cluster/timing",
+               "classifier_node": "/pr2/classifier/timing"}
+
+
+def machine_info() -> str:
+    model = platform.processor() or "unknown"
+    try:
+        with open("/proc/cpuinfo") as cpuinfo:
+            for line in cpuinfo:
+                if line.startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    cores = len(os.sched_getaffinity(0))
+    load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
+    return (f"CPU: {model}; cores available: {cores}; load average before: {load}; "
+            f"Python {platform.python_version()}; RMW {os.environ.get('RMW_IMPLEMENTATION')}")
+
+
+def scene_cloud(scene: str):
+    """``(cloud, description)``: a full-resolution noisy simulator frame (rendered once,
+    republished with new stamps); the synthetic render of the same scene when the
+    simulator cannot run."""
+    try:
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        from pr2_sim.simulator import Simulator
+
+        sim = Simulator(scene, seed=0)
+        try:
+            return sim.capture().cloud, f"simulator scene {scene}"
+        finally:
+            sim.close()
+    except Exception as error:  # noqa: BLE001 -- any simulator problem: fall back
+        from pr2_perception.synthetic import tabletop_scene
+
+        number = int(scene[-1]) if scene[-1:].isdigit() else 3
+        return (tabletop_scene(number, seed=0).cloud,
+                f"synthetic scene {number} (the simulator failed: {type(error).__name__}: {error})")
+
+
+def small_model(path: Path) -> Path:
+    """A classifier over every synthetic object, 4 yaws each, with the default features."""
+    from pr2_perception.classifier import fit_classifier, save_model
+    from pr2_perception.filters import voxel_downsample
+    from pr2_perception.pipeline import PerceptionParams, featurise
+    from pr2_perception.synthetic import OBJECTS, object_box, render
+
+    params = PerceptionParams()
+    features, labels = [], []
+    for i, name in enumerate(OBJECTS):
+        for yaw in np.linspace(0, 2 * np.pi, 4, endpoint=False):
+            cloud, _ = render([object_box(name, (0.55, 0.0, 0.61, yaw), 0)], 512, 288,
+                              floor=False, seed=i)
+            cloud = voxel_downsample(cloud.select(cloud.xyz[:, 2] > 0.62), params.filter.voxel_leaf)
+            features.append(featurise(cloud, params.classifier.feature_config))
+            labels.append(name)
+    save_model(path, fit_classifier(features, labels, params.classifier.feature_config))
+    return path
+
+
+def process_cpu_seconds(process) -> float:
+    """CPU time of a process and its children (the ROS wheels' bootstrapper may re-execute)."""
+    import psutil
+
+    try:
+        root = psutil.Process(process.pid)
+        total = 0.0
+        for p in [root] + root.children(recursive=True):
+            times = p.cpu_times()
+            total += times.user + times.system
+        return total
+    except psutil.NoSuchProcess:
+        return float("nan")
+
+
+def stats(values) -> str:
+    values = np.asarray(values, float)
+    if values.size == 0:
+        return "n/a"
+    return (f"median {np.median(values):6.1f}  p90 {np.percentile(values, 90):6.1f}  "
+            f"max {values.max():6.1f}")
+
+
+class Driver:
+    """Publishes the scene cloud at a fixed rate and records what comes back."""
+
+    def __init__(self, cloud, rate_hz: float):
+        import rclpy
+        from rclpy.node import Node
+        from sensor_msgs.msg import PointCloud2
+
+        from pr2_perception import qos
+        from pr2_perception.pointcloud2 import cloud_to_msg
+        from pr2_perception_interfaces.msg import DetectedObjectArray, StageTimes
+
+        self.rclpy = rclpy
+        rclpy.init()
+        self.node = Node("bench_latency_driver")
+        self.msg = cloud_to_msg(cloud, frame_id="world")
+        self.period = 1.0 / rate_hz
+        self.publisher = self.node.create_publisher(PointCloud2, "/pr2/world/points", qos.CLOUD)
+        self.lock = threading.Lock()
+        self.published: list[int] = []  # stamps (ns)
+        self.arrived: dict[int, float] = {}  # stamp -> latency ms
+        self.objects: dict[int, int] = {}
+        self.stage_arrival: dict[str, dict[int, float]] = {"/pr2/objects/points": {},
+                                                           "/pr2/clusters": {}}
+        self.timing: dict[str, dict[int, object]] = {node: {} for node in NODE_TOPICS}
+        self.recording = False
+        self.published_set: set[int] = set()
+        self.node.create_subscription(DetectedObjectArray, "/pr2/detected_objects",
+                                      self.on_detections, qos.CLOUD)
+        self.node.create_subscription(PointCloud2, "/pr2/objects/points",
+                                      lambda m: self.on_stage("/pr2/objects/points", m), qos.CLOUD)
+        self.node.create_subscription(DetectedObjectArray, "/pr2/clusters",
+                                      lambda m: self.on_stage("/pr2/clusters", m), qos.CLOUD)
+        for node_name, topic in NODE_TOPICS.items():
+            self.node.create_subscription(
+                StageTimes, topic, lambda m, n=node_name: self.on_timing(n, m), qos.DETECTIONS)
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.spinner = threading.Thread(target=self._spin, daemon=True)
+        self.spinner.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except Exception:  # shutdown while spinning
+            pass
+
+    @staticmethod
+    def _ns(stamp) -> int:
+        return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+    def on_detections(self, msg) -> None:
+        now = time.time_ns()
+        stamp = self._ns(msg.header.stamp)
+        with self.lock:
+            if self.recording and stamp in self.published_set:
+                self.arrived[stamp] = (now - stamp) / 1e6
+                self.objects[stamp] = len(msg.objects)
+
+    def on_stage(self, topic: str, msg) -> None:
+        now = time.time_ns()
+        stamp = self._ns(msg.header.stamp)
+        with self.lock:
+            if self.recording and stamp in self.published_set:
+                self.stage_arrival[topic][stamp] = (now - stamp) / 1e6
+
+    def on_timing(self, node_name: str, msg) -> None:
+        stamp = self._ns(msg.header.stamp)
+        with self.lock:
+            if self.recording and stamp in self.published_set:
+                self.timing[node_name][stamp] = msg
+
+    def wait_for_graph(self, timeout_s: float = 60.0) -> None:
+        """Until the whole chain is matched (volatile topics drop frames sent before that)."""
+        deadline = time.monotonic() + timeout_s
+        chain = ["/pr2/world/points", "/pr2/objects/points", "/pr2/clusters"]
+        while time.monotonic() < deadline:
+            if all(self.node.count_subscribers(t) > 0 for t in chain) and \
+                    self.node.count_publishers("/pr2/detected_objects") > 0 and \
+                    self.publisher.get_subscription_count() > 0:
+                return
+            time.sleep(0.1)
+        raise RuntimeError("the perception nodes did not come up (see their logs)")
+
+    def publish_frames(self, n: int, record: bool) -> None:
+        self.published_set = set()
+        with self.lock:
+            self.recording = record
+        start = time.monotonic()
+        for i in range(n):
+            target = start + i * self.period
+            delay = target - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            stamp = time.time_ns()
+            self.msg.header.stamp.sec, self.msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+            with self.lock:
+                if record:
+                    self.published.append(stamp)
+                    self.published_set.add(stamp)
+            self.publisher.publish(self.msg)
+        time.sleep(1.0)  # let the last frames through
+        with self.lock:
+            self.recording = False
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+
+
+def start_nodes(mode: str, params_file: Path, log_dir: Path, executor: str | None):
+    ros_args = ["--ros-args", "--params-file", str(params_file)]
+    if mode == "separate":
+        commands = {name: [str(BIN / name)] + ros_args for name in NODE_TOPICS}
+    else:
+        extra = ["--executor", executor] if executor else []
+        commands = {"perception_container": [str(BIN / "perception_container")] + extra + ros_args}
+    processes = {}
+    for name, command in commands.items():
+        log = open(log_dir / f"{mode}_{name}.log", "w")
+        processes[name] = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
+    return processes
+
+
+def stop_nodes(processes) -> None:
+    for process in processes.values():
+        process.terminate()
+    for process in processes.values():
+        try:
+            process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+
+
+def run_mode(mode: str, driver: Driver, args, params_file: Path, log_dir: Path) -> None:
+    processes = start_nodes(mode, params_file, log_dir, args.executor)
+    try:
+        driver.wait_for_graph()
+        driver.publish_frames(args.warmup, record=False)
+        with driver.lock:
+            driver.published.clear()
+            driver.arrived.clear()
+            driver.objects.clear()
+            for table in driver.stage_arrival.values():
+                table.clear()
+            for table in driver.timing.values():
+                table.clear()
+        cpu_before = {name: process_cpu_seconds(p) for name, p in processes.items()}
+        wall = time.monotonic()
+        driver.publish_frames(args.frames, record=True)
+        wall = time.monotonic() - wall
+        cpu = {name: process_cpu_seconds(p) - cpu_before[name] for name, p in processes.items()}
+    finally:
+        stop_nodes(processes)
+    report(mode, driver, cpu, wall, args)
+
+
+def report(mode: str, driver: Driver, cpu: dict, wall: float, args) -> None:
+    published = len(driver.published)
+    title = ("three processes (filter_node, cluster_node, classifier_node)" if mode == "separate"
+             else f"one perception_container (executor: {args.executor or 'default'})")
+    title += f", transport: {args.transport}"
+    print(f"\n== {title}: {published} frames published at {args.rate:g} Hz ==")
+    for node_name, table in driver.timing.items():
+        messages = list(table.values())
+        totals = [m.total_milliseconds for m in messages]
+        print(f"{node_name:16s} frames {len(messages):4d}/{published}  work ms: {stats(totals)}")
+        if messages:
+            stage_names = list(messages[0].stages)
+            parts = []
+            for stage in stage_names:
+                values = [m.milliseconds[list(m.stages).index(stage)] for m in messages
+                          if stage in m.stages]
+                parts.append(f"{stage} {np.median(values):.1f}")
+            print(f"{'':16s} stages (median ms): {', '.join(parts)}")
+    for name, seconds in cpu.items():
+        print(f"CPU {name:22s} {seconds / max(published, 1) * 1e3:6.1f} ms per published frame "
+              f"({seconds / wall * 100:.0f} % of one core)")
+    for topic, table in driver.stage_arrival.items():
+        print(f"stamp -> {topic:20s} here   frames {len(table):4d}/{published}  "
+              f"ms: {stats(list(table.values()))}")
+    latencies = list(driver.arrived.values())
+    print(f"end to end (stamp -> detections here) frames {len(latencies)}/{published}  "
+          f"ms: {stats(latencies)}")
+    if driver.objects:
+        counts = np.bincount(list(driver.objects.values()))
+        print("objects per frame: " + ", ".join(f"{n}: {c}" for n, c in enumerate(counts) if c))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--mode", choices=["separate", "container", "both"], default="both")
+    parser.add_argument("--frames", type=int, default=150, help="measured frames per mode")
+    parser.add_argument("--warmup", type=int, default=15, help="frames sent before measuring")
+    parser.add_argument("--rate", type=float, default=15.0, help="publication rate, Hz")
+    parser.add_argument("--scene", default="test3", help="simulator scene (test1..test3)")
+    parser.add_argument("--model", default=str(ROOT / "models/classifier/model.skops"))
+    parser.add_argument("--executor", default=None, choices=["pipeline", "single", "multi"],
+                        help="perception_container --executor (default: the container's)")
+    parser.add_argument("--transport", default="large-data", choices=["large-data", "default"])
+    args = parser.parse_args(argv)
+    os.environ.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 40))
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    print(machine_info())
+    print(f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}; OMP_NUM_THREADS in the nodes: "
+          f"{os.environ.get('OMP_NUM_THREADS', '1 (set by the nodes)')}")
+
+    work = Path(tempfile.mkdtemp(prefix="bench_latency_"))
+    if args.transport == "large-data":
+        profile = ROOT / "config" / "fastdds_large_data.xml"
+    else:  # a profile file without profiles: every process on the built-in transports
+        profile = work / "builtin_transports.xml"
+        profile.write_text('<?xml version="1.0"?>\n<profiles xmlns="http://www.eprosima.com/'
+                           'XMLSchemas/fastRTPS_Profiles">\n  <participant profile_name="unused"/>\n'
+                           '</profiles>\n')
+    os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
+    try:
+        model = Path(args.model)
+        if not model.is_file():
+            model = small_model(work / "model.skops")
+            print(f"no model at {args.model}; trained a small one on synthetic renders")
+        params_file = work / "params.yaml"
+        params_file.write_text(f"classifier_node:\n  ros__parameters:\n    model_path: {model}\n")
+        cloud, source = scene_cloud(args.scene)
+        print(f"input: {source}, {len(cloud)} points "
+              f"({len(cloud) * 16 / 1e6:.1f} MB as PointCloud2)")
+        driver = Driver(cloud, args.rate)
+        try:
+            modes = ["separate", "container"] if args.mode == "both" else [args.mode]
+            for mode in modes:
+                run_mode(mode, driver, args, params_file, work)
+                time.sleep(1.0)
+        finally:
+            driver.close()
+        print(f"\nload average after: {', '.join(f'{v:.2f}' for v in os.getloadavg())}; "
+              f"node logs: {work}")
+    except BaseException:
+        print(f"node logs: {work}", file=sys.stderr)
+        raise
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

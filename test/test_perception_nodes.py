@@ -1,0 +1,400 @@
+"""filter_node -> cluster_node -> classifier_node in an executor and in perception_container.
+
+The input is the synthetic reference scene 1 at half the camera's resolution
+(167k points; seeded, so every run sees the same cloud, and the core's own
+result on it is the exact expectation). Frames are told apart by their
+header stamp (1, 2, 3, ... s), not by the clock. Warnings are read from
+/rosout, where a user would see them (rqt_console, `ros2 topic echo`).
+"""
+import os
+import signal
+import subprocess
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rcl_interfaces.msg import Log, Parameter as ParameterMsg, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import PointCloud2
+from visualization_msgs.msg import Marker, MarkerArray
+
+from pr2_perception import qos
+from pr2_perception.classifier import fit_classifier, save_model
+from pr2_perception.cloud import Cloud
+from pr2_perception.filters import voxel_downsample
+from pr2_perception.nodes.classifier_node import ClassifierNode
+from pr2_perception.nodes.cluster_node import ClusterNode
+from pr2_perception.nodes.filter_node import FilterNode
+from pr2_perception.pipeline import (PerceptionParams, cluster_objects, featurise, filter_scene,
+                                     recognise)
+from pr2_perception.pointcloud2 import arrays_to_msg, cloud_to_msg
+from pr2_perception.synthetic import object_box, plane_grid, render, tabletop_scene
+from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray, StageTimes
+from rosutil import RosHarness, overrides
+
+pytestmark = pytest.mark.dds
+WIDTH, HEIGHT = 512, 288
+CONTAINER = Path(sys.executable).parent / "perception_container"
+
+
+# ---------------------------------------------------------------- fixtures and helpers
+
+@pytest.fixture(scope="module")
+def scene():
+    return tabletop_scene(1, width=WIDTH, height=HEIGHT, seed=0)
+
+
+@pytest.fixture(scope="module")
+def model_path(tmp_path_factory):
+    """A tiny model of scene 1's objects: single renders at six yaws, features as the pipeline."""
+    params = PerceptionParams()
+    features, labels = [], []
+    for i, name in enumerate(("biscuits", "soap", "soap2")):
+        for yaw in np.linspace(0, 2 * np.pi, 6, endpoint=False):
+            cloud, _ = render([object_box(name, (0.55, 0.0, 0.61, yaw), 0)], WIDTH, HEIGHT,
+                              floor=False, seed=i)
+            cloud = voxel_downsample(cloud.select(cloud.xyz[:, 2] > 0.62), params.filter.voxel_leaf)
+            features.append(featurise(cloud, params.classifier.feature_config))
+            labels.append(name)
+    path = tmp_path_factory.mktemp("model") / "model.skops"
+    save_model(path, fit_classifier(features, labels, params.classifier.feature_config))
+    return path
+
+
+@pytest.fixture(scope="module")
+def expected(scene, model_path):
+    """The core's result on the scene: (label, centroid) per cluster, largest first."""
+    from pr2_perception.classifier import load_model
+
+    params = PerceptionParams()
+    objects, _, _ = filter_scene(scene.cloud, params)
+    clusters, _ = cluster_objects(objects, params)
+    labels, _, _ = recognise(clusters, load_model(model_path), params)
+    return [(label, c.xyz.mean(axis=0, dtype=np.float64)) for label, c in zip(labels, clusters)]
+
+
+@pytest.fixture
+def ros():
+    harness = RosHarness()
+    yield harness
+    harness.close()
+
+
+def truth_centroids(scene):
+    """Mean position of each object's visible surface points (above the table top)."""
+    xyz, index = scene.cloud.xyz, scene.object_index
+    return {name: xyz[(index == i) & (xyz[:, 2] > 0.615)].mean(axis=0)
+            for i, name in enumerate(scene.names)}
+
+
+def stamped(msg, second: int):
+    msg.header.frame_id = "world"
+    msg.header.stamp.sec, msg.header.stamp.nanosec = second, 0
+    return msg
+
+
+class Probe:
+    """A test node: publishes clouds (or clusters) and records every output and log line."""
+
+    OUTPUTS = {"/pr2/objects/points": PointCloud2, "/pr2/clusters": DetectedObjectArray,
+               "/pr2/detected_objects": DetectedObjectArray, "/pr2/object_markers": MarkerArray,
+               "/pr2/filter/timing": StageTimes, "/pr2/cluster/timing": StageTimes,
+               "/pr2/classifier/timing": StageTimes}
+
+    def __init__(self, ros):
+        self.ros = ros
+        self.node = ros.add(Node("probe", context=ros.context))
+        self.cloud_pub = self.node.create_publisher(PointCloud2, "/pr2/world/points", qos.CLOUD)
+        self.objects_pub = self.node.create_publisher(PointCloud2, "/pr2/objects/points", qos.CLOUD)
+        self.clusters_pub = self.node.create_publisher(DetectedObjectArray, "/pr2/clusters", qos.CLOUD)
+        self.got = defaultdict(list)
+        for topic, kind in self.OUTPUTS.items():
+            profile = qos.DETECTIONS if kind in (StageTimes, MarkerArray) else qos.CLOUD
+            self.node.create_subscription(kind, topic, lambda m, t=topic: self.got[t].append(m),
+                                          QoSProfile(depth=50, reliability=profile.reliability))
+        self.logs = []
+        # Transient local, as /rosout is published: lines logged before the probe existed
+        # (a node's start-up) arrive too.
+        self.node.create_subscription(Log, "/rosout", self.logs.append, QoSProfile(
+            depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+
+    def frames(self, topic, second):
+        def stamp(m):  # a MarkerArray has no header; its markers have
+            return (m.markers[0] if isinstance(m, MarkerArray) else m).header.stamp.sec
+        return [m for m in self.got[topic] if stamp(m) == second]
+
+    def warnings(self, node_name, text=""):
+        return [log.msg for log in self.logs
+                if log.name == node_name and log.level >= Log.WARN and text in log.msg]
+
+    def wait_for_subscribers(self, *publishers, timeout_s=15.0):
+        assert self.ros.spin_until(
+            lambda: all(p.get_subscription_count() > 0 for p in publishers), timeout_s)
+
+    def send(self, publisher, msg, second, until, timeout_s=10.0):
+        """Publish `msg` stamped `second` and spin until `until()`."""
+        publisher.publish(stamped(msg, second))
+        return self.ros.spin_until(until, timeout_s)
+
+
+def pipeline(ros, **classifier_params):
+    nodes = (ros.add(FilterNode(context=ros.context)), ros.add(ClusterNode(context=ros.context)),
+             ros.add(ClassifierNode(context=ros.context,
+                                    parameter_overrides=overrides(**classifier_params))))
+    probe = Probe(ros)
+    filter_node, cluster_node, classifier = nodes
+    probe.wait_for_subscribers(probe.cloud_pub, filter_node.objects_pub, cluster_node.clusters_pub,
+                               classifier.objects_pub)
+    return probe, nodes
+
+
+def result(detections):
+    return [(obj.label, np.array([obj.centroid.x, obj.centroid.y, obj.centroid.z]))
+            for obj in detections.objects]
+
+
+def assert_same(found, expected):
+    assert [label for label, _ in found] == [label for label, _ in expected]
+    for (_, a), (_, b) in zip(found, expected):
+        np.testing.assert_allclose(a, b, atol=1e-5)
+
+
+# ---------------------------------------------------------------- the pipeline works
+
+def test_nodes_find_and_label_the_scene_objects(ros, scene, model_path, expected):
+    probe, _ = pipeline(ros, model_path=str(model_path))
+    scene_msg = cloud_to_msg(scene.cloud)
+    assert probe.send(probe.cloud_pub, scene_msg, 1,
+                      lambda: probe.frames("/pr2/detected_objects", 1)
+                      and probe.frames("/pr2/classifier/timing", 1))
+
+    clusters = probe.frames("/pr2/clusters", 1)[0]
+    assert len(clusters.objects) == 3 and all(not o.label for o in clusters.objects)
+    found = result(probe.frames("/pr2/detected_objects", 1)[0])
+    assert_same(found, expected)
+    truth = truth_centroids(scene)
+    for label, centroid in found:
+        assert np.abs(centroid[:2] - truth[label][:2]).max() < 0.02, label
+        assert abs(centroid[2] - truth[label][2]) < 0.03, label
+    detections = probe.frames("/pr2/detected_objects", 1)[0]
+    assert all(0 < obj.confidence <= 1 and obj.cloud.width > 30 for obj in detections.objects)
+
+    markers = probe.frames("/pr2/object_markers", 1)[0].markers
+    assert markers[0].action == Marker.DELETEALL
+    assert sorted(m.text.split()[0] for m in markers[1:]) == ["biscuits", "soap", "soap2"]
+    for topic, stage in [("/pr2/filter/timing", "outliers"), ("/pr2/cluster/timing", "cluster"),
+                         ("/pr2/classifier/timing", "features")]:
+        timing = probe.frames(topic, 1)[0]
+        assert stage in timing.stages and timing.total_milliseconds >= sum(timing.milliseconds) * 0.99
+    assert probe.frames("/pr2/filter/timing", 1)[0].input_points == len(scene.cloud)
+
+
+def test_without_a_model_every_object_is_unknown_with_one_warning(ros, scene, tmp_path):
+    classifier = ros.add(ClassifierNode(context=ros.context, parameter_overrides=overrides(
+        model_path=str(tmp_path / "absent.skops"))))
+    probe = Probe(ros)
+    probe.wait_for_subscribers(probe.clusters_pub, classifier.objects_pub)
+    objects, _, _ = filter_scene(scene.cloud)
+    clusters, _ = cluster_objects(objects)
+    array = DetectedObjectArray(objects=[DetectedObject(cloud=cloud_to_msg(c)) for c in clusters])
+    for second in (1, 2, 3):
+        assert probe.send(probe.clusters_pub, array, second,
+                          lambda: probe.frames("/pr2/detected_objects", second))
+        out = probe.frames("/pr2/detected_objects", second)[0]
+        assert [(o.label, o.confidence) for o in out.objects] == [("unknown", 0.0)] * 3
+    probe.ros.spin_until(lambda: probe.warnings("classifier_node", "absent.skops"), 5)
+    warned = probe.warnings("classifier_node", "absent.skops")
+    assert len(warned) == 1 and "train_svm" in warned[0]  # rate-limited: 3 frames, one warning
+
+
+def test_perception_container_gives_the_same_result(ros, scene, model_path, expected, tmp_path):
+    params = tmp_path / "params.yaml"
+    params.write_text(f"classifier_node:\n  ros__parameters:\n    model_path: {model_path}\n")
+    log = open(tmp_path / "container.log", "w")
+    container = subprocess.Popen([str(CONTAINER), "--ros-args", "--params-file", str(params)],
+                                 stdout=log, stderr=subprocess.STDOUT,
+                                 env=dict(os.environ, PYTHONFAULTHANDLER="1"))
+    try:
+        probe = Probe(ros)
+        scene_msg = cloud_to_msg(scene.cloud)
+        # Until every node is up and matched, frames can fall between them: resend until one
+        # makes it through (each frame has its own stamp).
+        for second in range(1, 40):
+            if probe.send(probe.cloud_pub, scene_msg, second,
+                          lambda: probe.frames("/pr2/detected_objects", second), timeout_s=1.5):
+                break
+        else:
+            pytest.fail(f"no detections from perception_container:\n"
+                        f"{(tmp_path / 'container.log').read_text()}")
+        assert_same(result(probe.frames("/pr2/detected_objects", second)[0]), expected)
+        assert len(probe.frames("/pr2/clusters", second)[0].objects) == 3
+        assert container.poll() is None
+    finally:
+        container.terminate()
+        try:
+            status = container.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            container.send_signal(signal.SIGABRT)  # faulthandler: the threads' stacks to the log
+            container.wait(timeout=10)
+            status = "hung"
+        log.close()
+    assert status == 0, (tmp_path / "container.log").read_text()
+
+
+# ---------------------------------------------------------------- bad input
+
+def colourless(xyz):
+    return arrays_to_msg(xyz, colour_field=None)
+
+
+def malformed(msg):
+    msg.data = msg.data[:-5]  # width * height * point_step no longer matches
+    return msg
+
+
+def test_bad_input_gives_one_warning_and_the_nodes_go_on(ros, scene):
+    probe, (filter_node, cluster_node, classifier) = pipeline(ros, model_path="/nonexistent.skops")
+    detected = "/pr2/detected_objects"
+    table_only = plane_grid((0.4, 0.8), (-0.4, 0.4), 0.61, 0.004)
+    cases = [  # (what, message, warning node and text, detections then expected)
+        ("zero clusters", cloud_to_msg(table_only), "cluster_node", "no clusters", 0),
+        ("empty cloud", cloud_to_msg(Cloud.empty()), "filter_node", "it is empty", 0),
+        ("all-NaN points", arrays_to_msg(np.full((12, 10, 3), np.nan, np.float32)), "filter_node",
+         "none of its 120 points is finite", 0),
+        ("no colour", colourless(scene.cloud.xyz), "filter_node", "without colour", None),
+        ("malformed", malformed(cloud_to_msg(scene.cloud)), "filter_node", "data has", None),
+    ]
+    second = 0
+    for what, msg, node_name, text, n_detected in cases:
+        for _ in range(2):  # the same problem twice: still one warning
+            second += 1
+            assert probe.send(probe.cloud_pub, msg, second,
+                              lambda: probe.warnings(node_name, text)
+                              and (n_detected is None or probe.frames(detected, second))), what
+        probe.ros.spin_for(0.3)  # a second warning would have arrived by now
+        if n_detected is None:
+            assert not probe.frames("/pr2/objects/points", second), what
+            assert not probe.frames(detected, second), what
+        else:
+            assert len(probe.frames(detected, second)[0].objects) == n_detected, what
+        assert len(probe.warnings(node_name, text)) == 1, what
+
+    # Bad messages straight into the later nodes.
+    second += 1
+    assert probe.send(probe.objects_pub, malformed(cloud_to_msg(scene.cloud)), second,
+                      lambda: probe.warnings("cluster_node", "malformed"))
+    objects, _, _ = filter_scene(scene.cloud)
+    good = [DetectedObject(cloud=cloud_to_msg(c)) for c in cluster_objects(objects)[0]]
+    mixed = DetectedObjectArray(objects=[DetectedObject(cloud=malformed(cloud_to_msg(objects))),
+                                         DetectedObject(cloud=colourless(objects.xyz))] + good)
+    second += 1
+    assert probe.send(probe.clusters_pub, mixed, second,
+                      lambda: probe.frames(detected, second)
+                      and probe.warnings("classifier_node", "malformed")
+                      and probe.warnings("classifier_node", "no colour"))
+    assert len(probe.frames(detected, second)[0].objects) == 3
+
+    # ... and every node still works.
+    second += 1
+    assert probe.send(probe.cloud_pub, cloud_to_msg(scene.cloud), second,
+                      lambda: probe.frames(detected, second))
+    assert [o.label for o in probe.frames(detected, second)[0].objects] == ["unknown"] * 3
+    assert len(probe.warnings("classifier_node", "nonexistent.skops")) == 1
+    assert not any(log.level >= Log.ERROR for log in probe.logs)  # no exception reached the net
+
+
+def test_core_stages_accept_empty_input():
+    objects, table, times = filter_scene(Cloud.empty())
+    assert len(objects) == len(table) == 0 and set(times) == {"crop", "voxel", "outliers", "plane"}
+    assert filter_scene(Cloud.empty(), crop=False)[0].xyz.shape == (0, 3)
+    nan = Cloud(np.full((50, 3), np.nan, np.float32), np.zeros((50, 3), np.uint8))
+    assert len(filter_scene(nan)[0]) == 0
+    assert cluster_objects(Cloud.empty())[0] == []
+    labels, confidences, _ = recognise([], None)
+    assert labels == [] and len(confidences) == 0
+
+
+# ---------------------------------------------------------------- run-time parameters
+
+def set_parameter(ros, probe, node_name, name, value):
+    """`ros2 param set` over the node's set_parameters service; returns (successful, reason)."""
+    client = probe.node.create_client(SetParameters, f"/{node_name}/set_parameters")
+    assert client.wait_for_service(timeout_sec=5.0)
+    if isinstance(value, list):
+        parameter_value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=value)
+    elif isinstance(value, int):
+        parameter_value = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
+    elif isinstance(value, float):
+        parameter_value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    else:
+        parameter_value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+    future = client.call_async(SetParameters.Request(
+        parameters=[ParameterMsg(name=name, value=parameter_value)]))
+    assert ros.spin_until(future.done, 5.0)
+    probe.node.destroy_client(client)
+    outcome = future.result().results[0]
+    return outcome.successful, outcome.reason
+
+
+def test_parameters_change_at_run_time_when_valid(ros, scene, model_path):
+    probe, (filter_node, cluster_node, classifier) = pipeline(ros, model_path="/nonexistent.skops")
+    scene_msg = cloud_to_msg(scene.cloud)
+    detected = "/pr2/detected_objects"
+
+    def frame(second):
+        assert probe.send(probe.cloud_pub, scene_msg, second, lambda: probe.frames(detected, second))
+        return [o.label for o in probe.frames(detected, second)[0].objects]
+
+    assert frame(1) == ["unknown"] * 3
+
+    ok, reason = set_parameter(ros, probe, "filter_node", "crop_z", [1.0, 0.6])
+    assert not ok and "crop_z" in reason and "minimum <= maximum" in reason
+    ok, reason = set_parameter(ros, probe, "cluster_node", "cluster_max_size", 10)
+    assert not ok and "cluster_max_size must be >= cluster_min_size (30)" in reason
+    ok, reason = set_parameter(ros, probe, "filter_node", "voxel_leaf", 0.0)  # below its range
+    assert not ok and "voxel_leaf" in reason
+    ok, reason = set_parameter(ros, probe, "classifier_node", "feature_colour_space", "lab")
+    assert not ok and "colour_space" in reason
+    assert filter_node.get_parameter("crop_z").value == pytest.approx([0.605, 0.91])
+    assert cluster_node.params.cluster_max_size == 20000
+    assert len(frame(2)) == 3  # the rejected values changed nothing
+
+    # Only the biscuits (y = -0.24) lie in y < -0.1: one object from the next frame on.
+    assert set_parameter(ros, probe, "filter_node", "crop_y", [-0.457, -0.1]) == (True, "")
+    assert len(frame(3)) == 1
+    assert set_parameter(ros, probe, "filter_node", "crop_y", [-0.457, 0.457]) == (True, "")
+    assert set_parameter(ros, probe, "cluster_node", "cluster_min_size", 100_000)[0] is False
+    assert set_parameter(ros, probe, "cluster_node", "cluster_max_size", 100_000) == (True, "")
+    assert set_parameter(ros, probe, "cluster_node", "cluster_min_size", 100_000) == (True, "")
+    assert frame(4) == []
+    assert set_parameter(ros, probe, "cluster_node", "cluster_min_size", 30) == (True, "")
+    # A model given at run time is loaded and used.
+    assert set_parameter(ros, probe, "classifier_node", "model_path", str(model_path)) == (True, "")
+    assert sorted(frame(5)) == ["biscuits", "soap", "soap2"]
+
+
+def test_an_unexpected_error_is_logged_and_the_node_goes_on(ros, scene, monkeypatch):
+    from pr2_perception.nodes import cluster_node as cluster_module
+
+    real, calls = cluster_module.cluster_objects, []
+
+    def failing_once(cloud, params):
+        calls.append(1)
+        if len(calls) == 1:
+            raise RuntimeError("simulated bug")
+        return real(cloud, params)
+
+    monkeypatch.setattr(cluster_module, "cluster_objects", failing_once)
+    probe, _ = pipeline(ros, model_path="/nonexistent.skops")
+    scene_msg = cloud_to_msg(scene.cloud)
+    assert probe.send(probe.cloud_pub, scene_msg, 1,
+                      lambda: probe.warnings("cluster_node", "RuntimeError: simulated bug"))
+    assert probe.send(probe.cloud_pub, scene_msg, 2,
+                      lambda: probe.frames("/pr2/detected_objects", 2))
+    assert not probe.frames("/pr2/detected_objects", 1)
+    assert len(probe.frames("/pr2/detected_objects", 2)[0].objects) == 3
