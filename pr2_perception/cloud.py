@@ -8,10 +8,18 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Cloud:
-    """An unorganised XYZRGB cloud: ``xyz`` (N, 3) float32 metres, ``rgb`` (N, 3) uint8."""
+    """An unorganised XYZRGB cloud: ``xyz`` (N, 3) float32 metres, ``rgb`` (N, 3) uint8.
+
+    ``weight`` (N,) float32, optional: how many raw camera points each point
+    stands for. The voxel grid sets it, so that a centroid taken after
+    downsampling is still the mean of the camera's points (a voxel grid
+    weights surfaces by area, the camera by pixels: on a tall box seen from
+    above the two means differ by 3 cm). None means one point each.
+    """
 
     xyz: np.ndarray
     rgb: np.ndarray
+    weight: np.ndarray | None = None
 
     def __post_init__(self):
         xyz = np.ascontiguousarray(self.xyz, dtype=np.float32)
@@ -24,6 +32,11 @@ class Cloud:
             )
         object.__setattr__(self, "xyz", xyz)
         object.__setattr__(self, "rgb", rgb)
+        if self.weight is not None:
+            weight = np.ascontiguousarray(self.weight, dtype=np.float32)
+            if weight.shape != (len(xyz),):
+                raise ValueError(f"Cloud.weight must have shape ({len(xyz)},), got {weight.shape}")
+            object.__setattr__(self, "weight", weight)
 
     def __len__(self) -> int:
         return len(self.xyz)
@@ -31,7 +44,8 @@ class Cloud:
     def select(self, index) -> "Cloud":
         """The sub-cloud picked by a boolean mask or an index array."""
         if isinstance(index, slice):
-            return Cloud(self.xyz[index], self.rgb[index])
+            return Cloud(self.xyz[index], self.rgb[index],
+                         None if self.weight is None else self.weight[index])
         index = np.asarray(index)
         if index.dtype == bool:
             if index.shape != (len(self),):
@@ -41,7 +55,20 @@ class Cloud:
             # take() with the mask's indices is several times faster than
             # boolean indexing of (N, 3) arrays.
             index = np.flatnonzero(index)
-        return Cloud(self.xyz.take(index, axis=0), self.rgb.take(index, axis=0))
+        return Cloud(self.xyz.take(index, axis=0), self.rgb.take(index, axis=0),
+                     None if self.weight is None else self.weight.take(index))
+
+    def weights(self) -> np.ndarray:
+        """``weight``, or ones when the points are raw camera points."""
+        return np.ones(len(self), np.float32) if self.weight is None else self.weight
+
+    def centroid(self) -> np.ndarray:
+        """Mean position of the camera points this cloud stands for (see ``weight``)."""
+        if len(self) == 0:
+            raise ValueError("the centroid of an empty cloud is undefined")
+        if self.weight is None:
+            return self.xyz.mean(axis=0, dtype=np.float64)
+        return np.average(self.xyz, axis=0, weights=self.weight.astype(np.float64))
 
     @staticmethod
     def empty() -> "Cloud":
@@ -52,6 +79,8 @@ class Cloud:
         clouds = list(clouds)
         if not clouds:
             return Cloud.empty()
+        weighted = any(c.weight is not None for c in clouds)
         return Cloud(
-            np.concatenate([c.xyz for c in clouds]), np.concatenate([c.rgb for c in clouds])
+            np.concatenate([c.xyz for c in clouds]), np.concatenate([c.rgb for c in clouds]),
+            np.concatenate([c.weights() for c in clouds]) if weighted else None,
         )

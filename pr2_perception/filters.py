@@ -91,7 +91,8 @@ def voxel_downsample(cloud: Cloud, leaf: float) -> Cloud:
     """One point per occupied cubic voxel of edge ``leaf`` metres (PCL VoxelGrid).
 
     The output point is the mean position of the voxel's points and its colour
-    the rounded mean colour. Voxels are aligned to the world origin (not to
+    the rounded mean colour; its ``weight`` is how many camera points it
+    stands for (the sum of the input weights), so centroids stay unbiased. Voxels are aligned to the world origin (not to
     the cloud's bounding box), so the grid does not shift from frame to frame.
     Output order is by voxel index, so the result is deterministic.
     """
@@ -123,10 +124,18 @@ def voxel_downsample(cloud: Cloud, leaf: float) -> Cloud:
     xyz = np.empty((m, 3), np.float32)
     rgb = np.empty((m, 3), np.uint8)
     colours = np.ascontiguousarray(cloud.rgb.T)
+    if cloud.weight is None:
+        for row in range(3):
+            xyz[:, row] = np.bincount(inverse, weights=columns[row], minlength=m) / counts
+            rgb[:, row] = np.rint(np.bincount(inverse, weights=colours[row], minlength=m) / counts)
+        return Cloud(xyz, rgb, counts.astype(np.float32))
+    # Already downsampled points: means weighted by the camera points they stand for.
+    weight = cloud.weight.astype(np.float64)
+    total = np.bincount(inverse, weights=weight, minlength=m)
     for row in range(3):
-        xyz[:, row] = np.bincount(inverse, weights=columns[row], minlength=m) / counts
-        rgb[:, row] = np.rint(np.bincount(inverse, weights=colours[row], minlength=m) / counts)
-    return Cloud(xyz, rgb)
+        xyz[:, row] = np.bincount(inverse, weights=columns[row] * weight, minlength=m) / total
+        rgb[:, row] = np.rint(np.bincount(inverse, weights=colours[row] * weight, minlength=m) / total)
+    return Cloud(xyz, rgb, total.astype(np.float32))
 
 
 def statistical_outlier_mask(cloud: Cloud, mean_k: int, std_dev_mul: float) -> np.ndarray:

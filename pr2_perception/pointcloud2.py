@@ -25,6 +25,8 @@ _NUMPY_TYPES = {INT8: "i1", UINT8: "u1", INT16: "i2", UINT16: "u2",
                 INT32: "i4", UINT32: "u4", FLOAT32: "f4", FLOAT64: "f8"}
 DEFAULT_GREY = (128, 128, 128)
 COLOUR_FIELDS = ("rgb", "rgba")
+# Optional per-point field: how many camera points a (downsampled) point stands for.
+WEIGHT_FIELD = "weight"
 
 
 def fields_dtype(fields, point_step: int, is_bigendian: bool) -> np.dtype:
@@ -121,7 +123,7 @@ def box_index(points: np.ndarray, box) -> np.ndarray:
     return np.flatnonzero(keep) if keep is not None else np.arange(len(points))
 
 
-def msg_to_arrays(msg, *, drop_invalid: bool = True, box=None):
+def msg_to_arrays(msg, *, drop_invalid: bool = True, box=None, with_weight: bool = False):
     """``(xyz (N, 3) float32, rgb (N, 3) uint8 or None)``; ``rgb`` is None without colour fields.
 
     Points with a non-finite coordinate are dropped (``drop_invalid``), so
@@ -132,6 +134,9 @@ def msg_to_arrays(msg, *, drop_invalid: bool = True, box=None):
     points inside it, and does so before anything is unpacked: on a
     576k-point camera cloud cropped to the table (~150k) it is about twice as
     fast as decoding everything and cropping the Cloud afterwards.
+
+    ``with_weight`` appends a third value: the ``weight`` field (see Cloud),
+    or None when the cloud has none.
     """
     points = msg_to_structured(msg).reshape(-1)
     if box is not None:
@@ -149,6 +154,7 @@ def msg_to_arrays(msg, *, drop_invalid: bool = True, box=None):
         for column, axis in enumerate("xyz"):
             xyz[:, column] = points[axis]
     rgb = _colours(points, raw)
+    weight = points[WEIGHT_FIELD].astype(np.float32) if WEIGHT_FIELD in dtype.names else None
     if drop_invalid and not np.isfinite(xyz.reshape(-1)).all():
         # Row-wise `all(axis=1)` on (N, 3) is ~10x slower than combining columns.
         finite = np.isfinite(xyz)
@@ -157,17 +163,18 @@ def msg_to_arrays(msg, *, drop_invalid: bool = True, box=None):
             index = np.flatnonzero(valid)
             xyz = xyz.take(index, axis=0)
             rgb = None if rgb is None else rgb.take(index, axis=0)
-    return xyz, rgb
+            weight = None if weight is None else weight.take(index)
+    return (xyz, rgb, weight) if with_weight else (xyz, rgb)
 
 
 def msg_to_cloud(msg, *, default_rgb=DEFAULT_GREY, box=None) -> Cloud:
     """The message's valid points (inside ``box``, see :func:`msg_to_arrays`) as a Cloud;
     colourless clouds get ``default_rgb`` (check :func:`has_colour` to tell them apart)."""
-    xyz, rgb = msg_to_arrays(msg, box=box)
+    xyz, rgb, weight = msg_to_arrays(msg, box=box, with_weight=True)
     if rgb is None:
         rgb = np.empty(xyz.shape, np.uint8)
         rgb[:] = np.asarray(default_rgb, np.uint8)
-    return Cloud(xyz, rgb)
+    return Cloud(xyz, rgb, weight)
 
 
 def _colours(points: np.ndarray, raw):
@@ -214,11 +221,12 @@ def _point_fields(colour_field):
 
 
 def arrays_to_msg(xyz, rgb=None, *, frame_id: str = "world", stamp=None,
-                  colour_field: str | None = "rgb", alpha: int = 255):
+                  colour_field: str | None = "rgb", alpha: int = 255, weight=None):
     """A PointCloud2 from (N, 3) points (unorganised) or (H, W, 3) points (organised).
 
     Layout: x, y, z float32 then the packed colour at offset 12, point_step
-    16 (12 without colour), native byte order. NaN points of an organised
+    16 (12 without colour), native byte order. ``weight`` (see Cloud) adds a
+    float32 field ``weight`` after them. NaN points of an organised
     cloud are kept (``is_dense`` is then False). ``alpha`` is used by
     ``colour_field='rgba'``.
     """
@@ -234,8 +242,17 @@ def arrays_to_msg(xyz, rgb=None, *, frame_id: str = "world", stamp=None,
     fields = _point_fields(colour_field)
     with_colour = colour_field is not None
     n = height * width
-    block = np.empty((n, 4 if with_colour else 3), np.float32)
+    columns = 3 + with_colour + (weight is not None)
+    block = np.empty((n, columns), np.float32)
     block[:, :3] = xyz.reshape(n, 3)
+    if weight is not None:
+        from sensor_msgs.msg import PointField
+
+        weight = np.asarray(weight, np.float32).reshape(-1)
+        if weight.shape != (n,):
+            raise ValueError(f"weight must have one value per point ({n},), got {weight.shape}")
+        block[:, -1] = weight
+        fields.append(PointField(name=WEIGHT_FIELD, offset=4 * (columns - 1), datatype=FLOAT32, count=1))
     if with_colour:
         if rgb is None:
             rgb = np.broadcast_to(np.asarray(DEFAULT_GREY, np.uint8), (n, 3))
@@ -244,7 +261,7 @@ def arrays_to_msg(xyz, rgb=None, *, frame_id: str = "world", stamp=None,
             raise ValueError(f"rgb must match xyz's points ({n}, 3), got {rgb.shape}")
         # Write the packed colour's bytes directly (B, G, R, A in little-endian
         # memory) instead of shifting uint32s: one pass, no temporaries.
-        colour_bytes = block.view(np.uint8).reshape(n, 16)[:, 12:]
+        colour_bytes = block.view(np.uint8).reshape(n, 4 * columns)[:, 12:16]
         rgb = rgb.reshape(n, 3)
         a = np.uint8(alpha & 0xFF) if colour_field == "rgba" else np.uint8(0)
         if sys.byteorder == "little":
@@ -278,4 +295,4 @@ def cloud_to_msg(cloud: Cloud, *, frame_id: str = "world", stamp=None,
                  colour_field: str = "rgb", alpha: int = 255):
     """An unorganised PointCloud2 (height 1) of ``cloud``."""
     return arrays_to_msg(cloud.xyz, cloud.rgb, frame_id=frame_id, stamp=stamp,
-                         colour_field=colour_field, alpha=alpha)
+                         colour_field=colour_field, alpha=alpha, weight=cloud.weight)

@@ -98,3 +98,23 @@ def test_filters_accept_empty_clouds():
     assert len(voxel_downsample(Cloud.empty(), 0.01)) == 0
     assert len(remove_statistical_outliers(Cloud.empty(), 10, 1.0)) == 0
     assert len(crop_box(Cloud.empty())) == 0
+
+
+def test_voxel_weights_keep_the_centroid_of_the_camera_points():
+    # A surface sampled 9x denser on one half (as a camera sees a near face):
+    # the voxel grid evens the density out, its weights restore the true mean.
+    rng = np.random.default_rng(3)
+    dense = rng.uniform([0.0, 0.0, 0.0], [0.05, 0.1, 0.001], size=(9000, 3))
+    sparse = rng.uniform([0.05, 0.0, 0.0], [0.1, 0.1, 0.001], size=(1000, 3))
+    raw = Cloud(np.vstack([dense, sparse]), np.zeros((10000, 3), np.uint8))
+    voxels = voxel_downsample(raw, 0.005)
+    assert voxels.weight.sum() == pytest.approx(len(raw))
+    true_mean = raw.centroid()
+    assert abs(voxels.xyz.mean(axis=0)[0] - true_mean[0]) > 0.015  # the unweighted mean is biased
+    np.testing.assert_allclose(voxels.centroid(), true_mean, atol=1e-4)
+    # Downsampling again keeps the total and the mean; a selection keeps the weights.
+    coarser = voxel_downsample(voxels, 0.02)
+    assert coarser.weight.sum() == pytest.approx(len(raw))
+    np.testing.assert_allclose(coarser.centroid(), true_mean, atol=1e-4)
+    half = voxels.select(voxels.xyz[:, 0] >= 0.05)
+    assert half.weight.sum() == pytest.approx(1000, abs=60)

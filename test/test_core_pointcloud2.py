@@ -117,3 +117,14 @@ def test_empty_cloud_round_trips():
 
 def test_native_byte_order_flag():
     assert cloud_to_msg(_cloud(2)).is_bigendian == (sys.byteorder == "big")
+
+
+def test_weights_travel_in_a_weight_field():
+    cloud = _cloud()
+    weighted = Cloud(cloud.xyz, cloud.rgb, np.arange(len(cloud), dtype=np.float32))
+    msg = cloud_to_msg(weighted)
+    assert [f.name for f in msg.fields] == ["x", "y", "z", "rgb", "weight"] and msg.point_step == 20
+    back = msg_to_cloud(msg)
+    assert np.array_equal(back.weight, weighted.weight) and np.array_equal(back.rgb, cloud.rgb)
+    np.testing.assert_allclose(back.centroid(), weighted.centroid())
+    assert msg_to_cloud(cloud_to_msg(cloud)).weight is None

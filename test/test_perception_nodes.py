@@ -74,7 +74,7 @@ def expected(scene, model_path):
     objects, _, _ = filter_scene(scene.cloud, params)
     clusters, _ = cluster_objects(objects, params)
     labels, _, _ = recognise(clusters, load_model(model_path), params)
-    return [(label, c.xyz.mean(axis=0, dtype=np.float64)) for label, c in zip(labels, clusters)]
+    return [(label, c.centroid()) for label, c in zip(labels, clusters)]
 
 
 @pytest.fixture

@@ -82,7 +82,7 @@ class ClusterNode(Node):
                 obj = DetectedObject(cloud=cloud_to_msg(cluster, frame_id=header.frame_id,
                                                         stamp=header.stamp))
                 obj.centroid.x, obj.centroid.y, obj.centroid.z = (
-                    float(v) for v in cluster.xyz.mean(axis=0, dtype=np.float64))
+                    float(v) for v in cluster.centroid())
                 array.objects.append(obj)
             # The viewing cloud is built only while someone (RViz, a recorder) listens.
             points = None

@@ -183,6 +183,10 @@ def run_scene(number: int, context, executor, observer: Observer, output_dir: Pa
 
 def save_pictures(number, output_dir: Path, detections, image, clusters, info, pose) -> None:
     """outputs/scene_N_labels.png (camera view + labels) and scene_N_clusters.png."""
+    missing = [name for name, msg in (("camera image", image), ("camera_info", info), ("camera pose", pose),
+                                      ("detections", detections), ("cluster points", clusters)) if msg is None]
+    if missing:
+        print(f"demo: scene {number}: no {', '.join(missing)} received; pictures incomplete", flush=True)
     if image is None or info is None or pose is None:
         return
     from pr2_perception.pointcloud2 import msg_to_cloud

@@ -15,7 +15,6 @@ import argparse
 import sys
 import time
 
-import numpy as np
 import yaml
 
 from ..classifier import ModelError, ModelNotFoundError, UNKNOWN_LABEL, load_model
@@ -62,7 +61,7 @@ def main(argv=None) -> int:
 
     detections = []
     for cluster, label, confidence in zip(clusters, labels, confidences):
-        centroid = cluster.xyz.astype(np.float64).mean(axis=0)
+        centroid = cluster.centroid()
         detections.append({
             "label": label,
             "confidence": round(float(confidence), 4),
