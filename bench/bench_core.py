@@ -13,25 +13,10 @@ objects.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import time
 
 import numpy as np
-
-
-def machine_info() -> str:
-    model = platform.processor() or "unknown"
-    try:
-        with open("/proc/cpuinfo") as cpuinfo:
-            for line in cpuinfo:
-                if line.startswith("model name"):
-                    model = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return f"CPU: {model}; cores available: {cores}; Python {platform.python_version()}"
+from pr2_perception.machine import describe as describe_machine
 
 
 def timed(function, repeats: int):
@@ -89,7 +74,7 @@ def main(argv=None) -> None:
     from pr2_perception.segmentation import euclidean_clusters, fit_plane
     from pr2_perception.synthetic import tabletop_scene
 
-    print(machine_info())
+    print(describe_machine())
     print(f"numpy {np.__version__}, open3d {o3d.__version__}")
     start = time.perf_counter()
     scene = tabletop_scene(args.scene)

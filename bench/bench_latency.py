@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -40,27 +39,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+from pr2_perception.machine import describe as describe_machine
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 NODE_TOPICS = {"filter_node": "/pr2/filter/timing", "cluster_node": "/pr2/cluster/timing",
                "classifier_node": "/pr2/classifier/timing"}
-
-
-def machine_info() -> str:
-    model = platform.processor() or "unknown"
-    try:
-        with open("/proc/cpuinfo") as cpuinfo:
-            for line in cpuinfo:
-                if line.startswith("model name"):
-                    model = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    cores = len(os.sched_getaffinity(0))
-    load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
-    return (f"CPU: {model}; cores available: {cores}; load average before: {load}; "
-            f"Python {platform.python_version()}; RMW {os.environ.get('RMW_IMPLEMENTATION')}")
 
 
 def scene_cloud(scene: str):
@@ -334,7 +318,7 @@ def main(argv=None) -> int:
     os.environ.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 40))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-    print(machine_info())
+    print(f"{describe_machine()}; RMW {os.environ.get('RMW_IMPLEMENTATION')}")
     print(f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}; OMP_NUM_THREADS in the nodes: "
           f"{os.environ.get('OMP_NUM_THREADS', '1 (set by the nodes)')}")
 

@@ -20,6 +20,7 @@ import sys
 import time
 from importlib import metadata
 from pathlib import Path
+from pr2_perception.machine import cpu_model, memory, usable_cores
 
 HERE = Path(__file__).resolve().parent
 # In order; each with the arguments that keep `make bench` at a few minutes.
@@ -33,27 +34,6 @@ LIBRARIES = {"numpy": ["numpy"], "open3d": ["open3d", "open3d-cpu"], "mujoco": [
              "scikit-learn": ["scikit-learn"], "scipy": ["scipy"]}
 
 
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as cpuinfo:
-            for line in cpuinfo:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
-
-def memory() -> str:
-    try:
-        with open("/proc/meminfo") as meminfo:
-            values = dict(line.split(":", 1) for line in meminfo)
-        total, available = (int(values[k].split()[0]) / 2**20 for k in ("MemTotal", "MemAvailable"))
-        return f"{total:.1f} GiB total, {available:.1f} GiB available"
-    except (OSError, KeyError, ValueError):
-        return "unknown"
-
-
 def version(names: list[str]) -> str:
     for name in names:
         try:
@@ -64,7 +44,7 @@ def version(names: list[str]) -> str:
 
 
 def machine_report() -> str:
-    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    usable = usable_cores()
     lines = [
         f"CPU:      {cpu_model()}",
         f"cores:    {os.cpu_count()} ({usable} usable by this process)",

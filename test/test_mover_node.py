@@ -7,16 +7,9 @@ from pr2_perception import qos
 from pr2_perception.nodes.mover_node import MoverNode
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
 from pr2_perception_interfaces.srv import PickPlace
-from rosutil import RosHarness, overrides
+from rosutil import overrides
 
 pytestmark = pytest.mark.dds
-
-
-@pytest.fixture
-def ros():
-    harness = RosHarness()
-    yield harness
-    harness.close()
 
 
 def detections(*objects):

@@ -34,7 +34,7 @@ from pr2_perception.pipeline import (PerceptionParams, cluster_objects, featuris
 from pr2_perception.pointcloud2 import arrays_to_msg, cloud_to_msg
 from pr2_perception.synthetic import object_box, plane_grid, render, tabletop_scene
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray, StageTimes
-from rosutil import RosHarness, overrides
+from rosutil import overrides
 
 pytestmark = pytest.mark.dds
 WIDTH, HEIGHT = 512, 288
@@ -75,13 +75,6 @@ def expected(scene, model_path):
     clusters, _ = cluster_objects(objects, params)
     labels, _, _ = recognise(clusters, load_model(model_path), params)
     return [(label, c.centroid()) for label, c in zip(labels, clusters)]
-
-
-@pytest.fixture
-def ros():
-    harness = RosHarness()
-    yield harness
-    harness.close()
 
 
 def truth_centroids(scene):

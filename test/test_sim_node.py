@@ -9,16 +9,9 @@ from pr2_perception.pointcloud2 import msg_to_cloud
 from pr2_perception_interfaces.msg import DetectedObjectArray
 from pr2_perception_interfaces.srv import PickPlace
 from pr2_sim.sim_node import TabletopSimNode
-from rosutil import RosHarness, overrides
+from rosutil import overrides
 
 pytestmark = pytest.mark.dds
-
-
-@pytest.fixture
-def ros():
-    harness = RosHarness()
-    yield harness
-    harness.close()
 
 
 def latest(store):
@@ -74,3 +67,66 @@ def test_sim_node_publishes_and_picks(ros):
 def test_unknown_scene_is_a_clear_error(ros):
     with pytest.raises(ValueError, match="unknown scene 'kitchen'.*test1"):
         TabletopSimNode(context=ros.context, parameter_overrides=overrides(scene="kitchen"))
+
+
+def test_head_pan_parameter_turns_the_published_camera(ros):
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    from scipy.spatial.transform import Rotation
+
+    ros.add(TabletopSimNode(context=ros.context, parameter_overrides=overrides(
+        scene="challenge", width=256, height=144, shadows=False, rate=10.0, noise=False)))
+    probe = ros.add(Node("probe", context=ros.context))
+    poses, clouds, truths = [], [], []
+    probe.create_subscription(PoseStamped, "/camera/pose", poses.append, qos.LATCHED)
+    probe.create_subscription(PointCloud2, "/pr2/world/points", clouds.append, qos.CLOUD)
+    probe.create_subscription(DetectedObjectArray, "/pr2/sim/ground_truth", truths.append, qos.LATCHED)
+
+    def optical_axis_yaw():
+        q = poses[-1].pose.orientation
+        axis = Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix()[:, 2]
+        return np.arctan2(axis[1], axis[0])
+
+    assert ros.spin_until(lambda: poses and clouds and truths, timeout_s=20)
+    assert optical_axis_yaw() == pytest.approx(0.0, abs=1e-3)
+    assert {o.label for o in truths[-1].objects} == {"biscuits", "soap", "soda_can", "book"}
+
+    # What `ros2 param set /tabletop_sim head_pan 1.57` does.
+    client = AsyncParameterClient(probe, "tabletop_sim")
+    assert client.wait_for_services(timeout_sec=5)
+    future = client.set_parameters([Parameter("head_pan", value=1.57)])
+    assert ros.spin_until(future.done, timeout_s=10)
+    assert future.result().results[0].successful
+    poses.clear(), clouds.clear(), truths.clear()
+    assert ros.spin_until(lambda: poses and clouds and truths, timeout_s=20)
+    assert optical_axis_yaw() == pytest.approx(1.57, abs=1e-3)
+    assert poses[-1].pose.position.y == pytest.approx(0.082, abs=0.005)  # the camera swings round the pan axis
+    # The world-frame cloud now holds the left wing's top (world y 0.75..1.25 at z 0.825).
+    cloud = msg_to_cloud(clouds[-1])
+    wing = (cloud.xyz[:, 1] > 0.8) & (np.abs(cloud.xyz[:, 2] - 0.825) < 0.005)
+    assert wing.sum() > 500
+    assert {"sticky_notes", "eraser", "glue"} <= {o.label for o in truths[-1].objects}
+
+    future = client.set_parameters([Parameter("head_pan", value=3.5)])  # beyond the joint
+    assert ros.spin_until(future.done, timeout_s=10)
+    assert not future.result().results[0].successful
+
+
+def test_objects_dirs_parameter_adds_a_users_objects(ros, tmp_path):
+    from test_sim_objects import make_mesh_catalogue
+
+    make_mesh_catalogue(tmp_path)
+    node = ros.add(TabletopSimNode(context=ros.context, parameter_overrides=overrides(
+        scene="random", n_objects=10, seed=1, objects_dirs=[str(tmp_path)], width=64, height=36,
+        shadows=False, rate=1.0)))
+    assert list(node.get_parameter("objects_dirs").value) == [str(tmp_path)]
+    assert "dice" in node.sim.object_names and len(node.sim.object_names) == 10
+    assert node.sim.catalogue["dice"].folder == (tmp_path / "dice").resolve()
+
+
+def test_without_objects_dirs_the_package_catalogue_is_used(ros):
+    node = ros.add(TabletopSimNode(context=ros.context, parameter_overrides=overrides(
+        scene="test1", width=64, height=36, shadows=False, rate=1.0)))
+    assert node.objects_dirs() == []
+    assert "dice" not in node.sim.catalogue and "soap" in node.sim.catalogue

@@ -14,8 +14,6 @@ outputs/scene_N_clusters.png.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import subprocess
 import sys
 import time
@@ -24,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+
+from pr2_perception.machine import describe as describe_machine
 
 COURSE_BAR = {1: 3, 2: 4, 3: 6}
 RECOGNISED_WITHIN = 0.05  # m; a mislabel puts the pick pose on another object, further away
@@ -216,12 +216,6 @@ def scorecard(scores) -> str:
     return "\n".join(lines)
 
 
-def machine() -> str:
-    cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")),
-               platform.processor())
-    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}"
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="demo", description=__doc__.split("\n")[0])
     parser.add_argument("--scenes", default="1,2,3", help="comma-separated test scene numbers")
@@ -263,8 +257,8 @@ def main(argv=None) -> int:
         rclpy.shutdown(context=context)
     card = scorecard(scores)
     total = time.monotonic() - started
-    print("\n" + card + f"\n\ndemo took {total:.0f} s on {machine()}; outputs in {output_dir}")
-    (output_dir / "scorecard.md").write_text(card + f"\n\nTotal {total:.0f} s on {machine()}\n")
+    print("\n" + card + f"\n\ndemo took {total:.0f} s on {describe_machine()}; outputs in {output_dir}")
+    (output_dir / "scorecard.md").write_text(card + f"\n\nTotal {total:.0f} s on {describe_machine()}\n")
     return 0 if scores and all(s.passed for s in scores) else 1
 
 
