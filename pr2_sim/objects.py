@@ -17,7 +17,10 @@ A folder under the catalogue directory is an object when it holds ``object.yaml`
       colours:                  # colour shares of the texture (what textures.py paints)
         - {name: white, rgb: [224, 224, 224], share: 0.57, pattern: background}
 
-Adding an object is adding a folder; no code changes.
+Adding an object is adding a folder; no code changes. The catalogue may span several
+folders (the package's models/objects first, then the user's: ``$PR2_SIM_OBJECTS_DIR``,
+os.pathsep-separated, and the sim node's ``objects_dirs`` parameter); object names must be
+unique across them.
 """
 from __future__ import annotations
 
@@ -198,16 +201,32 @@ def _parse_object(folder: Path, spec: dict) -> ObjectModel:
                         colours=colours, **extra)
 
 
-def load_catalogue(directory: str | Path | None = None) -> dict[str, ObjectModel]:
-    """Every object folder under ``directory`` (default: the package's models/objects), by name."""
-    directory = Path(directory) if directory is not None else paths.objects_dir()
-    if not directory.is_dir():
-        raise ValueError(f"object catalogue directory not found: {directory}")
+def load_catalogue(directories=None) -> dict[str, ObjectModel]:
+    """Every object folder under the catalogue folders, by name, in folder order.
+
+    ``directories``: one folder, a string of folders separated by os.pathsep (``a:b``), or a
+    list of either. Default: the package's models/objects, then ``$PR2_SIM_OBJECTS_DIR``'s
+    folders (see pr2_sim.paths.objects_dirs). An object name defined in two folders is an
+    error naming both: a user's object never silently replaces another.
+    """
+    folders = paths.objects_dirs() if directories is None else paths.folder_list(directories)
+    if not folders:
+        raise ValueError("no object catalogue folder given")
     catalogue: dict[str, ObjectModel] = {}
-    for spec_file in sorted(directory.glob("*/object.yaml")):
-        model = load_object(spec_file.parent)
-        if model.name in catalogue:
-            raise ValueError(f"two object folders are named {model.name!r}: "
-                             f"{catalogue[model.name].folder} and {model.folder}")
-        catalogue[model.name] = model
+    origin: dict[str, Path] = {}
+    for directory in folders:
+        if not directory.is_dir():
+            raise ValueError(f"object catalogue directory not found: {directory}")
+        for spec_file in sorted(directory.glob("*/object.yaml")):
+            model = load_object(spec_file.parent)
+            if model.name in catalogue:
+                first = origin[model.name]
+                where = (f"folder {first}" if first == directory
+                         else f"catalogue folders {first} and {directory}")
+                raise ValueError(
+                    f"object {model.name!r} is defined twice, in {where} "
+                    f"({catalogue[model.name].folder} and {model.folder}); object names must "
+                    f"be unique across the catalogue (rename one with `name:` in its object.yaml)")
+            catalogue[model.name] = model
+            origin[model.name] = directory
     return catalogue

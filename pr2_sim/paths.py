@@ -37,9 +37,42 @@ def models_root() -> Path:
     return Path(os.environ.get("PR2_SIM_MODELS_ROOT", _data_root("models")))
 
 
-def objects_dir() -> Path:
-    """Default catalogue directory: every sub-folder holding an object.yaml is an object."""
-    return Path(os.environ.get("PR2_SIM_OBJECTS_DIR", models_root() / "objects"))
+OBJECTS_DIRS_VARIABLE = "PR2_SIM_OBJECTS_DIR"
+
+
+def package_objects_dir() -> Path:
+    """The package's own catalogue: every sub-folder holding an object.yaml is an object."""
+    return models_root() / "objects"
+
+
+def folder_list(items) -> list[Path]:
+    """Folders from ``items``: one folder or a list; a string may hold several folders
+    separated by os.pathsep (``a:b``, as in PATH), empty entries are skipped. A folder named
+    twice is kept once, at its first place."""
+    if isinstance(items, (str, os.PathLike)):
+        items = [items]
+    folders: list[Path] = []
+    seen: set[Path] = set()
+    for item in items:
+        parts = str(item).split(os.pathsep) if isinstance(item, str) else [item]
+        for part in parts:
+            if isinstance(part, str) and not part.strip():
+                continue
+            folder = Path(part).expanduser()
+            if folder.resolve() not in seen:
+                seen.add(folder.resolve())
+                folders.append(folder)
+    return folders
+
+
+def objects_dirs(extra=()) -> list[Path]:
+    """The catalogue's folders, in order: the package's models/objects, then the folders in
+    ``$PR2_SIM_OBJECTS_DIR`` (os.pathsep-separated), then ``extra`` (as for folder_list).
+
+    Naming the package's own catalogue again is harmless (a folder is used once).
+    """
+    extra = [extra] if isinstance(extra, (str, os.PathLike)) else list(extra)
+    return folder_list([package_objects_dir(), os.environ.get(OBJECTS_DIRS_VARIABLE, ""), *extra])
 
 
 def robot_xml() -> Path:

@@ -17,6 +17,9 @@ ARM_JOINTS = ("shoulder_pan", "shoulder_lift", "upper_arm_roll", "elbow_flex",
 GRIPPER_OPEN = 0.045   # finger travel from the centre line: 9 cm between the pads
 GRIPPER_CLOSED = 0.0
 
+HEAD_PAN_JOINT = "head_pan_joint"
+HEAD_PAN_ACTUATOR = "head_pan"
+
 # Torso up 0.2 m and head tilted down 0.75 rad: the camera at the reference mount.
 # Arms folded up beside the shoulders, out of the camera's view and above the tables.
 HOME = {

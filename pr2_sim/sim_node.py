@@ -9,6 +9,11 @@ optical frame's pose in the world: there is no tf here), and serves
 
 The camera runs in its own thread so frames keep coming while a pick-place
 (which blocks the service callback until the object is in a bin) runs.
+
+The head pans at run time (``ros2 param set /tabletop_sim head_pan 1.57`` looks at the
+challenge table's left wing); the camera pose and the world-frame cloud follow it. Your own
+objects: ``-p objects_dirs:=[/home/me/my_objects]`` adds catalogue folders for scenes
+(``scene:=random`` draws from the combined catalogue).
 """
 from __future__ import annotations
 
@@ -18,7 +23,9 @@ import time
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from geometry_msgs.msg import PoseStamped
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
@@ -30,6 +37,7 @@ from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
 from pr2_perception_interfaces.srv import PickPlace
 
 FRAME_ID = "world"
+HEAD_PAN_LIMIT = (-3.007, 3.007)  # head_pan_joint's range in models/pr2/pr2.xml
 # name, default, spec. Read-only ones shape the simulated world and are fixed at start.
 PARAMETERS = [
     ("scene", "test1", ParamSpec("scene", "scene to load: test1, test2, test3, challenge, random, "
@@ -40,6 +48,14 @@ PARAMETERS = [
     ("width", 1024, ParamSpec("width", "camera image width, px (16:9 with height)", 16, 4096, read_only=True)),
     ("height", 576, ParamSpec("height", "camera image height, px", 9, 2304, read_only=True)),
     ("shadows", True, ParamSpec("shadows", "render shadows (off is faster)", read_only=True)),
+    # No default value: an empty list would be typed as a byte array; unset = no extra folders.
+    ("objects_dirs", Parameter.Type.STRING_ARRAY, ParamSpec(
+        "objects_dirs", "object catalogue folders added after the package's models/objects "
+                        "(and $PR2_SIM_OBJECTS_DIR), e.g. [/home/me/my_objects]; object names "
+                        "must be unique across folders", read_only=True)),
+    ("head_pan", 0.0, ParamSpec("head_pan", "head pan angle, rad (0 looks along +x, + turns left; "
+                                            "1.57 faces the left wing of the challenge table)",
+                                HEAD_PAN_LIMIT[0], HEAD_PAN_LIMIT[1])),
     ("rate", 15.0, ParamSpec("rate", "camera frame rate to aim for, Hz (rendering caps it)", 0.1, 60.0)),
     ("noise", True, ParamSpec("noise", "add the reference noise haze to every cloud")),
     ("publish_image", True, ParamSpec("publish_image", "publish /camera/rgb/image_raw")),
@@ -49,18 +65,22 @@ PARAMETERS = [
 ]
 
 
-def build_simulator(scene: str, seed: int, n_objects: int, width: int, height: int, shadows: bool):
-    """The Simulator for the node's parameters; ValueError (naming the choices) for a bad scene."""
-    from pr2_sim.scenes import random_scene
+def build_simulator(scene: str, seed: int, n_objects: int, width: int, height: int, shadows: bool,
+                    objects_dirs=(), head_pan: float = 0.0):
+    """The Simulator for the node's parameters; ValueError (naming the choices) for a bad scene
+    or catalogue."""
+    from pr2_sim.objects import load_catalogue
+    from pr2_sim.paths import objects_dirs as catalogue_folders
+    from pr2_sim.scenes import list_scenes, random_scene
     from pr2_sim.simulator import Simulator
-
-    from pr2_sim.scenes import list_scenes
 
     if scene != "random" and scene not in list_scenes() and not scene.endswith((".yaml", ".yml")):
         raise ValueError(f"unknown scene '{scene}'; choose one of {', '.join(list_scenes() + ['random'])} "
                          "or give a path to a scene YAML")
-    chosen = random_scene(n_objects, seed) if scene == "random" else scene
-    return Simulator(chosen, width=width, height=height, seed=seed, shadows=shadows)
+    catalogue = load_catalogue(catalogue_folders(objects_dirs))
+    chosen = random_scene(n_objects, seed, catalogue) if scene == "random" else scene
+    return Simulator(chosen, catalogue=catalogue, width=width, height=height, seed=seed,
+                     shadows=shadows, head_pan=head_pan)
 
 
 class TabletopSimNode(Node):
@@ -70,7 +90,8 @@ class TabletopSimNode(Node):
             self.declare_parameter(name, default, spec.descriptor(default))
         value = lambda name: self.get_parameter(name).value  # noqa: E731
         self.sim = build_simulator(value("scene"), value("seed"), value("n_objects"),
-                                   value("width"), value("height"), value("shadows"))
+                                   value("width"), value("height"), value("shadows"),
+                                   self.objects_dirs(), value("head_pan"))
         self.rate, self.noise = value("rate"), value("noise")
         self.publish_image, self.real_time_factor = value("publish_image"), value("pick_real_time_factor")
         self.add_on_set_parameters_callback(self.on_set_parameters)
@@ -89,9 +110,22 @@ class TabletopSimNode(Node):
         self._camera.start()
         self.get_logger().info(
             f"scene {self.sim.scene.name}: {', '.join(self.sim.object_names)}; "
-            f"camera {value('width')}x{value('height')}, noise {'on' if self.noise else 'off'}")
+            f"camera {value('width')}x{value('height')}, head pan {self.sim.head_pan:g} rad, "
+            f"noise {'on' if self.noise else 'off'}")
+
+    def objects_dirs(self) -> list[str]:
+        try:
+            return list(self.get_parameter("objects_dirs").value)
+        except ParameterUninitializedException:  # not given: the package's catalogue only
+            return []
 
     def on_set_parameters(self, parameters) -> SetParametersResult:
+        for parameter in parameters:
+            if parameter.name == "head_pan":
+                try:
+                    self.sim.set_head_pan(parameter.value)
+                except ValueError as error:
+                    return SetParametersResult(successful=False, reason=str(error))
         for parameter in parameters:
             if parameter.name in ("rate", "noise", "publish_image", "pick_real_time_factor"):
                 setattr(self, {"pick_real_time_factor": "real_time_factor"}.get(parameter.name, parameter.name),

@@ -66,11 +66,12 @@ class Simulator:
         noise: add the reference noise model to every frame unless told otherwise.
         seed: seeds the noise model (frames are reproducible in order).
         shadows: render shadows (the reference has them; off is faster).
+        head_pan: head pan angle, rad (0 = the reference view along +x; + turns left).
     """
 
     def __init__(self, scene: str | Scene = "test1", catalogue: dict[str, ObjectModel] | None = None,
                  width: int = 1024, height: int = 576, noise: bool = True, seed: int = 0,
-                 shadows: bool = True):
+                 shadows: bool = True, head_pan: float = 0.0):
         self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
         self.catalogue = load_catalogue() if catalogue is None else catalogue
         validate_scene(self.scene, self.catalogue)
@@ -94,6 +95,9 @@ class Simulator:
                        for arm in robot.ARMS for n in self.object_names}
         self._kinematics = {arm: robot.ArmKinematics(self.model, a) for arm, a in robot.ARMS.items()}
         self.camera = RGBDCamera(self.model, world.CAMERA_NAME, width, height, shadows=shadows)
+        self._head_pan_joint = self.model.joint(robot.HEAD_PAN_JOINT)
+        self._head_pan_actuator = self.model.actuator(robot.HEAD_PAN_ACTUATOR).id
+        self._head_pan = self._checked_head_pan(head_pan)
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -102,9 +106,43 @@ class Simulator:
         with self._physics:
             mujoco.mj_resetData(self.model, self.data)
             robot.apply_home(self.model, self.data)
+            self._hold_head_pan()
             self.data.eq_active[:] = self.model.eq_active0
             mujoco.mj_forward(self.model, self.data)
             self.rng = np.random.default_rng(self._seed)
+
+    # ------------------------------------------------------------------ head
+    @property
+    def head_pan_range(self) -> tuple[float, float]:
+        low, high = self._head_pan_joint.range
+        return float(low), float(high)
+
+    @property
+    def head_pan(self) -> float:
+        """The head's pan angle, rad (+ turns the camera to the robot's left)."""
+        return self._head_pan
+
+    def set_head_pan(self, angle: float) -> None:
+        """Turn the head, and the camera with it, to ``angle`` (rad). The head is put there
+        at once (the camera shows no motion blur to wait for) and its servo then holds it,
+        also while a pick-place steps physics. ValueError outside the joint's range."""
+        angle = self._checked_head_pan(angle)
+        with self._physics:
+            self._head_pan = angle
+            self._hold_head_pan()
+            mujoco.mj_forward(self.model, self.data)
+
+    def _checked_head_pan(self, angle: float) -> float:
+        low, high = self.head_pan_range
+        angle = float(angle)
+        if not low <= angle <= high:
+            raise ValueError(f"head pan {angle} rad is outside the joint's range [{low}, {high}]")
+        return angle
+
+    def _hold_head_pan(self) -> None:
+        self.data.qpos[self._head_pan_joint.qposadr[0]] = self._head_pan
+        self.data.qvel[self._head_pan_joint.dofadr[0]] = 0.0
+        self.data.ctrl[self._head_pan_actuator] = self._head_pan
 
     def step(self, seconds: float) -> None:
         """Advance physics by ``seconds`` of simulated time."""

@@ -7,8 +7,9 @@ exactly ``round(share * texels)`` still-unpainted texels, lowest priority first,
 shapes look like print (a stripe, a line of words, a logo disc) while the colour shares
 come out exactly as listed. The result is deterministic (seeded from the object's name).
 
-    python -m pr2_sim.textures            # (re)paint every object in the default catalogue
-    python -m pr2_sim.textures DIR        # ... in another catalogue directory
+    python -m pr2_sim.textures            # (re)paint every object in the package's models/objects
+    python -m pr2_sim.textures DIR        # ... in another catalogue folder (never implicitly:
+                                          # $PR2_SIM_OBJECTS_DIR folders are the user's files)
 """
 from __future__ import annotations
 
@@ -133,7 +134,7 @@ def _models_with_colours(directory):
     """Catalogue entries with colour shares; tolerant of a texture file that is not painted yet."""
     import yaml
 
-    directory = Path(directory) if directory is not None else paths.objects_dir()
+    directory = Path(directory) if directory is not None else paths.package_objects_dir()
     for spec_file in sorted(directory.glob("*/object.yaml")):
         spec = yaml.safe_load(spec_file.read_text())
         texture = (spec.get("appearance") or {}).get("texture")

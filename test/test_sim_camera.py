@@ -123,3 +123,81 @@ def test_ground_truth_centroids_from_segmentation():
     assert truth["snacks"].n_points > truth["glue"].n_points * 5  # glue is small and hidden
     assert set(truth["snacks"].to_dict()) == {"name", "n_points", "centroid", "position"}
     sim.close()
+
+
+# --------------------------------------------------------------------------- head pan
+
+def rotate_about_vertical(points, angle, axis_xy):
+    c, s = math.cos(angle), math.sin(angle)
+    p = np.atleast_2d(np.asarray(points, float)).copy()
+    dx, dy = p[:, 0] - axis_xy[0], p[:, 1] - axis_xy[1]
+    p[:, 0], p[:, 1] = axis_xy[0] + c * dx - s * dy, axis_xy[1] + s * dx + c * dy
+    return p
+
+
+def test_head_pan_turns_the_camera_about_the_pan_axis(empty_room):
+    sim = empty_room
+    joint = sim.model.joint("head_pan_joint").id
+    axis_xy = sim.data.xanchor[joint][:2].copy()
+    home = sim.capture().pose
+    table_point = np.array([0.6, 0.1, 0.61])  # on the front table top
+    home_pixel, _ = project(table_point[None], sim.camera.intrinsics, home)
+    try:
+        for angle in (0.3, 1.57, -1.2):
+            sim.set_head_pan(angle)
+            pose = sim.capture().pose
+            assert pose.position == pytest.approx(
+                rotate_about_vertical(home.position, angle, axis_xy)[0], abs=1e-6)
+            expected_axes = rotate_about_vertical(home.rotation.T, angle, (0.0, 0.0)).T
+            assert pose.rotation == pytest.approx(expected_axes, abs=1e-6)
+            # A world point turned with the head appears where the point did before.
+            turned = rotate_about_vertical(table_point, angle, axis_xy)
+            pixel, depth = project(turned, sim.camera.intrinsics, pose)
+            assert pixel[0] == pytest.approx(home_pixel[0], abs=1e-3) and depth[0] > 0
+    finally:
+        sim.set_head_pan(0.0)
+    assert sim.capture().pose.position == pytest.approx(MOUNT, abs=1e-3)
+
+
+def test_panned_frame_sees_the_world_where_the_pose_says(empty_room):
+    sim = empty_room
+    axis_xy = sim.data.xanchor[sim.model.joint("head_pan_joint").id][:2].copy()
+    point = np.array([0.6, 0.1, 0.61])
+    angle = 0.2
+    try:
+        sim.set_head_pan(angle)  # turn left: the table point moves right in the image
+        frame = sim.capture()
+    finally:
+        sim.set_head_pan(0.0)
+    (u, v), = project(point[None], frame.intrinsics, frame.pose)[0]
+    # Turning the head by +angle shows the point where the reference camera (the facts'
+    # mount) sees the point turned by -angle about the pan axis.
+    expected = reference_pixel(rotate_about_vertical(point, -angle, axis_xy)[0])
+    assert (u, v) == pytest.approx(expected, abs=1.0)
+    assert u - reference_pixel(point)[0] > 50
+    # The rendered, back-projected cloud has the same world point at that pixel.
+    u, v = int(round(u)), int(round(v))
+    index = np.searchsorted(frame.pixels, v * frame.intrinsics.width + u)
+    assert frame.pixels[index] == v * frame.intrinsics.width + u
+    assert frame.cloud.xyz[index] == pytest.approx(point, abs=0.01)
+    # The table top stays at its height in the world-frame cloud.
+    xyz = frame.cloud.xyz
+    over_table = (np.abs(xyz[:, 0] - 0.6) < 0.2) & (np.abs(xyz[:, 1]) < 0.35) & (xyz[:, 2] > 0.3)
+    assert np.median(xyz[over_table, 2]) == pytest.approx(0.61, abs=0.002)
+
+
+def test_head_pan_is_kept_by_reset_and_checked():
+    from pr2_sim.sim_node import HEAD_PAN_LIMIT
+
+    sim = Simulator(Scene("empty", "tabletop", ()), width=64, height=36, noise=False, head_pan=0.5)
+    try:
+        assert sim.head_pan_range == pytest.approx(HEAD_PAN_LIMIT)
+        assert sim.head_pan == 0.5
+        sim.reset()
+        axis = sim.capture().pose.rotation[:, 2]
+        assert math.atan2(axis[1], axis[0]) == pytest.approx(0.5, abs=1e-6)
+        with pytest.raises(ValueError, match="outside the joint's range"):
+            sim.set_head_pan(3.2)
+        assert sim.head_pan == 0.5
+    finally:
+        sim.close()

@@ -1,5 +1,7 @@
 """The object catalogue: reference sizes, label-like textures with the reference colour
-shares, and user-added mesh objects."""
+shares, user-added mesh objects and catalogues spanning several folders."""
+import os
+
 import numpy as np
 import pytest
 from PIL import Image
@@ -127,3 +129,66 @@ def test_invalid_object_folder_names_the_problem(tmp_path):
     (folder / "object.yaml").write_text("mass: 0.1\nshape: {type: pyramid}\n")
     with pytest.raises(ValueError, match="broken.*shape.type"):
         load_object(folder)
+
+
+# --------------------------------------------------------------------------- several folders
+
+def test_catalogue_spans_folders_in_order(tmp_path):
+    from pr2_sim.paths import package_objects_dir
+
+    make_mesh_catalogue(tmp_path)
+    catalogue = load_catalogue([package_objects_dir(), tmp_path])
+    assert list(catalogue)[-1] == "dice"  # the package's objects first
+    assert set(catalogue) == set(REFERENCE) | {"soda_can", "dice"}
+    assert catalogue["dice"].folder == (tmp_path / "dice").resolve()
+    # The same as one search-path string; a folder named twice is read once.
+    joined = os.pathsep.join([str(package_objects_dir()), str(tmp_path), str(tmp_path)])
+    assert list(load_catalogue(joined)) == list(catalogue)
+
+
+def test_same_name_in_two_folders_is_an_error_naming_both(tmp_path):
+    from pr2_sim.paths import package_objects_dir
+
+    mine = tmp_path / "mine"
+    (mine / "my_soap").mkdir(parents=True)
+    (mine / "my_soap" / "object.yaml").write_text(
+        "name: soap\nmass: 0.1\nshape: {type: box, size: [0.1, 0.05, 0.05]}\n")
+    with pytest.raises(ValueError) as error:
+        load_catalogue([package_objects_dir(), mine])
+    message = str(error.value)
+    assert "'soap'" in message and str(package_objects_dir()) in message and str(mine) in message
+
+
+def test_missing_catalogue_folder_is_named(tmp_path):
+    with pytest.raises(ValueError, match="not found: .*nowhere"):
+        load_catalogue([tmp_path, tmp_path / "nowhere"])
+
+
+def test_environment_variable_adds_folders_after_the_package(tmp_path, monkeypatch):
+    first, second = tmp_path / "a", tmp_path / "b"
+    first.mkdir()
+    second.mkdir()
+    make_mesh_catalogue(first)
+    (second / "pebble").mkdir()
+    (second / "pebble" / "object.yaml").write_text(
+        "mass: 0.02\nshape: {type: cylinder, radius: 0.02, height: 0.02}\n")
+    monkeypatch.setenv("PR2_SIM_OBJECTS_DIR", os.pathsep.join([str(first), "", str(second)]))
+    catalogue = load_catalogue()
+    assert list(catalogue)[-2:] == ["dice", "pebble"]
+    assert "soap" in catalogue
+
+
+def test_capture_features_models_dir_adds_to_the_catalogue_like_the_sim(tmp_path):
+    from pr2_perception.tools.capture_features import select_catalogue
+    from pr2_sim.sim_node import build_simulator
+
+    make_mesh_catalogue(tmp_path)
+    trained = select_catalogue([str(tmp_path)], None)
+    assert set(trained) == set(REFERENCE) | {"soda_can", "dice"}
+    sim = build_simulator("random", seed=1, n_objects=len(trained), width=64, height=36,
+                          shadows=False, objects_dirs=[str(tmp_path)])
+    try:
+        assert set(sim.catalogue) == set(trained)
+        assert sorted(sim.object_names) == sorted(trained)
+    finally:
+        sim.close()

@@ -100,6 +100,28 @@ def test_random_scene_is_reproducible_and_has_no_overlaps():
             assert not footprints_overlap(footprints[i], footprints[j]), (i, j)
 
 
+def test_random_scene_draws_from_a_catalogue_of_several_folders(tmp_path):
+    from pr2_sim.paths import package_objects_dir
+    from pr2_sim.simulator import Simulator
+    from test_sim_objects import make_mesh_catalogue
+
+    make_mesh_catalogue(tmp_path)  # a 6 cm "dice" cube (OBJ mesh) in a folder of its own
+    combined = load_catalogue([package_objects_dir(), tmp_path])
+    scenes = [random_scene(3, seed, combined) for seed in range(20)]
+    drawn = {name for scene in scenes for name in scene.object_names}
+    assert "dice" in drawn and drawn - {"dice"}  # both folders' objects are drawn
+    scene = next(s for s in scenes if "dice" in s.object_names)
+    dice = scene.object("dice")
+    assert dice.z + combined["dice"].bottom_z == pytest.approx(0.61)
+    sim = Simulator(scene, catalogue=combined, width=256, height=144, noise=False, shadows=False)
+    try:
+        truth = {t.name: t for t in sim.ground_truth()}
+        assert truth["dice"].n_points > 20
+        assert truth["dice"].centroid[:2] == pytest.approx([dice.x, dice.y], abs=0.04)
+    finally:
+        sim.close()
+
+
 def test_random_scene_rejects_impossible_requests():
     with pytest.raises(ValueError):
         random_scene(0, 1)
