@@ -97,16 +97,23 @@ class Graph:
 
     @classmethod
     def start(cls, settings: dict, **popen_kwargs) -> "Graph":
-        commands = graph_commands(settings)
+        return cls.start_commands(graph_commands(settings), **popen_kwargs)
+
+    @classmethod
+    def start_commands(cls, commands, **popen_kwargs) -> "Graph":
         graph = cls()
+        for command in commands:
+            graph.add(command, **popen_kwargs)
+        return graph
+
+    def add(self, command, **popen_kwargs) -> None:
+        """Start one more process of the graph."""
         try:
-            for command in commands:
-                graph.processes.append(subprocess.Popen(command, **popen_kwargs))
+            self.processes.append(subprocess.Popen(command, **popen_kwargs))
         except BaseException:
             # A missing executable (or Ctrl-C) half-way: stop what already runs.
-            graph.stop()
+            self.stop()
             raise
-        return graph
 
     def poll_failed(self):
         """The first process that has exited, or None while all run."""

@@ -118,6 +118,11 @@ class Observer:
     def on_timing(self, msg):
         self.timing.setdefault(msg.node, []).append(msg.total_milliseconds)
 
+    def ready(self) -> bool:
+        """Everything the scorecard and the pictures need has started to arrive."""
+        return (self.truth is not None and self.detections and self.by_stamp["image"]
+                and self.camera_info is not None and self.camera_pose is not None)
+
     def snapshot_before(self, wall_time: float):
         """The newest detections received before `wall_time`, with the image and clusters of that frame."""
         earlier = [msg for t, msg in self.detections if t <= wall_time]
@@ -138,19 +143,25 @@ class Observer:
 
 def run_scene(number: int, context, executor, observer: Observer, output_dir: Path, timeout_s: float,
               log_dir: Path) -> SceneScore:
-    from pr2_perception.tools.bringup import DEFAULTS, Graph
+    from pr2_perception.tools.bringup import DEFAULTS, Graph, graph_commands
 
     observer.reset()
     output = output_dir / f"output_{number}.yaml"
     output.unlink(missing_ok=True)
     settings = dict(DEFAULTS, scene=f"test{number}", output_dir=str(output_dir))
+    *perception, mover = graph_commands(settings)
     log_path = log_dir / f"scene_{number}.log"
     started = time.monotonic()
+    deadline = started + timeout_s
     with open(log_path, "w") as log:
-        graph = Graph.start(settings, stdout=log, stderr=subprocess.STDOUT)
+        graph = Graph.start_commands(perception, stdout=log, stderr=subprocess.STDOUT)
         written_at = None
         try:
-            deadline = started + timeout_s
+            # The mover starts once this process sees the whole graph (DDS discovery
+            # takes seconds here), so the pictures show the frame the mover used.
+            while not observer.ready() and time.monotonic() < deadline and graph.poll_failed() is None:
+                executor.spin_once(timeout_sec=0.05)
+            graph.add(mover, stdout=log, stderr=subprocess.STDOUT)
             while time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=0.05)
                 if written_at is None and output.exists():
