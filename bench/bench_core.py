@@ -68,7 +68,8 @@ def main(argv=None) -> None:
     import open3d as o3d
 
     from pr2_perception.features import FeatureConfig, compute_features
-    from pr2_perception.filters import crop_box, remove_statistical_outliers, voxel_downsample
+    from pr2_perception.filters import (crop_box, remove_statistical_outliers, remove_voxel_outliers,
+                                        voxel_downsample)
     from pr2_perception.pipeline import PerceptionParams, cluster_objects, filter_scene
     from pr2_perception.pointcloud2 import cloud_to_msg, msg_to_cloud
     from pr2_perception.segmentation import euclidean_clusters, fit_plane
@@ -99,8 +100,7 @@ def main(argv=None) -> None:
     print(f"  crop         {t[0]:8.2f} {t[1]:8.2f}   -> {len(cropped)} points")
     voxels, *t = timed(lambda: voxel_downsample(cropped, p.voxel_leaf), r)
     print(f"  voxel        {t[0]:8.2f} {t[1]:8.2f}   -> {len(voxels)} points")
-    clean, *t = timed(lambda: remove_statistical_outliers(voxels, p.outlier_mean_k,
-                                                          p.outlier_std_dev_mul), r)
+    clean, *t = timed(lambda: remove_voxel_outliers(voxels, p.voxel_leaf, p.outlier_min_neighbours), r)
     print(f"  outliers     {t[0]:8.2f} {t[1]:8.2f}   -> {len(clean)} points")
     (_, on_plane), *t = timed(lambda: fit_plane(clean, p.plane_distance_threshold,
                                                 p.plane_iterations, seed=p.plane_seed), r)
@@ -134,12 +134,16 @@ def main(argv=None) -> None:
     print(f"  voxel, Open3D (conversion excluded)     {t[0]:8.2f}")
     from scipy.spatial import cKDTree
 
+    # The statistical filter (k 10, std_dev_mul 0.5) the voxel-count filter replaced.
+    statistical, *t = timed(lambda: remove_statistical_outliers(voxels, 10, 0.5), r)
+    print(f"  outliers, statistical (Open3D)          {t[0]:8.2f}   -> {len(statistical)} points")
+
     def scipy_outliers():
-        d, _ = cKDTree(voxels.xyz).query(voxels.xyz, k=p.outlier_mean_k + 1, workers=-1)
+        d, _ = cKDTree(voxels.xyz).query(voxels.xyz, k=11, workers=-1)
         m = d[:, 1:].mean(axis=1)
-        return m <= m.mean() + p.outlier_std_dev_mul * m.std()
+        return m <= m.mean() + 0.5 * m.std()
     _, *t = timed(scipy_outliers, r)
-    print(f"  outliers, scipy cKDTree                 {t[0]:8.2f}")
+    print(f"  outliers, statistical (scipy cKDTree)   {t[0]:8.2f}")
     vox_points = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(clean.xyz.astype(np.float64)))
     _, *t = timed(lambda: vox_points.segment_plane(p.plane_distance_threshold, 3,
                                                    p.plane_iterations), r)

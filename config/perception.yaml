@@ -18,9 +18,16 @@ filter_node:
     # Voxel grid leaf, m (after the crop). 5 mm keeps the small glue bottle
     # at ~300 points while bringing the table region to ~27k points.
     voxel_leaf: 0.005
-    # Statistical outlier filter (PCL semantics): a point is dropped when the
-    # mean distance to its outlier_mean_k nearest neighbours exceeds
-    # mean + outlier_std_dev_mul * stddev over all points. Removes the haze.
+    # Outlier filter: 'voxel' (default) or 'statistical' (the course's).
+    # voxel: on the voxel grid (PCL RadiusOutlierRemoval, counted in voxels),
+    # a voxel is kept when at least outlier_min_neighbours of the 26 voxels
+    # around it are occupied. A surface fills 5 or more, the haze (a sparse
+    # 2 cm copy of the scene) 0 to 2. Removes the haze in ~2 ms.
+    # statistical (PCL semantics): a point is dropped when the mean distance
+    # to its outlier_mean_k nearest neighbours exceeds mean +
+    # outlier_std_dev_mul * stddev over all points. Same objects, ~25 ms.
+    outlier_method: voxel
+    outlier_min_neighbours: 5
     outlier_mean_k: 10
     outlier_std_dev_mul: 0.5
     # RANSAC table plane: inlier distance (m), hypotheses, max tilt of the

@@ -1,18 +1,19 @@
 """The tabletop pipeline, shared by the three nodes, ``detect_cloud`` and the training tool.
 
-    filter_scene:   crop to the table -> voxel grid -> statistical outliers -> RANSAC plane
+    filter_scene:   crop to the table -> voxel grid -> voxel outliers -> RANSAC plane
     cluster_objects: Euclidean clustering of the non-table points
     featurise / recognise: feature vector per cluster -> classifier
 
 Why this order: the input is ~640k world-frame points (the camera cloud plus
 a displaced 2 cm voxel copy, the "haze"). Cropping first is a handful of
 whole-array comparisons and leaves ~150k points; the voxel grid then brings
-the table region to ~27k points, so the k-nearest-neighbour outlier filter,
-the only costly stage, works on 4 % of the input. Outlier removal still runs
-before the plane fit, so the haze just above the table and around the
-objects is removed rather than being left in the objects' clusters (running
-it after the plane fit, on the object points only, was faster but left
-haze in the clusters). Measured numbers are in ``bench/bench_core.py``.
+the table region to ~27k points, one per 5 mm voxel. The outlier filter
+counts each voxel's occupied neighbours on that grid (about 2 ms; the
+statistical k-nearest-neighbour filter it replaced took ~25 ms, and with
+the voxel grid it was the costliest stage). It still runs before the plane
+fit, so the haze just above the table and around the objects is removed
+rather than being left in the objects' clusters. Measured numbers are in
+``bench/bench_core.py``.
 
 Parameters are grouped per node (``FilterParams``, ``ClusterParams``,
 ``ClassifierParams``); every field is a ROS parameter of that node, with its
@@ -32,13 +33,15 @@ import numpy as np
 from ._checks import check_cloud, check_float, check_int, check_interval
 from .cloud import Cloud
 from .features import COLOUR_SPACES, FeatureConfig, compute_features
-from .filters import TABLE_CROP_LIMITS, crop_box, remove_statistical_outliers, voxel_downsample
+from .filters import (TABLE_CROP_LIMITS, crop_box, remove_statistical_outliers, remove_voxel_outliers,
+                      voxel_downsample)
 from .segmentation import euclidean_clusters, fit_plane
 
 # The PR2 torso camera in the world frame (reference facts); normals are
 # oriented towards it.
 DEFAULT_VIEWPOINT = (0.015, 0.022, 1.39)
 NODE_NAMES = ("filter_node", "cluster_node", "classifier_node")
+OUTLIER_METHODS = ("voxel", "statistical")
 
 
 def _param(default, description: str, low=None, high=None):
@@ -104,6 +107,12 @@ class FilterParams(_NodeParams):
                           "to 30 cm above it)", -100.0, 100.0)
     voxel_leaf: float = _param(0.005, "voxel grid leaf size, m (applied after the crop)",
                                0.0005, 1.0)
+    outlier_method: str = _param(
+        "voxel", "outlier filter: 'voxel' (occupied-neighbour count on the voxel grid, ~2 ms) "
+        "or 'statistical' (the course's k-nearest-neighbour filter, ~25 ms)")
+    outlier_min_neighbours: int = _param(
+        5, "voxel outlier filter: a voxel is kept when at least this many of the 26 voxels "
+        "around it are occupied (a surface fills 5 or more, the haze 0 to 2)", 0, 26)
     outlier_mean_k: int = _param(10, "statistical outlier filter: neighbours per point", 1, 200)
     outlier_std_dev_mul: float = _param(
         0.5, "statistical outlier filter: a point is an outlier when its mean neighbour "
@@ -115,6 +124,10 @@ class FilterParams(_NodeParams):
         20.0, "RANSAC: max angle between the plane normal and world z, degrees", 0.0, 90.0)
     plane_seed: int = _param(0, "RANSAC: random seed (fixed, so results are reproducible)",
                              0, 2**31 - 1)
+
+    def _validate(self):
+        if self.outlier_method not in OUTLIER_METHODS:
+            raise ValueError(f"outlier_method must be one of {OUTLIER_METHODS}, got {self.outlier_method!r}")
 
     @property
     def crop_limits(self) -> dict[str, tuple[float, float]]:
@@ -283,7 +296,10 @@ def filter_scene(cloud: Cloud, params=None, *, crop: bool = True
     voxels = voxel_downsample(cropped, p.voxel_leaf)
     times["voxel"] = _lap(start)
     start = time.perf_counter()
-    clean = remove_statistical_outliers(voxels, p.outlier_mean_k, p.outlier_std_dev_mul)
+    if p.outlier_method == "voxel":
+        clean = remove_voxel_outliers(voxels, p.voxel_leaf, p.outlier_min_neighbours)
+    else:
+        clean = remove_statistical_outliers(voxels, p.outlier_mean_k, p.outlier_std_dev_mul)
     times["outliers"] = _lap(start)
     start = time.perf_counter()
     if len(clean) >= 3:

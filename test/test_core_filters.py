@@ -1,11 +1,12 @@
-"""Filters: crops, voxel grid, statistical outlier removal."""
+"""Filters: crops, voxel grid, voxel and statistical outlier removal."""
 import numpy as np
 import pytest
 
 from pr2_perception.cloud import Cloud
 from pr2_perception.filters import (TABLE_CROP_LIMITS, crop_box, crop_pass_through,
-                                    remove_statistical_outliers, statistical_outlier_mask,
-                                    voxel_downsample)
+                                    remove_statistical_outliers, remove_voxel_outliers,
+                                    statistical_outlier_mask, voxel_downsample,
+                                    voxel_neighbour_counts, voxel_outlier_mask)
 from pr2_perception.synthetic import box_surface, plane_grid
 
 
@@ -86,6 +87,57 @@ def test_outlier_removal_removes_haze_and_keeps_surfaces():
     assert len(remove_statistical_outliers(cloud, 10, 0.5)) == kept.sum()
 
 
+def _hazy_surfaces(seed=0):
+    rng = np.random.default_rng(seed)
+    surface = Cloud.concatenate([
+        plane_grid((0.35, 0.85), (-0.3, 0.3), 0.61, 0.005),
+        box_surface((0.6, 0.0, 0.66), (0.1, 0.06, 0.1), 0.005),
+    ])
+    # The task's haze: a 2 cm voxel copy displaced by sigma 2.5 cm.
+    seeds = voxel_downsample(surface, 0.02)
+    haze = Cloud(seeds.xyz + rng.normal(0, 0.025, seeds.xyz.shape), seeds.rgb)
+    return surface, haze
+
+
+def test_voxel_outlier_removal_removes_haze_and_keeps_surfaces():
+    surface, haze = _hazy_surfaces()
+    voxels = voxel_downsample(Cloud.concatenate([surface, haze]), 0.005)
+    from scipy.spatial import cKDTree
+    # Voxels of the surfaces, and the haze voxels clearly off them (the harmful part).
+    distance = cKDTree(surface.xyz).query(voxels.xyz)[0]
+    on_surface, off_surface = distance < 0.003, distance > 0.01
+    kept = voxel_outlier_mask(voxels, 0.005, 5)
+    assert kept[on_surface].mean() > 0.97
+    assert kept[off_surface].mean() < 0.05
+    assert len(remove_voxel_outliers(voxels, 0.005, 5)) == kept.sum()
+
+
+def test_voxel_neighbour_counts_count_occupied_neighbour_voxels():
+    # A 3 x 3 x 3 block of voxel centres, a lone point 2 voxels away, and
+    # two points in one voxel next to the block (one occupied voxel).
+    grid = np.stack(np.meshgrid(*[np.arange(3)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    xyz = np.vstack([(grid + 0.5) * 0.01, [[0.055, 0.015, 0.015]],
+                     [[0.0351, 0.015, 0.015], [0.0352, 0.016, 0.016]]])
+    cloud = Cloud(xyz, np.zeros(xyz.shape, np.uint8))
+    counts = voxel_neighbour_counts(cloud, 0.01)
+    assert counts[13] == 26 and counts[0] == 7  # the centre; a corner (7 + nothing else)
+    assert counts[27] == 0  # the lone point: its neighbour voxels are empty
+    assert counts[28] == counts[29] == 9  # one block face, not each other (same voxel)
+    # The same counts when the cloud is spread out (the sparse code path).
+    far = Cloud(np.vstack([xyz, [[500.0, -500.0, 500.0]]]), np.zeros((31, 3), np.uint8))
+    assert np.array_equal(voxel_neighbour_counts(far, 0.01)[:30], counts)
+    assert voxel_neighbour_counts(far, 0.01)[30] == 0
+
+
+@pytest.mark.parametrize("name,value", [("leaf", 0), ("leaf", float("nan")),
+                                        ("min_neighbours", -1), ("min_neighbours", 27),
+                                        ("min_neighbours", 2.5)])
+def test_voxel_outlier_removal_rejects_bad_parameters(name, value):
+    args = {"leaf": 0.005, "min_neighbours": 5, name: value}
+    with pytest.raises(ValueError, match=name):
+        remove_voxel_outliers(Cloud.empty(), **args)
+
+
 @pytest.mark.parametrize("name,value", [("mean_k", 0), ("mean_k", 2.5), ("std_dev_mul", 0.0),
                                         ("std_dev_mul", float("inf"))])
 def test_outlier_removal_rejects_bad_parameters(name, value):
@@ -97,6 +149,7 @@ def test_outlier_removal_rejects_bad_parameters(name, value):
 def test_filters_accept_empty_clouds():
     assert len(voxel_downsample(Cloud.empty(), 0.01)) == 0
     assert len(remove_statistical_outliers(Cloud.empty(), 10, 1.0)) == 0
+    assert len(remove_voxel_outliers(Cloud.empty(), 0.005, 5)) == 0
     assert len(crop_box(Cloud.empty())) == 0
 
 

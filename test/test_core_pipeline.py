@@ -9,7 +9,7 @@ from scipy.spatial import cKDTree
 from pr2_perception.classifier import fit_classifier, save_model
 from pr2_perception.cloud_io import write_cloud
 from pr2_perception.filters import voxel_downsample
-from pr2_perception.pipeline import (ClusterParams, PerceptionParams, cluster_objects, featurise,
+from pr2_perception.pipeline import (ClusterParams, FilterParams, PerceptionParams, cluster_objects, featurise,
                                      filter_scene, load_params, parameter_specs)
 from pr2_perception.synthetic import object_box, render, tabletop_scene
 from pr2_perception.tools import detect_cloud
@@ -37,8 +37,11 @@ def _match(clusters, scene):
     return result
 
 
-def test_scene3_gives_one_clean_cluster_per_object(scene3):
+@pytest.mark.parametrize("method", ["voxel", "statistical"])
+def test_scene3_gives_one_clean_cluster_per_object(scene3, method):
     params = load_params(CONFIG_FILE)
+    params = PerceptionParams(FilterParams(**dict(params.filter.to_dict(), outlier_method=method)),
+                              params.cluster, params.classifier)
     objects, table, times = filter_scene(scene3.cloud, params)
     clusters, cluster_times = cluster_objects(objects, params)
     assert list(times) == ["crop", "voxel", "outliers", "plane"] and list(cluster_times) == ["cluster"]
@@ -48,6 +51,11 @@ def test_scene3_gives_one_clean_cluster_per_object(scene3):
     assert sorted(owner for owner, _ in matches) == list(range(len(scene3.names)))
     haze_left = sum(stray for _, stray in matches)
     assert haze_left <= 0.01 * sum(map(len, clusters))
+
+
+def test_an_unknown_outlier_method_is_refused():
+    with pytest.raises(ValueError, match="outlier_method must be one of"):
+        FilterParams(outlier_method="median")
 
 
 def test_a_wide_tolerance_merges_neighbouring_objects(scene3):
