@@ -82,3 +82,21 @@ def test_missing_pick_list_says_which_file_to_pass(ros, tmp_path):
     mover = ros.add(MoverNode(context=ros.context, parameter_overrides=overrides(output_dir=str(tmp_path), model="")))
     assert mover.state == "error"
     assert "pick_list" in mover.error
+
+
+@pytest.mark.parametrize("content", [None, "mover_node:\n  ros__parameters:\n    pick_list: [unclosed\n"],
+                         ids=["missing_file", "malformed_yaml"])
+def test_a_bad_params_file_stops_the_node_with_one_clear_line(tmp_path, content):
+    import subprocess
+    import sys
+
+    path = tmp_path / "pick_list.yaml"
+    if content is not None:
+        path.write_text(content)
+    run = subprocess.run([sys.executable, "-m", "pr2_perception.nodes.mover_node", "--ros-args",
+                          "--params-file", str(path), "-p", f"output_dir:={tmp_path}"],
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 1
+    assert "cannot start" in run.stderr and str(path) in run.stderr
+    assert "Traceback" not in run.stderr
+    assert not list(tmp_path.glob("output_*.yaml"))

@@ -181,6 +181,25 @@ class _Stage:
         return False
 
 
+def init_ros(args=None) -> bool:
+    """rclpy.init, with a one-line error instead of a traceback for bad --ros-args
+    (a params file that is missing or not valid YAML is the usual one)."""
+    from rclpy._rclpy_pybind11 import RCLError
+
+    try:
+        rclpy.init(args=args)
+    except RCLError as error:
+        report_bad_ros_args(error)
+        return False
+    return True
+
+
+def report_bad_ros_args(error) -> None:
+    reason = str(error).split(", at /")[0]  # drop rcl's source locations
+    print(f"[ERROR] cannot start: {reason}; check the --ros-args (file path, YAML syntax)",
+          file=sys.stderr)
+
+
 def spin_node(node_factory: Callable[[], Node], args=None) -> int:
     """The body of every node's main(): init, spin until Ctrl-C, shut down.
 
@@ -188,7 +207,8 @@ def spin_node(node_factory: Callable[[], Node], args=None) -> int:
     start, e.g. a parameter given with --ros-args is out of range.
     """
     configure_process()
-    rclpy.init(args=args)
+    if not init_ros(args):
+        return 1
     node = None
     try:
         node = node_factory()

@@ -29,7 +29,7 @@ import rclpy
 from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor, ShutdownException,
                              SingleThreadedExecutor, TimeoutException)
 
-from pr2_perception.nodes.common import configure_process
+from pr2_perception.nodes.common import configure_process, init_ros, report_bad_ros_args
 
 GROUP = "pr2_perception.nodes"
 DEFAULT_NODES = ("filter", "cluster", "classifier")
@@ -104,7 +104,13 @@ def parse_args(argv):
 
 def main(argv=None) -> int:
     argv = list(sys.argv if argv is None else argv)
-    options = parse_args(argv)
+    from rclpy._rclpy_pybind11 import RCLError
+
+    try:
+        options = parse_args(argv)
+    except RCLError as error:  # e.g. a --params-file that is missing or not YAML
+        report_bad_ros_args(error)
+        return 1
     if options.list:
         for name, ep in sorted(available_nodes().items()):
             print(f"{name}: {ep.value}")
@@ -116,7 +122,8 @@ def main(argv=None) -> int:
     except ValueError as error:
         print(f"perception_container: {error}", file=sys.stderr)
         return 2
-    rclpy.init(args=argv)
+    if not init_ros(argv):
+        return 1
     executor = make_executor(options.executor)
     nodes = []
     status = 0

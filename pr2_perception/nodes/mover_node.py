@@ -215,3 +215,7 @@ def to_service_request(request) -> PickPlace.Request:
 
 def main(args=None) -> int:
     return spin_node(MoverNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
