@@ -1,7 +1,7 @@
 """ament_python package: the perception nodes, the simulator and their tools."""
 from pathlib import Path
 
-from setuptools import setup
+from setuptools import find_packages, setup
 
 PACKAGE = "pr2_perception"
 
@@ -23,12 +23,12 @@ EXECUTABLES = {
     "classifier_node": "pr2_perception.nodes.classifier_node:main",
     "mover_node": "pr2_perception.nodes.mover_node:main",
     "perception_container": "pr2_perception.nodes.container:main",
-    "bringup": "pr2_perception.tools.bringup:main",
-    "detect_cloud": "pr2_perception.tools.detect_cloud:main",
-    "capture_features": "pr2_perception.tools.capture_features:main",
-    "train_svm": "pr2_perception.tools.train_svm:main",
-    "scene_check": "pr2_perception.tools.scene_check:main",
-    "demo": "pr2_perception.tools.demo:main",
+    "bringup": "pr2_tools.bringup:main",
+    "detect_cloud": "pr2_tools.detect_cloud:main",
+    "capture_features": "pr2_tools.capture_features:main",
+    "train_svm": "pr2_tools.train_svm:main",
+    "scene_check": "pr2_tools.scene_check:main",
+    "demo": "pr2_tools.demo:main",
 }
 
 # Nodes the container can load by name (the Python counterpart of components).
@@ -43,7 +43,7 @@ COMPOSABLE_NODES = {
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=["pr2_perception", "pr2_perception.nodes", "pr2_perception.tools", "pr2_sim"],
+    packages=find_packages(include=["pr2_perception*", "pr2_sim*", "pr2_tools*", "ros2_subset*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

@@ -71,7 +71,7 @@ def main(argv=None) -> None:
     from pr2_perception.filters import (crop_box, remove_statistical_outliers, remove_voxel_outliers,
                                         voxel_downsample)
     from pr2_perception.pipeline import PerceptionParams, cluster_objects, filter_scene
-    from pr2_perception.pointcloud2 import cloud_to_msg, msg_to_cloud
+    from pr2_perception.ros.pointcloud2 import cloud_to_msg, msg_to_cloud
     from pr2_perception.segmentation import euclidean_clusters, fit_plane
     from pr2_perception.synthetic import tabletop_scene
 

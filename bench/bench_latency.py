@@ -119,8 +119,8 @@ class Driver:
         from rclpy.node import Node
         from sensor_msgs.msg import PointCloud2
 
-        from pr2_perception import qos
-        from pr2_perception.pointcloud2 import cloud_to_msg
+        from pr2_perception.ros import qos
+        from pr2_perception.ros.pointcloud2 import cloud_to_msg
         from pr2_perception_interfaces.msg import DetectedObjectArray, StageTimes
 
         self.rclpy = rclpy

@@ -15,7 +15,7 @@ resolution (1024 x 576, shadows on, as tabletop_sim runs it) renders
                 Gaussian displacement
 and, for what tabletop_sim does with a frame on top of capture:
   ground truth  Simulator.ground_truth(frame)
-  to ROS msg    pr2_perception.pointcloud2.cloud_to_msg of the whole cloud
+  to ROS msg    pr2_perception.ros.pointcloud2.cloud_to_msg of the whole cloud
 Point counts per frame are printed (camera points, haze points, total).
 Then scene test1 is reset and each arm does one pick-place as fast as the
 physics runs (real_time_factor None), timed on the wall clock against the
@@ -64,7 +64,7 @@ def staged_frame(sim, rng):
 
 
 def bench_scene(scene: str, frames: int, width: int, height: int, shadows: bool = True) -> None:
-    from pr2_perception.pointcloud2 import cloud_to_msg
+    from pr2_perception.ros.pointcloud2 import cloud_to_msg
     from pr2_sim.simulator import Simulator
 
     start = time.perf_counter()

@@ -12,7 +12,7 @@
   UDPv4 stays for discovery and for peers on other machines.
 
   The perception nodes use this file unless FASTRTPS_DEFAULT_PROFILES_FILE
-  is already set (pr2_perception.nodes.common.configure_process); give it to
+  is already set (pr2_perception.ros.process.configure_process); give it to
   any other process that publishes clouds, e.g.
     FASTRTPS_DEFAULT_PROFILES_FILE=config/fastdds_large_data.xml tabletop_sim
 -->

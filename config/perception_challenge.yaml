@@ -2,7 +2,7 @@
 # front top of the U-shaped twin table, seen with the head looking ahead (head_pan 0).
 #   ros2 run pr2_perception filter_node --ros-args --params-file config/perception.yaml \
 #       --params-file config/perception_challenge.yaml
-#   python -m pr2_perception.tools.scene_check --scenes challenge --params config/perception_challenge.yaml
+#   python -m pr2_tools.scene_check --scenes challenge --params config/perception_challenge.yaml
 # Only what differs from config/perception.yaml is here; every other parameter keeps its
 # default (load_params and the nodes both fall back to them).
 

@@ -5,6 +5,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# The colour given to points of a cloud that has none (a grey that no histogram favours).
+DEFAULT_GREY = (128, 128, 128)
+
 
 @dataclass(frozen=True)
 class Cloud:

@@ -17,8 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cloud import Cloud
-from .pointcloud2 import DEFAULT_GREY
+from .cloud import DEFAULT_GREY, Cloud
 
 _PCD_TYPES = {("F", 4): "f4", ("F", 8): "f8", ("U", 1): "u1", ("U", 2): "u2", ("U", 4): "u4",
               ("U", 8): "u8", ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4", ("I", 8): "i8"}

@@ -30,9 +30,11 @@ from geometry_msgs.msg import PoseStamped
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
-from pr2_perception import qos
-from pr2_perception.nodes.common import ParamSpec, ThrottledWarning, spin_node
-from pr2_perception.pointcloud2 import cloud_to_msg
+from pr2_perception.ros import qos
+from pr2_perception.ros.diagnostics import ThrottledWarning
+from pr2_perception.ros.params import ParamSpec
+from pr2_perception.ros.process import spin_node
+from pr2_perception.ros.pointcloud2 import cloud_to_msg
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
 from pr2_perception_interfaces.srv import PickPlace
 

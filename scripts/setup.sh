@@ -84,7 +84,7 @@ if ! "$PY" -c "import ros2cli" 2>/dev/null && ! PATH=${PATH//$VENV\/bin:/} comma
   cat > "$VENV/bin/ros2" <<SH
 #!$PY
 """ros2 (pr2_perception subset): installed because no ros2cli was found."""
-from pr2_perception.tools.ros2cli import main
+from ros2_subset import main
 raise SystemExit(main())
 SH
   chmod +x "$VENV/bin/ros2"

@@ -42,13 +42,13 @@ def bringup_command(*args):
     script = BIN / "bringup"
     if script.is_file():
         return [str(script), *args]
-    return [sys.executable, "-m", "pr2_perception.tools.bringup", *args]
+    return [sys.executable, "-m", "pr2_tools.bringup", *args]
 
 
 def ros2(*args, timeout=COMMAND_TIMEOUT):
     script = BIN / "ros2"
     command = [str(script)] if script.is_file() else [sys.executable, "-m",
-                                                      "pr2_perception.tools.ros2cli"]
+                                                      "ros2_subset"]
     return subprocess.run(command + list(args), capture_output=True, text=True, env=env(),
                           timeout=timeout)
 
@@ -152,7 +152,7 @@ def test_arguments_that_are_not_known_name_value_pairs_are_refused(argument, mes
 
 
 def test_the_graph_commands_name_executables_that_exist():
-    from pr2_perception.tools.bringup import DEFAULTS, graph_commands
+    from pr2_tools.bringup import DEFAULTS, graph_commands
 
     composed = graph_commands(dict(DEFAULTS, scene="test1"))
     separate = graph_commands(dict(DEFAULTS, scene="test1", composed="false"))

@@ -12,7 +12,7 @@ from pr2_perception.filters import voxel_downsample
 from pr2_perception.pipeline import (ClusterParams, FilterParams, PerceptionParams, cluster_objects, featurise,
                                      filter_scene, load_params, parameter_specs)
 from pr2_perception.synthetic import object_box, render, tabletop_scene
-from pr2_perception.tools import detect_cloud
+from pr2_tools import detect_cloud
 
 CONFIG_FILE = Path(__file__).resolve().parents[1] / "config" / "perception.yaml"
 WIDTH, HEIGHT = 512, 288  # half the camera's resolution keeps the tests fast

@@ -6,7 +6,7 @@ import pytest
 from sensor_msgs.msg import PointCloud2, PointField
 
 from pr2_perception.cloud import Cloud
-from pr2_perception.pointcloud2 import (arrays_to_msg, cloud_to_msg, has_colour, msg_to_arrays,
+from pr2_perception.ros.pointcloud2 import (arrays_to_msg, cloud_to_msg, has_colour, msg_to_arrays,
                                         msg_to_cloud)
 
 

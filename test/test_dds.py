@@ -10,7 +10,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from pr2_perception import qos
+from pr2_perception.ros import qos
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
 from pr2_perception_interfaces.srv import PickPlace
 

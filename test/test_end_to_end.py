@@ -12,7 +12,7 @@ REFERENCE_KEYS = ["test_scene_num", "arm_name", "object_name", "pick_pose", "pla
 
 def test_scene_1_end_to_end(tmp_path):
     demo = subprocess.run(
-        [sys.executable, "-m", "pr2_perception.tools.demo", "--scenes", "1", "--output-dir", str(tmp_path),
+        [sys.executable, "-m", "pr2_tools.demo", "--scenes", "1", "--output-dir", str(tmp_path),
          "--timeout", "150"],
         capture_output=True, text=True, timeout=300,
     )

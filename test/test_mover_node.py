@@ -3,7 +3,7 @@ import pytest
 import yaml
 from rclpy.node import Node
 
-from pr2_perception import qos
+from pr2_perception.ros import qos
 from pr2_perception.nodes.mover_node import MoverNode
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
 from pr2_perception_interfaces.srv import PickPlace

@@ -22,7 +22,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
 from visualization_msgs.msg import Marker, MarkerArray
 
-from pr2_perception import qos
+from pr2_perception.ros import qos
 from pr2_perception.classifier import fit_classifier, save_model
 from pr2_perception.cloud import Cloud
 from pr2_perception.filters import voxel_downsample
@@ -31,7 +31,7 @@ from pr2_perception.nodes.cluster_node import ClusterNode
 from pr2_perception.nodes.filter_node import FilterNode
 from pr2_perception.pipeline import (PerceptionParams, cluster_objects, featurise, filter_scene,
                                      recognise)
-from pr2_perception.pointcloud2 import arrays_to_msg, cloud_to_msg
+from pr2_perception.ros.pointcloud2 import arrays_to_msg, cloud_to_msg
 from pr2_perception.synthetic import object_box, plane_grid, render, tabletop_scene
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray, StageTimes
 from rosutil import overrides

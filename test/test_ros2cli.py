@@ -1,4 +1,4 @@
-"""The `ros2` subset (pr2_perception.tools.ros2cli) against live nodes over Fast DDS.
+"""The `ros2` subset (ros2_subset) against live nodes over Fast DDS.
 
 A talker node in a background executor of this process publishes a String
 and a DetectedObjectArray holding a PointCloud2, a listener subscribes to the
@@ -45,7 +45,7 @@ def cli_env(**extra):
 
 
 def ros2_command(*args):
-    return [sys.executable, "-m", "pr2_perception.tools.ros2cli", *args]
+    return [sys.executable, "-m", "ros2_subset", *args]
 
 
 def ros2(*args, env=None, timeout=COMMAND_TIMEOUT):
@@ -421,7 +421,7 @@ def test_yaml_summaries_follow_the_field_types():
     from rcl_interfaces.msg import ParameterDescriptor
     from sensor_msgs.msg import CameraInfo
 
-    from pr2_perception.tools.ros2cli._msgyaml import message_to_yaml, summarise_array
+    from ros2_subset._msgyaml import message_to_yaml, summarise_array
 
     info = CameraInfo(d=[0.1] * 200)
     plain = yaml.safe_load(message_to_yaml(info))

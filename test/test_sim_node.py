@@ -4,8 +4,8 @@ import pytest
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
-from pr2_perception import qos
-from pr2_perception.pointcloud2 import msg_to_cloud
+from pr2_perception.ros import qos
+from pr2_perception.ros.pointcloud2 import msg_to_cloud
 from pr2_perception_interfaces.msg import DetectedObjectArray
 from pr2_perception_interfaces.srv import PickPlace
 from pr2_sim.sim_node import TabletopSimNode

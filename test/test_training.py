@@ -12,8 +12,8 @@ from pr2_perception.classifier import load_model, predict
 from pr2_perception.features import FeatureConfig
 from pr2_perception.pipeline import load_params
 from pr2_perception.paths import models_dir
-from pr2_perception.tools import capture_features, train_svm
-from pr2_perception.tools.dataset import (Dataset, DatasetFeatureMismatch, read_dataset,
+from pr2_tools import capture_features, train_svm
+from pr2_tools.dataset import (Dataset, DatasetFeatureMismatch, read_dataset,
                                           write_dataset)
 
 from test_sim_objects import make_mesh_catalogue

@@ -15,15 +15,14 @@ from __future__ import annotations
 from rclpy.node import Node
 from visualization_msgs.msg import Marker, MarkerArray
 
-from pr2_perception import qos
+from pr2_perception.ros import qos
 from pr2_perception.classifier import UNKNOWN_LABEL, ModelError, ModelNotFoundError, load_model
-from pr2_perception.nodes.common import (
-    StageClock, ThrottledWarning, declare_core_parameters, guarded, spin_node,
-    validate_updates_with,
-)
+from pr2_perception.ros.diagnostics import StageClock, ThrottledWarning, guarded
+from pr2_perception.ros.params import declare_core_parameters, validate_updates_with
+from pr2_perception.ros.process import spin_node
 from pr2_perception.paths import resolve_data_path
 from pr2_perception.pipeline import recognise, warm_up
-from pr2_perception.pointcloud2 import has_colour, msg_to_cloud
+from pr2_perception.ros.pointcloud2 import has_colour, msg_to_cloud
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray, StageTimes
 
 LABEL_HEIGHT = 0.15  # m above the centroid, clear of the tallest object's top

@@ -14,14 +14,13 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
-from pr2_perception import qos
+from pr2_perception.ros import qos
 from pr2_perception.cloud import Cloud
-from pr2_perception.nodes.common import (
-    StageClock, ThrottledWarning, declare_core_parameters, guarded, spin_node,
-    validate_updates_with,
-)
+from pr2_perception.ros.diagnostics import StageClock, ThrottledWarning, guarded
+from pr2_perception.ros.params import declare_core_parameters, validate_updates_with
+from pr2_perception.ros.process import spin_node
 from pr2_perception.pipeline import cluster_objects
-from pr2_perception.pointcloud2 import cloud_to_msg, has_colour, msg_to_cloud
+from pr2_perception.ros.pointcloud2 import cloud_to_msg, has_colour, msg_to_cloud
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray, StageTimes
 
 # Distinct colours for viewing clusters, cycled.

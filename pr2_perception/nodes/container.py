@@ -29,7 +29,7 @@ import rclpy
 from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor, ShutdownException,
                              SingleThreadedExecutor, TimeoutException)
 
-from pr2_perception.nodes.common import configure_process, init_ros, report_bad_ros_args
+from pr2_perception.ros.process import configure_process, init_ros, report_bad_ros_args
 
 GROUP = "pr2_perception.nodes"
 DEFAULT_NODES = ("filter", "cluster", "classifier")

@@ -18,8 +18,9 @@ from rclpy.node import Node
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from pr2_perception import qos
-from pr2_perception.nodes.common import ParamSpec, declare_parameters, file_defaults, parameter_values, spin_node
+from pr2_perception.ros import qos
+from pr2_perception.ros.params import ParamSpec, declare_parameters, file_defaults, parameter_values
+from pr2_perception.ros.process import spin_node
 from pr2_perception.pick_plan import (
     Detection, StableLabels, check_pick_list, make_dropboxes, make_pick_list, plan_picks, write_output,
 )

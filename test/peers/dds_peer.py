@@ -10,7 +10,7 @@ import numpy as np
 import rclpy
 from rclpy.node import Node
 
-from pr2_perception import qos
+from pr2_perception.ros import qos
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
 from pr2_perception_interfaces.srv import PickPlace
 from sensor_msgs.msg import PointCloud2, PointField

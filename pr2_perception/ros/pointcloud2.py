@@ -17,13 +17,12 @@ import sys
 
 import numpy as np
 
-from .cloud import Cloud
+from pr2_perception.cloud import DEFAULT_GREY, Cloud
 
 # PointField datatype constants (sensor_msgs/PointField).
 INT8, UINT8, INT16, UINT16, INT32, UINT32, FLOAT32, FLOAT64 = range(1, 9)
 _NUMPY_TYPES = {INT8: "i1", UINT8: "u1", INT16: "i2", UINT16: "u2",
                 INT32: "i4", UINT32: "u4", FLOAT32: "f4", FLOAT64: "f8"}
-DEFAULT_GREY = (128, 128, 128)
 COLOUR_FIELDS = ("rgb", "rgba")
 # Optional per-point field: how many camera points a (downsampled) point stands for.
 WEIGHT_FIELD = "weight"

@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np  # noqa: E402
 
-from .. import paths  # noqa: E402
-from ..pipeline import cluster_objects, featurise, filter_scene, load_params  # noqa: E402
+from pr2_perception import paths  # noqa: E402
+from pr2_perception.pipeline import cluster_objects, featurise, filter_scene, load_params  # noqa: E402
 from .dataset import Dataset, write_dataset  # noqa: E402
 
 DEFAULT_PER_OBJECT = 100

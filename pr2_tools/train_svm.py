@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import paths
-from ..atomic import write_bytes_atomic
-from ..classifier import fit_classifier, predict, save_model
-from ..pipeline import load_params
+from pr2_perception import paths
+from pr2_perception.atomic import write_bytes_atomic
+from pr2_perception.classifier import fit_classifier, predict, save_model
+from pr2_perception.pipeline import load_params
 from .dataset import DatasetError, read_dataset
 
 DEFAULT_FOLDS = 5

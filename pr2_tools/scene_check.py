@@ -1,6 +1,6 @@
 """scene_check: recognise the objects of simulator scenes with a model, against ground truth.
 
-    python -m pr2_perception.tools.scene_check [--model M] [--scenes test1,test2,test3]
+    python -m pr2_tools.scene_check [--model M] [--scenes test1,test2,test3]
         [--random N]
 
 For each scene: one full-resolution noisy frame -> filter_scene -> cluster_objects ->
@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np  # noqa: E402
 
-from ..classifier import ModelError, ModelNotFoundError, load_model  # noqa: E402
-from ..paths import resolve_data_path  # noqa: E402
-from ..pipeline import cluster_objects, filter_scene, load_params, recognise  # noqa: E402
+from pr2_perception.classifier import ModelError, ModelNotFoundError, load_model  # noqa: E402
+from pr2_perception.paths import resolve_data_path  # noqa: E402
+from pr2_perception.pipeline import cluster_objects, filter_scene, load_params, recognise  # noqa: E402
 
 MATCH_DISTANCE = 0.01
 NO_OBJECT = "(none)"

@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import write_bytes_atomic
-from ..features import FeatureConfig
+from pr2_perception.atomic import write_bytes_atomic
+from pr2_perception.features import FeatureConfig
 
 CAPTURE_COMMAND = "capture_features"
 _ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)  # the earliest time a zip entry can carry

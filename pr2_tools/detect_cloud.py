@@ -17,9 +17,9 @@ import time
 
 import yaml
 
-from ..classifier import ModelError, ModelNotFoundError, UNKNOWN_LABEL, load_model
-from ..cloud_io import read_cloud
-from ..pipeline import cluster_objects, filter_scene, load_params, recognise, warm_up
+from pr2_perception.classifier import ModelError, ModelNotFoundError, UNKNOWN_LABEL, load_model
+from pr2_perception.cloud_io import read_cloud
+from pr2_perception.pipeline import cluster_objects, filter_scene, load_params, recognise, warm_up
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -71,7 +71,7 @@ class Observer:
         from sensor_msgs.msg import CameraInfo, Image, PointCloud2
         from std_msgs.msg import String
 
-        from pr2_perception import qos
+        from pr2_perception.ros import qos
         from pr2_perception_interfaces.msg import DetectedObjectArray, StageTimes
 
         self.node = Node("demo_observer", context=context)
@@ -143,7 +143,7 @@ class Observer:
 
 def run_scene(number: int, context, executor, observer: Observer, output_dir: Path, timeout_s: float,
               log_dir: Path) -> SceneScore:
-    from pr2_perception.tools.bringup import DEFAULTS, Graph, graph_commands
+    from pr2_tools.bringup import DEFAULTS, Graph, graph_commands
 
     observer.reset()
     output = output_dir / f"output_{number}.yaml"
@@ -200,8 +200,8 @@ def save_pictures(number, output_dir: Path, detections, image, clusters, info, p
         print(f"demo: scene {number}: no {', '.join(missing)} received; pictures incomplete", flush=True)
     if image is None or info is None or pose is None:
         return
-    from pr2_perception.pointcloud2 import msg_to_cloud
-    from pr2_perception.tools.pictures import draw_clusters, draw_labels, image_array
+    from pr2_perception.ros.pointcloud2 import msg_to_cloud
+    from pr2_tools.pictures import draw_clusters, draw_labels, image_array
 
     rgb = image_array(image)
     if detections is not None:
