@@ -73,7 +73,7 @@ def main(argv=None) -> None:
     from pr2_perception.pipeline import PerceptionParams, cluster_objects, filter_scene
     from pr2_perception.ros.pointcloud2 import cloud_to_msg, msg_to_cloud
     from pr2_perception.segmentation import euclidean_clusters, fit_plane
-    from pr2_perception.synthetic import tabletop_scene
+    from pr2_sim.analytic import tabletop_scene
 
     print(describe_machine())
     print(f"numpy {np.__version__}, open3d {o3d.__version__}")

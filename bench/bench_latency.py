@@ -61,7 +61,7 @@ def scene_cloud(scene: str):
         finally:
             sim.close()
     except Exception as error:  # noqa: BLE001 -- any simulator problem: fall back
-        from pr2_perception.synthetic import tabletop_scene
+        from pr2_sim.analytic import tabletop_scene
 
         number = int(scene[-1]) if scene[-1:].isdigit() else 3
         return (tabletop_scene(number, seed=0).cloud,
@@ -73,11 +73,12 @@ def small_model(path: Path) -> Path:
     from pr2_perception.classifier import fit_classifier, save_model
     from pr2_perception.filters import voxel_downsample
     from pr2_perception.pipeline import PerceptionParams, featurise
-    from pr2_perception.synthetic import OBJECTS, object_box, render
+    from pr2_sim.analytic import object_box, render
+    from pr2_sim.objects import load_catalogue
 
     params = PerceptionParams()
     features, labels = [], []
-    for i, name in enumerate(OBJECTS):
+    for i, name in enumerate(load_catalogue()):
         for yaw in np.linspace(0, 2 * np.pi, 4, endpoint=False):
             cloud, _ = render([object_box(name, (0.55, 0.0, 0.61, yaw), 0)], 512, 288,
                               floor=False, seed=i)

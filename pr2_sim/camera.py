@@ -13,9 +13,10 @@ import math
 from dataclasses import dataclass
 
 import mujoco
-import numpy as np  # noqa: E402
+import numpy as np
 
-from pr2_perception.cloud import Cloud  # noqa: E402
+from pr2_perception.cloud import Cloud
+from pr2_perception.filters import voxel_downsample
 
 WIDTH, HEIGHT = 1024, 576
 HORIZONTAL_FOV = 1.5
@@ -95,28 +96,14 @@ def ray_length_factor(intrinsics: Intrinsics) -> np.ndarray:
     return np.sqrt(1.0 + u[None, :] ** 2 + v[:, None] ** 2).astype(np.float32)
 
 
-def voxel_downsample(xyz: np.ndarray, rgb: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
-    """Centroid and mean colour of the points in each occupied voxel (PCL VoxelGrid style)."""
-    if len(xyz) == 0:
-        return xyz.copy(), rgb.copy()
-    cells = np.floor(xyz / voxel).astype(np.int64)
-    cells -= cells.min(axis=0)
-    extent = cells.max(axis=0) + 1
-    keys = (cells[:, 0] * extent[1] + cells[:, 1]) * extent[2] + cells[:, 2]
-    _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
-    sums = np.empty((len(counts), 6))
-    for column, values in enumerate((*xyz.T, *rgb.T)):
-        sums[:, column] = np.bincount(inverse, weights=values, minlength=len(counts))
-    means = sums / counts[:, None]
-    return means[:, :3].astype(np.float32), np.clip(np.rint(means[:, 3:]), 0, 255).astype(np.uint8)
-
-
 def reference_noise(cloud: Cloud, rng: np.random.Generator, voxel: float = NOISE_VOXEL,
                     sigma: float = NOISE_SIGMA) -> Cloud:
-    """The task's haze: the cloud voxel-downsampled at ``voxel``, each point displaced by
-    N(0, sigma^2) on every axis, colours kept. Returned alone (callers append it)."""
-    xyz, rgb = voxel_downsample(cloud.xyz, cloud.rgb, voxel)
-    return Cloud(xyz + rng.normal(0.0, sigma, size=xyz.shape).astype(np.float32), rgb)
+    """The task's haze: the cloud voxel-downsampled at ``voxel`` (the perception core's
+    voxel grid), each point displaced by N(0, sigma^2) on every axis, colours kept.
+    Returned alone (callers append it). Haze points are single raw points to the
+    perception stack, so they carry no voxel weights."""
+    voxels = voxel_downsample(cloud, voxel)
+    return Cloud(voxels.xyz + rng.normal(0.0, sigma, size=voxels.xyz.shape).astype(np.float32), voxels.rgb)
 
 
 @dataclass

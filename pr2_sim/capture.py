@@ -158,12 +158,6 @@ class TableCaptureStation:
         self.table = self.simulator.layout.table(self.simulator.layout.work_table)
         self.region = dict(RANDOM_REGION if region is None else region)
         self.edge_margin, self.tilt = float(edge_margin), float(tilt)
-        model = self.simulator.model
-        self._qpos = {}
-        for name in self.names:
-            joint = model.body(world.body_name(name)).jntadr[0]
-            self._qpos[name] = int(model.jnt_qposadr[joint])
-        self._parking = self.simulator.data.qpos.copy()
 
     @property
     def width(self) -> int:
@@ -206,17 +200,13 @@ class TableCaptureStation:
 
         ``rng`` (a Generator or a seed) makes the pose and the noise reproducible.
         """
-        if name not in self._qpos:
+        if name not in self.catalogue:
             raise ValueError(f"unknown object {name!r}; catalogue: {', '.join(self.names)}")
         rng = np.random.default_rng(rng) if not isinstance(rng, np.random.Generator) else rng
         position, quaternion = self.random_pose(name, rng, pose)
         sim = self.simulator
-        address = self._qpos[name]
-        with sim._physics:
-            sim.data.qpos[:] = self._parking
-            sim.data.qpos[address:address + 3] = position
-            sim.data.qpos[address + 3:address + 7] = quaternion
-            mujoco.mj_forward(sim.model, sim.data)
+        sim.reset()  # every object back in its parking place, the robot at home
+        sim.move_object(name, position, quaternion)
         sim.rng = rng
         frame = sim.capture(noise=noise)
         return TableCapture(name, frame, position, quaternion)

@@ -1,8 +1,11 @@
-"""The furniture of the task: tables and the two dropboxes, with the reference numbers.
+"""The furniture of the task: tables and the two dropboxes (bins), with the reference numbers.
 
 A layout is the furniture a scene stands on: ``tabletop`` (front table, two side tables
 with a dropbox each, the three test scenes) and ``twin_table`` (the challenge's big
 U-shaped table, objects on its three sides).
+
+A bin describes its walls as boxes in its own frame (``Bin.boxes``), so the MuJoCo world
+(pr2_sim.world) and the analytic renderer (pr2_sim.analytic) build the same bins.
 """
 from __future__ import annotations
 
@@ -13,6 +16,9 @@ import numpy as np
 
 TABLE_GREY = (0.3, 0.3, 0.3, 1.0)
 FLOOR_GREY = (0.18, 0.18, 0.18, 1.0)
+
+FurnitureBox = tuple[str, tuple[float, float, float], tuple[float, float, float]]
+"""(geom name, half size, centre) of one box of a piece, in the piece's own frame."""
 
 
 @dataclass(frozen=True)
@@ -52,7 +58,7 @@ class Table:
 
 
 @dataclass(frozen=True)
-class Dropbox:
+class Bin:
     """An open-top bin: ``size`` (x, y, z) in its own frame, bottom centre at ``position``."""
 
     name: str
@@ -78,19 +84,31 @@ class Dropbox:
     def rim_height(self) -> float:
         return self.position[2] + self.size[2]
 
+    def boxes(self) -> list[FurnitureBox]:
+        """Floor and four walls (named ``dropbox_<bin>_floor``, ``..._wall<i>``); the frame's
+        origin is the bottom centre."""
+        sx, sy, sz = self.size
+        w = self.wall
+        prefix = f"dropbox_{self.name}"
+        return [(f"{prefix}_floor", (sx / 2, sy / 2, w / 2), (0, 0, w / 2)),
+                (f"{prefix}_wall1", (w / 2, sy / 2, sz / 2), (sx / 2 - w / 2, 0, sz / 2)),
+                (f"{prefix}_wall2", (w / 2, sy / 2, sz / 2), (-sx / 2 + w / 2, 0, sz / 2)),
+                (f"{prefix}_wall3", (sx / 2, w / 2, sz / 2), (0, sy / 2 - w / 2, sz / 2)),
+                (f"{prefix}_wall4", (sx / 2, w / 2, sz / 2), (0, -sy / 2 + w / 2, sz / 2))]
+
 
 @dataclass(frozen=True)
 class Layout:
     name: str
     tables: tuple[Table, ...]
-    dropboxes: tuple[Dropbox, ...]
+    dropboxes: tuple[Bin, ...]
     work_table: str
     """The table random scenes are generated on."""
 
     def table(self, name: str) -> Table:
         return next(t for t in self.tables if t.name == name)
 
-    def dropbox_for_arm(self, arm: str) -> Dropbox | None:
+    def dropbox_for_arm(self, arm: str) -> Bin | None:
         return next((b for b in self.dropboxes if b.arm == arm), None)
 
 
@@ -108,8 +126,8 @@ TABLETOP = Layout(
         Table.rectangle("right_table", SHORT_TABLE, 0.0, -0.7, 1.57),
     ),
     dropboxes=(
-        Dropbox("left", "red", "left", DROPBOX_SIZE, (0.0, 0.71, 0.605), DROPBOX_YAW, RED),
-        Dropbox("right", "green", "right", DROPBOX_SIZE, (0.0, -0.71, 0.605), DROPBOX_YAW, TEAL),
+        Bin("left", "red", "left", DROPBOX_SIZE, (0.0, 0.71, 0.605), DROPBOX_YAW, RED),
+        Bin("right", "green", "right", DROPBOX_SIZE, (0.0, -0.71, 0.605), DROPBOX_YAW, TEAL),
     ),
     work_table="front_table",
 )
@@ -128,8 +146,8 @@ TWIN_TABLE = Layout(
               TWIN_TABLE_HEIGHT, 0.6, 0.0, 3.14),
     ),
     dropboxes=(
-        Dropbox("left", "red", "left", DROPBOX_SIZE, (-0.2, 1.0, TWIN_TABLE_HEIGHT), DROPBOX_YAW, RED),
-        Dropbox("right", "green", "right", DROPBOX_SIZE, (-0.2, -1.0, TWIN_TABLE_HEIGHT), DROPBOX_YAW, TEAL),
+        Bin("left", "red", "left", DROPBOX_SIZE, (-0.2, 1.0, TWIN_TABLE_HEIGHT), DROPBOX_YAW, RED),
+        Bin("right", "green", "right", DROPBOX_SIZE, (-0.2, -1.0, TWIN_TABLE_HEIGHT), DROPBOX_YAW, TEAL),
     ),
     work_table="twin_table",
 )

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from . import paths
+from . import data_dirs
 
 SHAPES = ("box", "cylinder", "mesh")
 PATTERNS = ("background", "band", "stripes", "text", "disc", "blocks", "border", "speckle")
@@ -206,10 +206,10 @@ def load_catalogue(directories=None) -> dict[str, ObjectModel]:
 
     ``directories``: one folder, a string of folders separated by os.pathsep (``a:b``), or a
     list of either. Default: the package's models/objects, then ``$PR2_SIM_OBJECTS_DIR``'s
-    folders (see pr2_sim.paths.objects_dirs). An object name defined in two folders is an
+    folders (see pr2_sim.data_dirs.objects_dirs). An object name defined in two folders is an
     error naming both: a user's object never silently replaces another.
     """
-    folders = paths.objects_dirs() if directories is None else paths.folder_list(directories)
+    folders = data_dirs.objects_dirs() if directories is None else data_dirs.folder_list(directories)
     if not folders:
         raise ValueError("no object catalogue folder given")
     catalogue: dict[str, ObjectModel] = {}

@@ -6,13 +6,14 @@ from pathlib import Path
 
 from PIL import Image
 
-from . import paths
+from pr2_perception.paths import data_root
+
 from .simulator import Simulator
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    out = Path(argv[0]) if argv else paths._SOURCE_ROOT / "docs" / "images"
+    out = Path(argv[0]) if argv else data_root() / "docs" / "images"
     out.mkdir(parents=True, exist_ok=True)
     for number in (1, 2, 3):
         sim = Simulator(f"test{number}", noise=False)

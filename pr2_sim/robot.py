@@ -20,12 +20,19 @@ GRIPPER_CLOSED = 0.0
 HEAD_PAN_JOINT = "head_pan_joint"
 HEAD_PAN_ACTUATOR = "head_pan"
 
-# Torso up 0.2 m and head tilted down 0.75 rad: the camera at the reference mount.
+# The reference camera mount (the facts): the head camera's optical centre in the world and
+# its pitch below the horizontal, looking along +x. HOME puts the robot's camera there (the
+# camera tests check the model against these numbers); robot-less worlds (the capture
+# station) and the analytic renderer place their camera here directly.
+CAMERA_MOUNT_POSITION = (0.015, 0.022, 1.39)
+CAMERA_MOUNT_PITCH = 0.75
+
+# Torso up 0.2 m and the head tilted down by the mount's pitch: the camera at the mount.
 # Arms folded up beside the shoulders, out of the camera's view and above the tables.
 HOME = {
     "torso_lift_joint": 0.2,
     "head_pan_joint": 0.0,
-    "head_tilt_joint": 0.75,
+    "head_tilt_joint": CAMERA_MOUNT_PITCH,
     "r_shoulder_pan_joint": -1.5, "r_shoulder_lift_joint": -0.3, "r_upper_arm_roll_joint": 0.0,
     "r_elbow_flex_joint": -2.0, "r_forearm_roll_joint": 0.0, "r_wrist_flex_joint": -0.3,
     "r_wrist_roll_joint": 0.0,

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from . import furniture, paths
+from . import data_dirs, furniture
 from .objects import ObjectModel, load_catalogue
 
 
@@ -92,7 +92,7 @@ def euler_to_quaternion(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 def list_scenes(directory: str | Path | None = None) -> list[str]:
     """Names of the scene files in the scenes directory (default config/scenes)."""
-    directory = Path(directory) if directory is not None else paths.scenes_dir()
+    directory = Path(directory) if directory is not None else data_dirs.scenes_dir()
     return sorted(p.stem for p in directory.glob("*.yaml"))
 
 
@@ -107,7 +107,7 @@ def load_scene(name_or_path: str | Path, directory: str | Path | None = None) ->
         if not path.is_file():
             raise ValueError(f"scene file not found: {path}")
     else:
-        directory = Path(directory) if directory is not None else paths.scenes_dir()
+        directory = Path(directory) if directory is not None else data_dirs.scenes_dir()
         path = directory / f"{name_or_path}.yaml"
         if not path.is_file():
             raise ValueError(f"unknown scene {str(name_or_path)!r}; available scenes: "

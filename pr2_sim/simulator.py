@@ -1,41 +1,28 @@
-"""The simulated task: the PR2 in a scene, its head camera, ground truth and pick-place.
+"""The simulated world: the PR2 in a scene, its head camera, ground truth, and the arm and
+gripper API a pick-place (pr2_sim.pick_place) drives.
 
 Concurrency: one ``Simulator`` may be used from several threads. ``_physics`` (a lock)
 guards MjData; ``_render`` guards the camera. A frame holds the physics lock only while
 it snapshots the scene (microseconds), so a pick-place stepping physics in one thread and
 a camera loop in another run side by side; a running pick simply shows up in the frames.
-A pick-place advances in chunks of physics steps (``PickPlaceTask.step``), taking the
-physics lock per chunk, so it can also be interleaved with rendering in a single thread.
+Every public method takes the physics lock itself.
 
-Grasping: the gripper closes on the object with position-controlled fingers; once both
-pads touch it, a weld equality constraint (palm <-> object, defined inactive in the MJCF)
-is activated at the current relative pose and holds the object while it is carried.
-Releasing deactivates the weld and opens the fingers, and the object falls into the bin.
+The grasp weld: one weld equality constraint per arm and object (palm <-> object, defined
+inactive in the MJCF); ``attach`` activates it at the current relative pose.
 """
 from __future__ import annotations
 
-import math
 import threading
-import time as wallclock
 from dataclasses import dataclass
-from typing import Iterator
 
 import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
 
 from . import furniture, robot, world
 from .camera import HAZE, NOT_AN_OBJECT, RGBDCamera, Frame  # noqa: F401  (re-exported ids)
 from .objects import ObjectModel, load_catalogue
+from .pick_place import PickPlaceTask
 from .scenes import Scene, load_scene, validate_scene
-
-CHUNK_STEPS = 10                 # physics steps per PickPlaceTask.step (20 ms of sim time)
-PICK_TOLERANCE = 0.10            # pick_position must be this close to the object (m)
-MAX_GRASP_WIDTH = 2 * robot.GRIPPER_OPEN - 0.01
-HAND_SPEED = 0.3                 # m/s along Cartesian segments
-IK_POSITION_TOLERANCE = 0.01
-IK_ROTATION_TOLERANCE = 0.08
-READY_POSITION = (0.3, 0.3, 1.05)  # tool frame, y mirrored for the right arm
 
 
 @dataclass(frozen=True)
@@ -84,7 +71,8 @@ class Simulator:
         self.rng = np.random.default_rng(seed)
         self._physics = threading.RLock()
         self._render = threading.Lock()
-        self._picking = threading.Lock()
+        self.pick_lock = threading.Lock()
+        """Held by the running pick-place: one at a time per simulator."""
         self.object_names = self.scene.object_names
         self._body_ids = {n: self.model.body(world.body_name(n)).id for n in self.object_names}
         self._geom_ids = {n: self.model.geom(world.body_name(n)).id for n in self.object_names}
@@ -154,6 +142,11 @@ class Simulator:
     def time(self) -> float:
         return float(self.data.time)
 
+    @property
+    def timestep(self) -> float:
+        """Seconds of simulated time per physics step."""
+        return float(self.model.opt.timestep)
+
     def object_position(self, name: str) -> np.ndarray:
         """World position of an object's origin (base centre)."""
         with self._physics:
@@ -165,18 +158,27 @@ class Simulator:
             body = self._body_ids[name]
             return self.data.xpos[body].copy(), self.data.xmat[body].reshape(3, 3).copy()
 
+    def move_object(self, name: str, position, quaternion) -> None:
+        """Put an object at a world pose at once (kinematically, no physics step);
+        ``quaternion`` is (w, x, y, z)."""
+        with self._physics:
+            address = self.model.jnt_qposadr[self.model.body(self._body_ids[name]).jntadr[0]]
+            self.data.qpos[address:address + 3] = position
+            self.data.qpos[address + 3:address + 7] = quaternion
+            mujoco.mj_forward(self.model, self.data)
+
     def object_centre(self, name: str) -> np.ndarray:
         """World position of the centre of the object's bounding box."""
         position, rotation = self.object_pose(name)
         return position + rotation @ self.catalogue[name].box_centre
 
-    def dropbox_containing(self, name: str) -> furniture.Dropbox | None:
+    def dropbox_containing(self, name: str) -> furniture.Bin | None:
         centre = self.object_centre(name)
         return next((box for box in self.layout.dropboxes if box.contains(centre)), None)
 
     def is_on_table(self, name: str) -> bool:
         """Standing or lying on a table top (not carried, not in a bin, not on the floor)."""
-        if self._held_by(name) is not None or self.dropbox_containing(name) is not None:
+        if self.held_by(name) is not None or self.dropbox_containing(name) is not None:
             return False
         position = self.object_position(name)
         for table in self.layout.tables:
@@ -188,7 +190,8 @@ class Simulator:
     def objects_on_table(self) -> list[str]:
         return [n for n in self.object_names if self.is_on_table(n)]
 
-    def _held_by(self, name: str) -> str | None:
+    def held_by(self, name: str) -> str | None:
+        """The arm whose grasp weld holds ``name``, or None."""
         with self._physics:
             for arm in robot.ARMS:
                 if self.data.eq_active[self._welds[(arm, name)]]:
@@ -241,33 +244,44 @@ class Simulator:
         return task.run(real_time_factor)
 
     def start_pick_place(self, object_name: str, arm: str, pick_position,
-                         place_position) -> "PickPlaceTask":
+                         place_position) -> PickPlaceTask:
         """A pick-place that advances when stepped (see PickPlaceTask)."""
         return PickPlaceTask(self, object_name, arm, pick_position, place_position)
 
-    # --- helpers used by PickPlaceTask
-    def _arm_qpos(self, arm: str) -> np.ndarray:
-        with self._physics:
-            return self.data.qpos[self._kinematics[arm].qpos_index].copy()
+    # ------------------------------------------------------------------ arms and grippers
+    # What a pick-place drives the robot through. ``arm`` is "left" or "right" (robot.ARMS).
+    def kinematics(self, arm: str) -> robot.ArmKinematics:
+        """IK and forward kinematics of ``arm`` (on scratch data: never moves the robot)."""
+        return self._kinematics[arm]
 
-    def _qpos(self) -> np.ndarray:
+    def joint_positions(self) -> np.ndarray:
+        """The whole robot-and-world joint state (MjData.qpos), e.g. as IK's base posture."""
         with self._physics:
             return self.data.qpos.copy()
 
-    def _set_arm_ctrl(self, arm: str, q: np.ndarray) -> None:
+    def arm_joints(self, arm: str) -> np.ndarray:
+        """The arm's 7 joint angles (robot.ARM_JOINTS order)."""
+        with self._physics:
+            return self.data.qpos[self._kinematics[arm].qpos_index].copy()
+
+    def set_arm_target(self, arm: str, q: np.ndarray) -> None:
+        """Point the arm's 7 position servos at joint angles ``q``; physics steps get it there."""
         with self._physics:
             for name, value in zip(robot.ARMS[arm].actuators, q):
                 self.data.ctrl[self.model.actuator(name).id] = value
 
-    def _set_gripper(self, arm: str, opening: float) -> None:
+    def set_gripper(self, arm: str, opening: float) -> None:
+        """Servo the fingers to ``opening`` (robot.GRIPPER_OPEN .. GRIPPER_CLOSED)."""
         with self._physics:
             self.data.ctrl[self.model.actuator(robot.ARMS[arm].gripper_actuator).id] = opening
 
-    def _finger_opening(self, arm: str) -> float:
+    def finger_opening(self, arm: str) -> float:
+        """Where the fingers are now (travel from the centre line, m)."""
         with self._physics:
             return float(self.data.qpos[self.model.joint(robot.ARMS[arm].finger_joint).qposadr[0]])
 
-    def _fingers_touch(self, arm: str, name: str) -> bool:
+    def fingers_touch(self, arm: str, name: str) -> bool:
+        """Whether both finger pads of ``arm`` are in contact with object ``name``."""
         pads = {self.model.geom(g).id for g in robot.ARMS[arm].finger_geoms}
         target = self._geom_ids[name]
         touched = set()
@@ -278,8 +292,8 @@ class Simulator:
                     touched |= pair & pads
         return touched == pads
 
-    def _attach(self, arm: str, name: str) -> None:
-        """Activate the palm-object weld at the current relative pose."""
+    def attach(self, arm: str, name: str) -> None:
+        """Activate the palm-object weld at the current relative pose: ``arm`` holds ``name``."""
         with self._physics:
             weld = self._welds[(arm, name)]
             palm = self.model.body(robot.ARMS[arm].palm_body).id
@@ -297,295 +311,10 @@ class Simulator:
             self.model.eq_data[weld, 10] = 1.0         # torque scale
             self.data.eq_active[weld] = 1
 
-    def _detach(self, arm: str, name: str) -> None:
+    def detach(self, arm: str, name: str) -> None:
+        """Release the weld: the object is free to fall."""
         with self._physics:
             self.data.eq_active[self._welds[(arm, name)]] = 0
 
     def close(self) -> None:
         self.camera.close()
-
-
-@dataclass(frozen=True)
-class _Waypoints:
-    joints: list[np.ndarray]
-    durations: list[float]
-
-
-class PickPlaceTask:
-    """One pick-place, executed in chunks of physics steps.
-
-    ``step()`` advances one chunk and returns False when finished; ``result`` then holds
-    (success, reason). ``run()`` steps to the end. Validation and planning (IK for every
-    waypoint) happen up front, so a bad request finishes at the first step.
-    """
-
-    def __init__(self, sim: Simulator, object_name: str, arm: str, pick_position, place_position):
-        self.sim = sim
-        self.object_name = object_name
-        self.arm = arm
-        self.pick_position = pick_position
-        self.place_position = place_position
-        self.result: tuple[bool, str] | None = None
-        self.phase = "waiting"
-        self._steps: Iterator[None] = self._execute()
-
-    @property
-    def done(self) -> bool:
-        return self.result is not None
-
-    def step(self) -> bool:
-        """Advance one chunk; False once the task has finished."""
-        if self.result is not None:
-            return False
-        try:
-            next(self._steps)
-            return True
-        except StopIteration as stop:
-            self.result = stop.value
-        except Exception as error:  # never raise out of a pick-place
-            self.result = (False, f"pick-place failed: {error!r}")
-        finally:
-            if self.result is not None and self.sim._picking.locked() and self._holds_lock:
-                self._holds_lock = False
-                self.sim._picking.release()
-        return False
-
-    _holds_lock = False
-
-    def run(self, real_time_factor: float | None = None) -> tuple[bool, str]:
-        chunk = CHUNK_STEPS * self.sim.model.opt.timestep
-        start_wall, start_sim = wallclock.monotonic(), self.sim.time
-        while self.step():
-            if real_time_factor:
-                ahead = (self.sim.time - start_sim) / real_time_factor - (wallclock.monotonic() - start_wall)
-                if ahead > 0:
-                    wallclock.sleep(min(ahead, chunk))
-        return self.result
-
-    # ------------------------------------------------------------------ the sequence
-    def _execute(self) -> Iterator[None]:
-        sim, name, arm_name = self.sim, self.object_name, self.arm
-        problem = self._validate()
-        if problem:
-            return False, problem
-        if not sim._picking.acquire(blocking=False):
-            return False, "another pick-place is running"
-        self._holds_lock = True
-        arm = robot.ARMS[arm_name]
-        box = sim.layout.dropbox_for_arm(arm_name)
-
-        self.phase = "planning"
-        plan = self._plan(arm, box)
-        if isinstance(plan, str):
-            return False, plan
-        ready, approach, descend, lift, carry = plan
-        q_home = sim._arm_qpos(arm_name)
-
-        self.phase = "approach"
-        sim._set_gripper(arm_name, robot.GRIPPER_OPEN)
-        yield from self._follow(ready)
-        yield from self._follow(approach)
-        yield from self._follow(descend)
-        self.phase = "grasp"
-        sim._set_gripper(arm_name, robot.GRIPPER_CLOSED)
-        yield from self._wait(0.25)
-        for _ in range(40):
-            if sim._fingers_touch(arm_name, name):
-                break
-            yield from self._wait(0.02)
-        if not sim._fingers_touch(arm_name, name) or sim._finger_opening(arm_name) < 0.003:
-            sim._set_gripper(arm_name, robot.GRIPPER_OPEN)
-            yield from self._follow(self._reverse(descend))
-            yield from self._follow(self._reverse(approach))
-            yield from self._follow(_Waypoints([q_home], [2.0]))
-            return False, f"grasp failed: the {arm_name} gripper closed without holding {name}"
-        sim._attach(arm_name, name)
-        yield from self._wait(0.1)
-
-        self.phase = "carry"
-        yield from self._follow(lift)
-        yield from self._follow(carry)
-        self.phase = "release"
-        sim._detach(arm_name, name)
-        sim._set_gripper(arm_name, robot.GRIPPER_OPEN)
-        yield from self._wait(1.2)
-
-        self.phase = "retreat"
-        # Both ends are high above the tables, so a joint-space move home is safe.
-        yield from self._follow(_Waypoints([q_home], [2.0]))
-        yield from self._wait(0.3)
-        self.phase = "done"
-        landed = sim.dropbox_containing(name)
-        where = np.round(sim.object_centre(name), 3).tolist()
-        if landed is None:
-            return False, f"{name} ended at {where}, not in a dropbox"
-        if box is None or landed.name != box.name:
-            return False, f"{name} landed in the {landed.name} dropbox, not the {arm_name} arm's"
-        return True, f"{name} placed in the {landed.name} ({landed.group}) dropbox by the {arm_name} arm"
-
-    def _validate(self) -> str | None:
-        sim, name, arm = self.sim, self.object_name, self.arm
-        if arm not in robot.ARMS:
-            return f"unknown arm {arm!r}; use 'left' or 'right'"
-        if name not in sim.object_names:
-            return f"unknown object {name!r}; objects in scene {sim.scene.name}: {', '.join(sim.object_names)}"
-        try:
-            pick = None if self.pick_position is None else np.asarray(self.pick_position, float).reshape(3)
-            place = np.asarray(self.place_position, float).reshape(3)
-        except (TypeError, ValueError):
-            return "pick_position and place_position must be (x, y, z)"
-        if (pick is not None and not np.isfinite(pick).all()) or not np.isfinite(place).all():
-            return "pick_position and place_position must be finite"
-        if sim.layout.dropbox_for_arm(arm) is None:
-            return f"this scene has no dropbox for the {arm} arm"
-        if not sim.is_on_table(name):
-            return f"{name} is not on a table (already picked?)"
-        if pick is not None:
-            distance = float(np.linalg.norm(pick - sim.object_centre(name)))
-            if distance > PICK_TOLERANCE:
-                return (f"pick position {np.round(pick, 3).tolist()} is {distance:.3f} m from {name} "
-                        f"(tolerance {PICK_TOLERANCE} m)")
-        self.place_position = place
-        return None
-
-    # ------------------------------------------------------------------ planning
-    def _grasp(self) -> tuple[np.ndarray, float, float, float] | str:
-        """Grip point, finger closing direction (yaw), object drop below the grip, table height."""
-        sim, name = self.sim, self.object_name
-        model = sim.catalogue[name]
-        position, rotation = sim.object_pose(name)
-        corners = model.box_corners() @ rotation.T + position
-        centre = position + rotation @ model.box_centre
-        box_axes = rotation @ np.array([[math.cos(model.yaw), -math.sin(model.yaw), 0],
-                                        [math.sin(model.yaw), math.cos(model.yaw), 0],
-                                        [0, 0, 1.0]])
-        up = int(np.argmax(np.abs(box_axes[2])))
-        horizontal = [i for i in range(3) if i != up]
-        narrow = min(horizontal, key=lambda i: model.size[i])
-        width = model.size[narrow]
-        if width > MAX_GRASP_WIDTH:
-            return f"{name} is {width:.3f} m wide, wider than the gripper opens ({MAX_GRASP_WIDTH:.3f} m)"
-        axis = box_axes[:, narrow]
-        yaw = math.atan2(axis[1], axis[0])
-        top, bottom = corners[:, 2].max(), corners[:, 2].min()
-        table_height = bottom
-        grip_z = max(top - 0.03, bottom + 0.025, table_height + 0.035)
-        return np.array([centre[0], centre[1], grip_z]), yaw, grip_z - bottom, table_height
-
-    def _plan(self, arm: robot.Arm, box: furniture.Dropbox):
-        sim = self.sim
-        grasp = self._grasp()
-        if isinstance(grasp, str):
-            return grasp
-        grip, yaw, hang, table_height = grasp
-        place = np.asarray(self.place_position, float)
-        # The request's z is the bin's floor in the task; a higher one raises the release
-        # point (up to 0.25 m over the rim).
-        release_z = min(max(box.rim_height, place[2]), box.rim_height + 0.25) + hang + 0.05
-        carry_z = max(release_z, grip[2] + 0.15)
-        kin = sim._kinematics[arm.name]
-        base = sim._qpos()
-        q_home = sim._arm_qpos(arm.name)
-
-        best = None
-        for finger_yaw in (yaw, yaw + math.pi):
-            down = robot.gripper_rotation(finger_yaw)
-            above = np.array([grip[0], grip[1], carry_z])
-            solution = kin.solve(above, down, base)
-            if best is None or solution.position_error < best[1].position_error:
-                best = (down, solution)
-        down, _ = best
-        above_object = np.array([grip[0], grip[1], carry_z])
-        over_bin = np.array([place[0], place[1], carry_z])
-
-        # From home the hand first swings (joint space, high above everything) to a ready
-        # pose in front of its shoulder, pointing down; straight lines start from there.
-        ready_pos = np.array([READY_POSITION[0], arm.side * READY_POSITION[1], READY_POSITION[2]])
-        ready_rot = robot.gripper_rotation(math.pi / 2)
-        ready = self._joint_move(kin, base, q_home, ready_pos, ready_rot, False,
-                                 min_height=READY_POSITION[2] - 0.05)
-        if ready is None:
-            return f"the ready pose is unreachable for the {arm.name} arm"
-        segments = [ready]
-        q = ready.joints[-1]
-        for start, end, rot0, rot1, label, axis_only in (
-                (ready_pos, above_object, ready_rot, down, "the object", False),
-                (above_object, grip, down, down, "the grasp pose", False),
-                (grip, above_object, down, down, "the lift pose", False),
-                (above_object, over_bin, down, down, "the place position", True)):
-            path = self._line(kin, base, q, start, end, rot0, rot1, axis_only)
-            if isinstance(path, str) and label in ("the object", "the place position"):
-                # High above everything: a joint-space move is fine if the hand stays high.
-                path = self._joint_move(kin, base, q, end, rot1, axis_only,
-                                        min_height=min(start[2], end[2]) - 0.05) or path
-            if isinstance(path, str):
-                return f"{label} is unreachable for the {arm.name} arm ({path})"
-            segments.append(path)
-            q = path.joints[-1]
-        return segments
-
-    def _joint_move(self, kin: robot.ArmKinematics, base, q, end, rotation, axis_only: bool,
-                    min_height: float) -> _Waypoints | None:
-        """A straight line in joint space to an IK solution for ``end``, if the tool frame
-        stays above ``min_height`` all the way."""
-        solution = kin.solve(end, rotation, base, initial=q, axis_only=axis_only)
-        if solution.position_error > IK_POSITION_TOLERANCE or (
-                solution.rotation_error > (0.3 if axis_only else IK_ROTATION_TOLERANCE)):
-            return None
-        steps = np.linspace(0.0, 1.0, 21)[1:]
-        joints = [q + s * (solution.q - q) for s in steps]
-        if min(kin.forward(j, base)[0][2] for j in joints) < min_height:
-            return None
-        duration = max(np.abs(solution.q - q).max() / 1.0, 1.0)
-        return _Waypoints(joints, [duration / len(joints)] * len(joints))
-
-    def _line(self, kin: robot.ArmKinematics, base, q, start, end, rot0, rot1,
-              axis_only: bool) -> _Waypoints | str:
-        """IK along a straight line (and a slerp between the orientations)."""
-        length = float(np.linalg.norm(end - start))
-        angle = float((Rotation.from_matrix(rot1) * Rotation.from_matrix(rot0).inv()).magnitude())
-        count = max(2, int(math.ceil(max(length / 0.03, angle / 0.15))))
-        slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([rot0, rot1])))
-        joints, durations = [], []
-        for s in np.linspace(0.0, 1.0, count + 1)[1:]:
-            target = start + s * (end - start)
-            rotation = slerp([s]).as_matrix()[0]
-            solution = kin.solve(target, rotation, base, initial=q, axis_only=axis_only)
-            if solution.position_error > IK_POSITION_TOLERANCE or (
-                    solution.rotation_error > (0.3 if axis_only else IK_ROTATION_TOLERANCE)):
-                return (f"best IK misses {np.round(target, 3).tolist()} by "
-                        f"{solution.position_error:.3f} m / {solution.rotation_error:.2f} rad")
-            step = np.abs(solution.q - q).max()
-            joints.append(solution.q)
-            durations.append(max(length / count / HAND_SPEED, step / 1.5, 0.02))
-            q = solution.q
-        return _Waypoints(joints, durations)
-
-    @staticmethod
-    def _reverse(path: _Waypoints) -> _Waypoints:
-        return _Waypoints(path.joints[::-1][1:] + [path.joints[0]], path.durations[::-1])
-
-    # ------------------------------------------------------------------ execution
-    def _chunk(self) -> Iterator[None]:
-        self.sim.step(CHUNK_STEPS * self.sim.model.opt.timestep)
-        yield
-
-    def _wait(self, seconds: float) -> Iterator[None]:
-        for _ in range(max(1, int(round(seconds / (CHUNK_STEPS * self.sim.model.opt.timestep))))):
-            yield from self._chunk()
-
-    def _follow(self, path: _Waypoints) -> Iterator[None]:
-        """Track the waypoints with the arm's position actuators (linear in joint space)."""
-        sim, arm = self.sim, self.arm
-        chunk = CHUNK_STEPS * sim.model.opt.timestep
-        q_from = sim._arm_qpos(arm)
-        for q_to, duration in zip(path.joints, path.durations):
-            n = max(1, int(math.ceil(duration / chunk)))
-            for i in range(1, n + 1):
-                sim._set_arm_ctrl(arm, q_from + (q_to - q_from) * (i / n))
-                yield from self._chunk()
-            q_from = q_to
-        for _ in range(50):  # let the servos catch up with the last waypoint (<= 1 s)
-            if np.abs(sim._arm_qpos(arm) - path.joints[-1]).max() < 0.01:
-                break
-            yield from self._chunk()

@@ -21,7 +21,7 @@ import numpy as np
 from PIL import Image
 from scipy.ndimage import gaussian_filter
 
-from . import paths
+from . import data_dirs
 from .objects import Colour, ObjectModel, load_object
 
 TEXTURE_SIZE = 256
@@ -134,7 +134,7 @@ def _models_with_colours(directory):
     """Catalogue entries with colour shares; tolerant of a texture file that is not painted yet."""
     import yaml
 
-    directory = Path(directory) if directory is not None else paths.package_objects_dir()
+    directory = Path(directory) if directory is not None else data_dirs.package_objects_dir()
     for spec_file in sorted(directory.glob("*/object.yaml")):
         spec = yaml.safe_load(spec_file.read_text())
         texture = (spec.get("appearance") or {}).get("texture")

@@ -10,7 +10,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from . import furniture, paths
+from . import data_dirs, furniture, robot
 from .objects import ObjectModel, obj_has_texcoords
 from .scenes import Scene
 
@@ -25,9 +25,6 @@ MODEL_EXTENT = 2.0
 ZNEAR, ZFAR = 0.01, 9.0
 
 SUN_DIRECTION = (-0.5, 0.1, -0.9)
-# The reference camera mount (used directly by robot-less worlds such as the capture station).
-CAMERA_MOUNT_POSITION = (0.015, 0.022, 1.39)
-CAMERA_MOUNT_PITCH = 0.75
 CAMERA_FOVY_DEG = 55.31114554  # horizontal FOV 1.5 rad at 16:9
 
 
@@ -109,21 +106,11 @@ def _table(table: furniture.Table) -> list[str]:
     return lines
 
 
-def _dropbox(box: furniture.Dropbox) -> list[str]:
-    sx, sy, sz = box.size
-    w = box.wall
-    material = f"dropbox_{box.name}"
-    parts = [  # (half size, centre) in the bin's frame, origin at the bottom centre
-        ((sx / 2, sy / 2, w / 2), (0, 0, w / 2)),
-        ((w / 2, sy / 2, sz / 2), (sx / 2 - w / 2, 0, sz / 2)),
-        ((w / 2, sy / 2, sz / 2), (-sx / 2 + w / 2, 0, sz / 2)),
-        ((sx / 2, w / 2, sz / 2), (0, sy / 2 - w / 2, sz / 2)),
-        ((sx / 2, w / 2, sz / 2), (0, -sy / 2 + w / 2, sz / 2)),
-    ]
+def _dropbox(box: furniture.Bin) -> list[str]:
     lines = [f'    <body name="dropbox_{box.name}" pos="{_f(box.position)}" euler="0 0 {box.yaw:.6g}">']
-    for i, (half, centre) in enumerate(parts):
-        lines.append(f'      <geom name="dropbox_{box.name}_{"floor" if i == 0 else f"wall{i}"}" type="box" '
-                     f'size="{_f(half)}" pos="{_f(centre)}" material="{material}" {WORLD_COLLISION}/>')
+    for name, half, centre in box.boxes():
+        lines.append(f'      <geom name="{name}" type="box" size="{_f(half)}" pos="{_f(centre)}" '
+                     f'material="dropbox_{box.name}" {WORLD_COLLISION}/>')
     lines.append("    </body>")
     return lines
 
@@ -154,7 +141,7 @@ def scene_xml(scene: Scene, catalogue: dict[str, ObjectModel], width: int, heigh
     layout = scene.furniture
     models = [catalogue[name] for name in scene.object_names]
     lines = _header(f"pr2_{scene.name}", width, height)
-    lines.append(f'  <include file={quoteattr(str(paths.robot_xml()))}/>')
+    lines.append(f'  <include file={quoteattr(str(data_dirs.robot_xml()))}/>')
     lines += _assets(models, layout)
     lines += ["  <worldbody>", _light(),
               f'    <geom name="floor" type="plane" size="0 0 0.05" material="floor" {WORLD_COLLISION}/>']
@@ -178,10 +165,10 @@ def scene_xml(scene: Scene, catalogue: dict[str, ObjectModel], width: int, heigh
 
 def mount_camera_xml() -> str:
     """The head camera at the reference mount, for worlds without the robot."""
-    pitch = CAMERA_MOUNT_PITCH
+    pitch = robot.CAMERA_MOUNT_PITCH
     x_axis = (0.0, -1.0, 0.0)
     y_axis = (math.sin(pitch), 0.0, math.cos(pitch))
-    return (f'    <camera name="{CAMERA_NAME}" pos="{_f(CAMERA_MOUNT_POSITION)}" '
+    return (f'    <camera name="{CAMERA_NAME}" pos="{_f(robot.CAMERA_MOUNT_POSITION)}" '
             f'xyaxes="{_f(x_axis + y_axis)}" fovy="{CAMERA_FOVY_DEG}"/>')
 
 

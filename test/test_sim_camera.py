@@ -5,12 +5,14 @@ import numpy as np
 import pytest
 
 from pr2_perception.cloud import Cloud
-from pr2_sim.camera import HAZE, Intrinsics, project, reference_noise, voxel_downsample
+from pr2_perception.filters import voxel_downsample
+from pr2_sim.camera import HAZE, Intrinsics, project, reference_noise
+from pr2_sim.robot import CAMERA_MOUNT_PITCH, CAMERA_MOUNT_POSITION
 from pr2_sim.scenes import Scene
 from pr2_sim.simulator import Simulator
 
-MOUNT = np.array([0.015, 0.022, 1.39])
-PITCH = 0.75
+MOUNT = np.array(CAMERA_MOUNT_POSITION)
+PITCH = CAMERA_MOUNT_PITCH
 
 
 def reference_pixel(point, width=1024, height=576, hfov=1.5):
@@ -90,7 +92,8 @@ def test_noise_model_density_and_spread():
     haze = reference_noise(cloud, np.random.default_rng(2))
     occupied = len(np.unique(np.floor(cloud.xyz / 0.02).astype(np.int64), axis=0))
     assert len(haze) == occupied
-    centroids, colours = voxel_downsample(cloud.xyz, cloud.rgb, 0.02)
+    voxels = voxel_downsample(cloud, 0.02)
+    centroids, colours = voxels.xyz, voxels.rgb
     displacement = haze.xyz - centroids
     assert displacement.mean(axis=0) == pytest.approx([0, 0, 0], abs=0.002)
     assert displacement.std(axis=0) == pytest.approx([0.025] * 3, rel=0.05)

@@ -6,7 +6,7 @@ from pr2_sim.capture import CaptureStation
 from pr2_sim.scenes import Scene, PlacedObject
 from pr2_sim.simulator import Simulator
 
-from test_sim_objects import make_mesh_catalogue
+from catalogue_fixtures import make_mesh_catalogue
 
 
 @pytest.fixture(scope="module")

@@ -9,6 +9,8 @@ from PIL import Image
 from pr2_sim.objects import load_catalogue, load_object
 from pr2_sim.textures import colour_shares, paint_texture, texture_seed
 
+from catalogue_fixtures import make_mesh_catalogue
+
 REFERENCE = {  # name: (mass, box size) from the facts
     "biscuits": (0.10, (0.19, 0.06, 0.15)), "book": (0.08, (0.13, 0.02, 0.206)),
     "eraser": (0.10, (0.135, 0.06, 0.05)), "glue": (0.08, (0.054, 0.032, 0.133)),
@@ -76,45 +78,6 @@ def test_hard_pairs_share_colours(catalogue):
     assert "white" in names("glue") & names("soap2")
 
 
-CUBE_OBJ = """# a 4 cm cube with texture coordinates
-v -0.02 -0.02 0.0
-v 0.02 -0.02 0.0
-v 0.02 0.02 0.0
-v -0.02 0.02 0.0
-v -0.02 -0.02 0.04
-v 0.02 -0.02 0.04
-v 0.02 0.02 0.04
-v -0.02 0.02 0.04
-vt 0 0
-vt 1 0
-vt 1 1
-vt 0 1
-f 1/1 3/3 2/2
-f 1/1 4/4 3/3
-f 5/1 6/2 7/3
-f 5/1 7/3 8/4
-f 1/1 2/2 6/3
-f 1/1 6/3 5/4
-f 2/1 3/2 7/3
-f 2/1 7/3 6/4
-f 3/1 4/2 8/3
-f 3/1 8/3 7/4
-f 4/1 1/2 5/3
-f 4/1 5/3 8/4
-"""
-
-
-def make_mesh_catalogue(root):
-    folder = root / "dice"
-    folder.mkdir()
-    (folder / "dice.obj").write_text(CUBE_OBJ)
-    Image.fromarray(np.full((16, 16, 3), (200, 30, 30), np.uint8)).save(folder / "dice.png")
-    (folder / "object.yaml").write_text(
-        "mass: 0.05\nshape:\n  type: mesh\n  file: dice.obj\n  scale: 1.5\n"
-        "appearance:\n  texture: dice.png\n")
-    return load_catalogue(root)
-
-
 def test_mesh_object_folder_loads(tmp_path):
     catalogue = make_mesh_catalogue(tmp_path)
     dice = catalogue["dice"]
@@ -134,7 +97,7 @@ def test_invalid_object_folder_names_the_problem(tmp_path):
 # --------------------------------------------------------------------------- several folders
 
 def test_catalogue_spans_folders_in_order(tmp_path):
-    from pr2_sim.paths import package_objects_dir
+    from pr2_sim.data_dirs import package_objects_dir
 
     make_mesh_catalogue(tmp_path)
     catalogue = load_catalogue([package_objects_dir(), tmp_path])
@@ -147,7 +110,7 @@ def test_catalogue_spans_folders_in_order(tmp_path):
 
 
 def test_same_name_in_two_folders_is_an_error_naming_both(tmp_path):
-    from pr2_sim.paths import package_objects_dir
+    from pr2_sim.data_dirs import package_objects_dir
 
     mine = tmp_path / "mine"
     (mine / "my_soap").mkdir(parents=True)

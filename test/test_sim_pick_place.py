@@ -1,5 +1,6 @@
 """Pick-place: each arm drops into its own bin; bad requests are answered, not raised."""
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -63,18 +64,52 @@ def test_camera_keeps_rendering_during_a_pick(sim):
             ids = frame.object_ids[:frame.n_camera_points]
             lifted = frame.cloud.xyz[:frame.n_camera_points][ids == sim.object_names.index("soap")]
     assert task.result[0], task.result[1]
-    assert lifted is not None and (len(lifted) == 0 or lifted[:, 2].mean() > 0.75)
+    # The frame taken mid-carry shows the soap, and shows it up in the air (the table top
+    # is at 0.61 m), where the physics had carried it.
+    assert lifted is not None and len(lifted) > 0
+    assert lifted[:, 2].mean() > 0.75
 
 
-def test_pick_in_a_thread_while_capturing(sim):
+RATE = 15.0  # Hz: the sim node's default camera rate
+
+
+@pytest.fixture
+def unshadowed_sim():
+    # The shadow pass costs about 0.2 s a frame on a software renderer whatever the
+    # resolution; without it a 128 x 72 frame takes about 10 ms, well inside RATE.
+    simulator = Simulator("test1", width=128, height=72, noise=False, shadows=False)
+    yield simulator
+    simulator.close()
+
+
+def test_pick_in_a_thread_while_capturing(unshadowed_sim):
+    # The pick runs in a thread at 4x real time (about 3 s of wall clock for its ~12 s of
+    # simulated time); this thread is the camera loop, paced at RATE as the sim node paces it.
+    sim = unshadowed_sim
     result = {}
     worker = threading.Thread(target=lambda: result.update(
-        r=sim.pick_place("biscuits", "right", sim.object_centre("biscuits"), RIGHT_BIN)))
+        r=sim.pick_place("biscuits", "right", sim.object_centre("biscuits"), RIGHT_BIN,
+                         real_time_factor=4.0)))
+    soap = sim.object_names.index("soap")
+    times, soap_points = [], []
+    start = time.monotonic()
     worker.start()
-    frames = 0
     while worker.is_alive():
-        sim.capture()
-        frames += 1
+        started = time.monotonic()
+        frame = sim.capture()
+        times.append(frame.time)
+        soap_points.append(int(np.count_nonzero(frame.object_ids[:frame.n_camera_points] == soap)))
+        time.sleep(max(0.0, 1.0 / RATE - (time.monotonic() - started)))
+    elapsed = time.monotonic() - start
     worker.join()
     assert result["r"][0], result["r"][1]
-    assert frames >= 1
+    # A frame renders in milliseconds, so the camera kept its rate all through the pick: at
+    # least half the frames the rate allows (slack for a loaded machine), and never more
+    # than it allows (the loop is paced).
+    assert elapsed > 1.0
+    assert 0.5 * RATE * elapsed <= len(times) <= RATE * elapsed + 1
+    # The frames interleave with the pick's physics: their times run from its start to its
+    # end instead of all waiting for it, and every one shows the soap on the table.
+    assert times == sorted(times)
+    assert times[0] < 1.0 and times[-1] > sim.time - 1.0
+    assert min(soap_points) > 0

@@ -101,9 +101,9 @@ def test_random_scene_is_reproducible_and_has_no_overlaps():
 
 
 def test_random_scene_draws_from_a_catalogue_of_several_folders(tmp_path):
-    from pr2_sim.paths import package_objects_dir
+    from pr2_sim.data_dirs import package_objects_dir
     from pr2_sim.simulator import Simulator
-    from test_sim_objects import make_mesh_catalogue
+    from catalogue_fixtures import make_mesh_catalogue
 
     make_mesh_catalogue(tmp_path)  # a 6 cm "dice" cube (OBJ mesh) in a folder of its own
     combined = load_catalogue([package_objects_dir(), tmp_path])

@@ -1,43 +1,27 @@
-"""Where the simulator's data lives: models and scene configs, found relative to the code.
+"""The simulator's data folders: the robot and object models, the scene files.
 
-The source tree keeps ``models/`` and ``config/`` next to the ``pr2_sim`` package. An
-installed package (colcon) keeps them in the package's share directory. Either can be
-overridden with an environment variable, so nothing here is an absolute path.
+They live in the package's data root (pr2_perception.paths.data_root: the source checkout,
+or share/pr2_perception of an installed package). Each can be pointed elsewhere with an
+environment variable (PR2_SIM_MODELS_ROOT, PR2_SIM_SCENES_DIR; PR2_SIM_OBJECTS_DIR adds
+catalogue folders), so nothing here is an absolute path.
 """
 from __future__ import annotations
 
 import os
 from pathlib import Path
 
-PACKAGE_NAME = "pr2_perception"
-_SOURCE_ROOT = Path(__file__).resolve().parent.parent
+from pr2_perception import paths
 
-
-def _share_root() -> Path | None:
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        return Path(get_package_share_directory(PACKAGE_NAME))
-    except Exception:  # not installed, or no ament_index: the source tree is the only option
-        return None
-
-
-def _data_root(relative: str) -> Path:
-    candidate = _SOURCE_ROOT / relative
-    if candidate.exists():
-        return candidate
-    share = _share_root()
-    if share is not None and (share / relative).exists():
-        return share / relative
-    return candidate
+MODELS_ROOT_VARIABLE = "PR2_SIM_MODELS_ROOT"
+SCENES_DIR_VARIABLE = "PR2_SIM_SCENES_DIR"
+OBJECTS_DIRS_VARIABLE = "PR2_SIM_OBJECTS_DIR"
 
 
 def models_root() -> Path:
     """The ``models`` directory (robot + objects)."""
-    return Path(os.environ.get("PR2_SIM_MODELS_ROOT", _data_root("models")))
-
-
-OBJECTS_DIRS_VARIABLE = "PR2_SIM_OBJECTS_DIR"
+    # The override is read first: with it set, no data root has to be found at all.
+    override = os.environ.get(MODELS_ROOT_VARIABLE)
+    return Path(override) if override else paths.models_dir()
 
 
 def package_objects_dir() -> Path:
@@ -80,4 +64,5 @@ def robot_xml() -> Path:
 
 
 def scenes_dir() -> Path:
-    return Path(os.environ.get("PR2_SIM_SCENES_DIR", _data_root("config/scenes")))
+    override = os.environ.get(SCENES_DIR_VARIABLE)
+    return Path(override) if override else paths.config_dir() / "scenes"
