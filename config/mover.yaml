@@ -1,5 +1,7 @@
-# mover_node defaults. The pick list comes from config/pick_list_N.yaml and
-# the dropboxes from config/dropbox.yaml (both ROS 2 params files).
+# mover_node settings: the code's defaults (PARAMETERS in pr2_perception/nodes/mover_node.py),
+# written out to copy and edit; test/test_params_files.py keeps them equal. The pick list
+# comes from config/pick_list_N.yaml and the dropboxes from config/dropbox.yaml (both ROS 2
+# params files, which the mover needs: it has no pick list or dropboxes of its own).
 mover_node:
   ros__parameters:
     # Detections count as stable after this many consecutive frames with the same label set.

@@ -2,7 +2,9 @@
 #   ros2 run pr2_perception filter_node --ros-args --params-file config/perception.yaml
 # The same file is read by detect_cloud and the training tool
 # (pr2_perception.pipeline.load_params), so all of them see the same values.
-# Defaults here equal the code's defaults; ranges are enforced on load.
+# The values are the code's defaults (pr2_perception/pipeline.py, FilterParams and the
+# others), written out to copy and edit; test/test_params_files.py checks every key,
+# type and range against the code. Ranges are enforced on load.
 
 filter_node:
   ros__parameters:
@@ -22,10 +24,10 @@ filter_node:
     # voxel: on the voxel grid (PCL RadiusOutlierRemoval, counted in voxels),
     # a voxel is kept when at least outlier_min_neighbours of the 26 voxels
     # around it are occupied. A surface fills 5 or more, the haze (a sparse
-    # 2 cm copy of the scene) 0 to 2. Removes the haze in ~2 ms.
+    # 2 cm copy of the scene) 0 to 2.
     # statistical (PCL semantics): a point is dropped when the mean distance
     # to its outlier_mean_k nearest neighbours exceeds mean +
-    # outlier_std_dev_mul * stddev over all points. Same objects, ~25 ms.
+    # outlier_std_dev_mul * stddev over all points. Same objects, slower.
     outlier_method: voxel
     outlier_min_neighbours: 5
     outlier_mean_k: 10

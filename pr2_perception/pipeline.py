@@ -16,9 +16,10 @@ rather than being left in the objects' clusters. Measured numbers are in
 ``bench/bench_core.py``.
 
 Parameters are grouped per node (``FilterParams``, ``ClusterParams``,
-``ClassifierParams``); every field is a ROS parameter of that node, with its
-description and valid range in the field's metadata, so the nodes declare
-them with descriptors straight from here (:func:`parameter_specs`).
+``ClassifierParams``); every field is a ROS parameter of that node, and the
+field holds its only default, with its description and valid range in the
+field's metadata, so the nodes declare them with descriptors straight from
+here (:func:`parameter_specs`, :func:`parameter_group`).
 """
 from __future__ import annotations
 
@@ -108,8 +109,8 @@ class FilterParams(_NodeParams):
     voxel_leaf: float = _param(0.005, "voxel grid leaf size, m (applied after the crop)",
                                0.0005, 1.0)
     outlier_method: str = _param(
-        "voxel", "outlier filter: 'voxel' (occupied-neighbour count on the voxel grid, ~2 ms) "
-        "or 'statistical' (the course's k-nearest-neighbour filter, ~25 ms)")
+        "voxel", "outlier filter: 'voxel' (occupied-neighbour count on the voxel grid) "
+        "or 'statistical' (the course's k-nearest-neighbour filter, slower)")
     outlier_min_neighbours: int = _param(
         5, "voxel outlier filter: a voxel is kept when at least this many of the 26 voxels "
         "around it are occupied (a surface fills 5 or more, the haze 0 to 2)", 0, 26)
@@ -208,13 +209,19 @@ class PerceptionParams:
         return {node: {"ros__parameters": self.group(node).to_dict()} for node in NODE_NAMES}
 
 
-def parameter_specs(node: str) -> list[tuple[str, object, str, tuple]]:
-    """``(name, default, description, (low, high))`` of every parameter of ``node``."""
+def parameter_group(node: str) -> type:
+    """The settings class whose fields are ``node``'s parameters (``FilterParams``, ...)."""
     if node not in _GROUPS:
         raise ValueError(f"node must be one of {NODE_NAMES}, got {node!r}")
-    defaults = _GROUPS[node]()
+    return _GROUPS[node]
+
+
+def parameter_specs(node: str) -> list[tuple[str, object, str, tuple]]:
+    """``(name, default, description, (low, high))`` of every parameter of ``node``."""
+    group = parameter_group(node)
+    defaults = group()
     return [(f.name, getattr(defaults, f.name), f.metadata["description"], f.metadata["range"])
-            for f in dataclasses.fields(_GROUPS[node])]
+            for f in dataclasses.fields(group)]
 
 
 def load_params(path=None) -> PerceptionParams:

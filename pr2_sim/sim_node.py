@@ -22,8 +22,6 @@ import threading
 import time
 
 import numpy as np
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from geometry_msgs.msg import PoseStamped
@@ -32,7 +30,7 @@ from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
 from pr2_perception.ros import qos
 from pr2_perception.ros.diagnostics import ThrottledWarning
-from pr2_perception.ros.params import ParamSpec
+from pr2_perception.ros.params import Param, declare_all, on_set
 from pr2_perception.ros.process import spin_node
 from pr2_perception.ros.pointcloud2 import cloud_to_msg
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
@@ -40,30 +38,26 @@ from pr2_perception_interfaces.srv import PickPlace
 
 FRAME_ID = "world"
 HEAD_PAN_LIMIT = (-3.007, 3.007)  # head_pan_joint's range in models/pr2/pr2.xml
-# name, default, spec. Read-only ones shape the simulated world and are fixed at start.
+# Read-only ones shape the simulated world and are fixed at start.
 PARAMETERS = [
-    ("scene", "test1", ParamSpec("scene", "scene to load: test1, test2, test3, challenge, random, "
-                                          "or a path to a scene YAML", read_only=True)),
-    ("seed", 0, ParamSpec("seed", "seed of the noise model and of the random scene", 0, 2**31 - 1,
-                          read_only=True)),
-    ("n_objects", 5, ParamSpec("n_objects", "number of objects of scene:=random", 1, 20, read_only=True)),
-    ("width", 1024, ParamSpec("width", "camera image width, px (16:9 with height)", 16, 4096, read_only=True)),
-    ("height", 576, ParamSpec("height", "camera image height, px", 9, 2304, read_only=True)),
-    ("shadows", True, ParamSpec("shadows", "render shadows (off is faster)", read_only=True)),
-    # No default value: an empty list would be typed as a byte array; unset = no extra folders.
-    ("objects_dirs", Parameter.Type.STRING_ARRAY, ParamSpec(
-        "objects_dirs", "object catalogue folders added after the package's models/objects "
-                        "(and $PR2_SIM_OBJECTS_DIR), e.g. [/home/me/my_objects]; object names "
-                        "must be unique across folders", read_only=True)),
-    ("head_pan", 0.0, ParamSpec("head_pan", "head pan angle, rad (0 looks along +x, + turns left; "
-                                            "1.57 faces the left wing of the challenge table)",
-                                HEAD_PAN_LIMIT[0], HEAD_PAN_LIMIT[1])),
-    ("rate", 15.0, ParamSpec("rate", "camera frame rate to aim for, Hz (rendering caps it)", 0.1, 60.0)),
-    ("noise", True, ParamSpec("noise", "add the reference noise haze to every cloud")),
-    ("publish_image", True, ParamSpec("publish_image", "publish /camera/rgb/image_raw")),
-    ("pick_real_time_factor", 0.0, ParamSpec(
-        "pick_real_time_factor", "pace pick-place physics against the wall clock (1 = real time, "
-                                 "0 = as fast as possible)", 0.0, 100.0)),
+    Param("scene", "test1", "scene to load: test1, test2, test3, challenge, random, or a path to a "
+                            "scene YAML", read_only=True),
+    Param("seed", 0, "seed of the noise model and of the random scene", 0, 2**31 - 1, read_only=True),
+    Param("n_objects", 5, "number of objects of scene:=random", 1, 20, read_only=True),
+    Param("width", 1024, "camera image width, px (16:9 with height)", 16, 4096, read_only=True),
+    Param("height", 576, "camera image height, px", 9, 2304, read_only=True),
+    Param("shadows", True, "render shadows (off is faster)", read_only=True),
+    Param("objects_dirs", [], "object catalogue folders added after the package's models/objects "
+                              "(and $PR2_SIM_OBJECTS_DIR), e.g. [/home/me/my_objects]; object names "
+                              "must be unique across folders", read_only=True,
+          type=Parameter.Type.STRING_ARRAY),
+    Param("head_pan", 0.0, "head pan angle, rad (0 looks along +x, + turns left; 1.57 faces the "
+                           "left wing of the challenge table)", *HEAD_PAN_LIMIT),
+    Param("rate", 15.0, "camera frame rate to aim for, Hz (rendering caps it)", 0.1, 60.0),
+    Param("noise", True, "add the reference noise haze to every cloud"),
+    Param("publish_image", True, "publish /camera/rgb/image_raw"),
+    Param("pick_real_time_factor", 0.0, "pace pick-place physics against the wall clock (1 = real "
+                                        "time, 0 = as fast as possible)", 0.0, 100.0),
 ]
 
 
@@ -72,7 +66,7 @@ def build_simulator(scene: str, seed: int, n_objects: int, width: int, height: i
     """The Simulator for the node's parameters; ValueError (naming the choices) for a bad scene
     or catalogue."""
     from pr2_sim.objects import load_catalogue
-    from pr2_sim.paths import objects_dirs as catalogue_folders
+    from pr2_sim.data_dirs import objects_dirs as catalogue_folders
     from pr2_sim.scenes import list_scenes, random_scene
     from pr2_sim.simulator import Simulator
 
@@ -88,15 +82,13 @@ def build_simulator(scene: str, seed: int, n_objects: int, width: int, height: i
 class TabletopSimNode(Node):
     def __init__(self, **kwargs):
         super().__init__("tabletop_sim", **kwargs)
-        for name, default, spec in PARAMETERS:
-            self.declare_parameter(name, default, spec.descriptor(default))
-        value = lambda name: self.get_parameter(name).value  # noqa: E731
-        self.sim = build_simulator(value("scene"), value("seed"), value("n_objects"),
-                                   value("width"), value("height"), value("shadows"),
-                                   self.objects_dirs(), value("head_pan"))
-        self.rate, self.noise = value("rate"), value("noise")
-        self.publish_image, self.real_time_factor = value("publish_image"), value("pick_real_time_factor")
-        self.add_on_set_parameters_callback(self.on_set_parameters)
+        settings = declare_all(self, PARAMETERS)
+        self.sim = build_simulator(settings["scene"], settings["seed"], settings["n_objects"],
+                                   settings["width"], settings["height"], settings["shadows"],
+                                   settings["objects_dirs"], settings["head_pan"])
+        self.settings = settings
+        # Types and ranges are the descriptors' to check; the head's joint range is the simulator's.
+        on_set(self, PARAMETERS, dict, self.apply_settings)
 
         self.warn = ThrottledWarning(self)
         self.cloud_pub = self.create_publisher(PointCloud2, "/pr2/world/points", qos.CLOUD)
@@ -112,45 +104,34 @@ class TabletopSimNode(Node):
         self._camera.start()
         self.get_logger().info(
             f"scene {self.sim.scene.name}: {', '.join(self.sim.object_names)}; "
-            f"camera {value('width')}x{value('height')}, head pan {self.sim.head_pan:g} rad, "
-            f"noise {'on' if self.noise else 'off'}")
+            f"camera {settings['width']}x{settings['height']}, head pan {self.sim.head_pan:g} rad, "
+            f"noise {'on' if settings['noise'] else 'off'}")
 
-    def objects_dirs(self) -> list[str]:
-        try:
-            return list(self.get_parameter("objects_dirs").value)
-        except ParameterUninitializedException:  # not given: the package's catalogue only
-            return []
-
-    def on_set_parameters(self, parameters) -> SetParametersResult:
-        for parameter in parameters:
-            if parameter.name == "head_pan":
-                try:
-                    self.sim.set_head_pan(parameter.value)
-                except ValueError as error:
-                    return SetParametersResult(successful=False, reason=str(error))
-        for parameter in parameters:
-            if parameter.name in ("rate", "noise", "publish_image", "pick_real_time_factor"):
-                setattr(self, {"pick_real_time_factor": "real_time_factor"}.get(parameter.name, parameter.name),
-                        parameter.value)
-        return SetParametersResult(successful=True)
+    def apply_settings(self, settings: dict) -> None:
+        """Install run-time changes (ValueError, changing nothing, for a head pan outside the
+        joint's range); the camera thread reads `self.settings` once a frame."""
+        if settings["head_pan"] != self.sim.head_pan:
+            self.sim.set_head_pan(settings["head_pan"])
+        self.settings = settings
 
     # --- camera ----------------------------------------------------------------
     def camera_loop(self) -> None:
         while not self._stop.is_set() and self.context.ok():
             started = time.monotonic()
+            settings = self.settings  # one frame, one set of settings
             try:
-                self.publish_frame()
+                self.publish_frame(settings)
             except Exception as error:  # a bad frame must not end the camera
                 if not self.context.ok():  # shutting down: publishers are gone
                     return
                 self.warn("frame", f"camera frame failed: {error}")
-            self._stop.wait(max(0.0, 1.0 / self.rate - (time.monotonic() - started)))
+            self._stop.wait(max(0.0, 1.0 / settings["rate"] - (time.monotonic() - started)))
 
-    def publish_frame(self) -> None:
-        frame = self.sim.capture(noise=self.noise)
+    def publish_frame(self, settings: dict) -> None:
+        frame = self.sim.capture(noise=settings["noise"])
         stamp = self.get_clock().now().to_msg()
         self.cloud_pub.publish(cloud_to_msg(frame.cloud, frame_id=FRAME_ID, stamp=stamp))
-        if self.publish_image:
+        if settings["publish_image"]:
             self.image_pub.publish(image_msg(frame.rgb, stamp))
         self.info_pub.publish(camera_info_msg(frame.intrinsics, stamp))
         self.pose_pub.publish(camera_pose_msg(frame.pose, stamp))
@@ -181,7 +162,7 @@ class TabletopSimNode(Node):
         place = request.place_pose.position
         self.get_logger().info(f"pick-place request: {name} with the {arm} arm")
         success, reason = self.sim.pick_place(name, arm, (pick.x, pick.y, pick.z), (place.x, place.y, place.z),
-                                              real_time_factor=self.real_time_factor or None)
+                                              real_time_factor=self.settings["pick_real_time_factor"] or None)
         response.success = bool(success)
         if success:
             self.get_logger().info(f"pick-place of {name}: {reason}")

@@ -11,7 +11,7 @@ from pr2_perception.cloud_io import write_cloud
 from pr2_perception.filters import voxel_downsample
 from pr2_perception.pipeline import (ClusterParams, FilterParams, PerceptionParams, cluster_objects, featurise,
                                      filter_scene, load_params, parameter_specs)
-from pr2_perception.synthetic import object_box, render, tabletop_scene
+from pr2_sim.analytic import object_box, render, tabletop_scene
 from pr2_tools import detect_cloud
 
 CONFIG_FILE = Path(__file__).resolve().parents[1] / "config" / "perception.yaml"
@@ -138,3 +138,16 @@ def test_detect_cloud_reports_a_bad_file(tmp_path, capsys):
     (tmp_path / "bad.pcd").write_text("garbage\n")
     assert detect_cloud.main([str(tmp_path / "bad.pcd")]) == 2
     assert "bad.pcd" in capsys.readouterr().err
+
+
+def test_detect_cloud_finds_the_default_model_from_any_directory(tmp_path, capsys, monkeypatch):
+    scene = tabletop_scene(1, width=WIDTH, height=HEIGHT, seed=4)
+    cloud_path = tmp_path / "scene1.npz"
+    write_cloud(cloud_path, scene.cloud)
+    monkeypatch.chdir(tmp_path)  # where models/classifier/model.skops is no relative path
+    assert detect_cloud.main([str(cloud_path), "--params", str(CONFIG_FILE)]) == 0
+    captured = capsys.readouterr()
+    report = yaml.safe_load(captured.out)
+    assert report["model"] == str(CONFIG_FILE.parents[1] / "models" / "classifier" / "model.skops")
+    assert "warning" not in captured.err
+    assert len(report["detections"]) == 3

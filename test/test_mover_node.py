@@ -2,11 +2,15 @@
 import pytest
 import yaml
 from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_dict_from_yaml_file
 
+from pr2_perception.paths import config_dir
 from pr2_perception.ros import qos
 from pr2_perception.nodes.mover_node import MoverNode
+from pr2_perception.ros.params import ParameterError
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
 from pr2_perception_interfaces.srv import PickPlace
+from std_srvs.srv import Trigger
 from rosutil import overrides
 
 pytestmark = pytest.mark.dds
@@ -21,12 +25,24 @@ def detections(*objects):
     return msg
 
 
+def shipped(name):
+    """parameter_overrides holding what `--params-file config/<name>` gives the mover."""
+    return [Parameter.from_parameter_msg(msg)
+            for msg in parameter_dict_from_yaml_file(str(config_dir() / name)).values()]
+
+
 SCENE_1 = dict(test_scene_num=1, pick_list__objects=["biscuits", "soap", "soap2"],
                pick_list__groups=["green", "green", "red"], model="", stable_frames=3)
 
 
+def start_mover(ros, **values):
+    """A mover with the shipped dropboxes (config/dropbox.yaml) and `values`."""
+    return ros.add(MoverNode(context=ros.context,
+                             parameter_overrides=shipped("dropbox.yaml") + overrides(**values)))
+
+
 def test_writes_output_then_requests_each_pick_in_order(ros, tmp_path):
-    mover = ros.add(MoverNode(context=ros.context, parameter_overrides=overrides(output_dir=str(tmp_path), **SCENE_1)))
+    mover = start_mover(ros, output_dir=str(tmp_path), **SCENE_1)
     robot = ros.add(Node("fake_robot", context=ros.context))
     asked = []
 
@@ -57,8 +73,7 @@ def test_writes_output_then_requests_each_pick_in_order(ros, tmp_path):
 
 
 def test_missing_service_is_reported_and_output_kept(ros, tmp_path):
-    mover = ros.add(MoverNode(context=ros.context, parameter_overrides=overrides(
-        output_dir=str(tmp_path), service_wait=0.3, **dict(SCENE_1, stable_frames=1))))
+    mover = start_mover(ros, output_dir=str(tmp_path), service_wait=0.3, **dict(SCENE_1, stable_frames=1))
     source = ros.add(Node("source", context=ros.context))
     publisher = source.create_publisher(DetectedObjectArray, "/pr2/detected_objects", qos.DETECTIONS)
     assert ros.spin_until(lambda: publisher.get_subscription_count() > 0)
@@ -70,8 +85,7 @@ def test_missing_service_is_reported_and_output_kept(ros, tmp_path):
 
 
 def test_bad_pick_list_is_an_error_not_a_crash(ros, tmp_path):
-    mover = ros.add(MoverNode(context=ros.context, parameter_overrides=overrides(
-        output_dir=str(tmp_path), **dict(SCENE_1, pick_list__groups=["green", "green", "purple"]))))
+    mover = start_mover(ros, output_dir=str(tmp_path), **dict(SCENE_1, pick_list__groups=["green", "green", "purple"]))
     assert mover.state == "error"
     assert "purple" in mover.error
     ros.spin_for(0.2)
@@ -82,6 +96,40 @@ def test_missing_pick_list_says_which_file_to_pass(ros, tmp_path):
     mover = ros.add(MoverNode(context=ros.context, parameter_overrides=overrides(output_dir=str(tmp_path), model="")))
     assert mover.state == "error"
     assert "pick_list" in mover.error
+
+
+def test_missing_dropboxes_say_which_file_to_pass(ros, tmp_path):
+    mover = ros.add(MoverNode(context=ros.context, parameter_overrides=overrides(
+        output_dir=str(tmp_path), **SCENE_1)))
+    assert mover.state == "error"
+    assert "dropbox.yaml" in mover.error
+
+
+def test_a_pick_list_given_at_run_time_is_used_on_run(ros, tmp_path):
+    """The pick-list arrays are typed string arrays even while empty, so `ros2 param set`
+    can fill them in and `~/run` picks them up."""
+    mover = start_mover(ros, output_dir=str(tmp_path), model="")
+    assert mover.state == "error"
+    assert mover.describe_parameter("pick_list.objects").type == Parameter.Type.STRING_ARRAY.value
+    results = mover.set_parameters([Parameter(name.replace("__", "."), value=value)
+                                    for name, value in SCENE_1.items()])
+    assert all(result.successful for result in results), results
+    response = mover.on_run(None, Trigger.Response())
+    assert response.success, response.message
+    assert mover.state == "waiting" and [item.name for item in mover.pick_list] == ["biscuits", "soap", "soap2"]
+    # Each element of a number list is range-checked at run time too.
+    refused = mover.set_parameters([Parameter("dropbox.positions", value=[0.0, 0.71, 0.605, 0.0, -710.0, 0.605])])[0]
+    assert not refused.successful and "each from -100.0 to 100.0" in refused.reason
+    assert mover.get_parameter("dropbox.positions").value[4] == -0.71
+
+
+def test_a_value_out_of_range_is_refused_naming_it(ros):
+    with pytest.raises(ParameterError, match=r"mover_node: parameter stable_frames = 0 is not allowed: "
+                                             r"it must be an integer from 1 to 100"):
+        MoverNode(context=ros.context, parameter_overrides=overrides(stable_frames=0))
+    with pytest.raises(ParameterError, match=r"parameter dropbox.positions = \[0, 1, 2\] is not allowed: "
+                                             r"it must be a list of numbers with a decimal point"):
+        MoverNode(context=ros.context, parameter_overrides=overrides(dropbox__positions=[0, 1, 2]))
 
 
 @pytest.mark.parametrize("content", [None, "mover_node:\n  ros__parameters:\n    pick_list: [unclosed\n"],
@@ -100,3 +148,17 @@ def test_a_bad_params_file_stops_the_node_with_one_clear_line(tmp_path, content)
     assert "cannot start" in run.stderr and str(path) in run.stderr
     assert "Traceback" not in run.stderr
     assert not list(tmp_path.glob("output_*.yaml"))
+
+
+def test_a_bad_parameter_value_stops_the_node_with_one_clear_line(tmp_path):
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-m", "pr2_perception.nodes.mover_node", "--ros-args",
+                          "-p", "pick_timeout:=0.0", "-p", f"output_dir:={tmp_path}"],
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 1
+    assert run.stderr.strip().splitlines()[-1] == (
+        "[ERROR] mover_node: parameter pick_timeout = 0.0 is not allowed: "
+        "it must be a number with a decimal point from 0.1 to 3600.0")
+    assert "Traceback" not in run.stderr

@@ -32,7 +32,8 @@ from pr2_perception.nodes.filter_node import FilterNode
 from pr2_perception.pipeline import (PerceptionParams, cluster_objects, featurise, filter_scene,
                                      recognise)
 from pr2_perception.ros.pointcloud2 import arrays_to_msg, cloud_to_msg
-from pr2_perception.synthetic import object_box, plane_grid, render, tabletop_scene
+from pr2_perception.synthetic import plane_grid
+from pr2_sim.analytic import object_box, render, tabletop_scene
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray, StageTimes
 from rosutil import overrides
 
@@ -369,6 +370,38 @@ def test_parameters_change_at_run_time_when_valid(ros, scene, model_path):
     # A model given at run time is loaded and used.
     assert set_parameter(ros, probe, "classifier_node", "model_path", str(model_path)) == (True, "")
     assert sorted(frame(5)) == ["biscuits", "soap", "soap2"]
+
+
+def test_a_bad_start_up_value_is_refused_naming_parameter_value_and_range(ros):
+    from pr2_perception.ros.params import ParameterError
+
+    cases = [
+        (FilterNode, dict(voxel_leaf=0.0),
+         "filter_node: parameter voxel_leaf = 0.0 is not allowed: it must be a number with a "
+         "decimal point from 0.0005 to 1.0"),
+        (FilterNode, dict(plane_iterations=2.5),
+         "filter_node: parameter plane_iterations = 2.5 is not allowed: it must be an integer "
+         "from 1 to 100000"),
+        (FilterNode, dict(crop_z=[1.0, 0.6]), "filter_node: crop_z"),
+        (ClusterNode, dict(cluster_max_size=10),
+         "cluster_node: cluster_max_size must be >= cluster_min_size (30), got 10"),
+        (ClassifierNode, dict(feature_use_normals="yes"),
+         "classifier_node: parameter feature_use_normals = 'yes' is not allowed: it must be true "
+         "or false"),
+    ]
+    for node_class, values, message in cases:
+        with pytest.raises(ParameterError) as error:
+            node_class(context=ros.context, parameter_overrides=overrides(**values))
+        assert str(error.value).startswith(message), (values, str(error.value))
+
+
+def test_descriptors_carry_description_and_range(ros):
+    node = ros.add(FilterNode(context=ros.context))
+    leaf = node.describe_parameter("voxel_leaf")
+    assert "voxel grid leaf" in leaf.description and not leaf.read_only
+    assert (leaf.floating_point_range[0].from_value, leaf.floating_point_range[0].to_value) == (0.0005, 1.0)
+    crop = node.describe_parameter("crop_x")
+    assert crop.additional_constraints == "each element from -100.0 to 100.0"
 
 
 def test_an_unexpected_error_is_logged_and_the_node_goes_on(ros, scene, monkeypatch):

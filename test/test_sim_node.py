@@ -69,6 +69,14 @@ def test_unknown_scene_is_a_clear_error(ros):
         TabletopSimNode(context=ros.context, parameter_overrides=overrides(scene="kitchen"))
 
 
+def test_a_bad_start_up_value_is_refused_naming_it(ros):
+    from pr2_perception.ros.params import ParameterError
+
+    with pytest.raises(ParameterError, match="tabletop_sim: parameter width = 8 is not allowed: "
+                                             "it must be an integer from 16 to 4096"):
+        TabletopSimNode(context=ros.context, parameter_overrides=overrides(width=8))
+
+
 def test_head_pan_parameter_turns_the_published_camera(ros):
     from geometry_msgs.msg import PoseStamped
     from rclpy.parameter import Parameter
@@ -83,13 +91,13 @@ def test_head_pan_parameter_turns_the_published_camera(ros):
     probe.create_subscription(PointCloud2, "/pr2/world/points", clouds.append, qos.CLOUD)
     probe.create_subscription(DetectedObjectArray, "/pr2/sim/ground_truth", truths.append, qos.LATCHED)
 
-    def optical_axis_yaw():
-        q = poses[-1].pose.orientation
+    def optical_axis_yaw(pose):
+        q = pose.pose.orientation
         axis = Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix()[:, 2]
         return np.arctan2(axis[1], axis[0])
 
     assert ros.spin_until(lambda: poses and clouds and truths, timeout_s=20)
-    assert optical_axis_yaw() == pytest.approx(0.0, abs=1e-3)
+    assert optical_axis_yaw(poses[-1]) == pytest.approx(0.0, abs=1e-3)
     assert {o.label for o in truths[-1].objects} == {"biscuits", "soap", "soda_can", "book"}
 
     # What `ros2 param set /tabletop_sim head_pan 1.57` does.
@@ -98,15 +106,25 @@ def test_head_pan_parameter_turns_the_published_camera(ros):
     future = client.set_parameters([Parameter("head_pan", value=1.57)])
     assert ros.spin_until(future.done, timeout_s=10)
     assert future.result().results[0].successful
-    poses.clear(), clouds.clear(), truths.clear()
-    assert ros.spin_until(lambda: poses and clouds and truths, timeout_s=20)
-    assert optical_axis_yaw() == pytest.approx(1.57, abs=1e-3)
-    assert poses[-1].pose.position.y == pytest.approx(0.082, abs=0.005)  # the camera swings round the pan axis
+
+    # Frames captured just before the change can still be on their way (their stamps are
+    # their publication times): find the first turned frame, then its cloud and ground truth.
+    def turned():
+        return [p for p in poses if optical_axis_yaw(p) == pytest.approx(1.57, abs=1e-3)]
+
+    assert ros.spin_until(turned, timeout_s=20)
+    pose = turned()[0]
+
+    def same_frame(store):
+        return [m for m in store if m.header.stamp == pose.header.stamp]
+
+    assert ros.spin_until(lambda: same_frame(clouds) and same_frame(truths), timeout_s=20)
+    assert pose.pose.position.y == pytest.approx(0.082, abs=0.005)  # the camera swings round the pan axis
     # The world-frame cloud now holds the left wing's top (world y 0.75..1.25 at z 0.825).
-    cloud = msg_to_cloud(clouds[-1])
+    cloud = msg_to_cloud(same_frame(clouds)[0])
     wing = (cloud.xyz[:, 1] > 0.8) & (np.abs(cloud.xyz[:, 2] - 0.825) < 0.005)
     assert wing.sum() > 500
-    assert {"sticky_notes", "eraser", "glue"} <= {o.label for o in truths[-1].objects}
+    assert {"sticky_notes", "eraser", "glue"} <= {o.label for o in same_frame(truths)[0].objects}
 
     future = client.set_parameters([Parameter("head_pan", value=3.5)])  # beyond the joint
     assert ros.spin_until(future.done, timeout_s=10)
@@ -114,7 +132,7 @@ def test_head_pan_parameter_turns_the_published_camera(ros):
 
 
 def test_objects_dirs_parameter_adds_a_users_objects(ros, tmp_path):
-    from test_sim_objects import make_mesh_catalogue
+    from catalogue_fixtures import make_mesh_catalogue
 
     make_mesh_catalogue(tmp_path)
     node = ros.add(TabletopSimNode(context=ros.context, parameter_overrides=overrides(
@@ -128,5 +146,10 @@ def test_objects_dirs_parameter_adds_a_users_objects(ros, tmp_path):
 def test_without_objects_dirs_the_package_catalogue_is_used(ros):
     node = ros.add(TabletopSimNode(context=ros.context, parameter_overrides=overrides(
         scene="test1", width=64, height=36, shadows=False, rate=1.0)))
-    assert node.objects_dirs() == []
+    assert node.settings["objects_dirs"] == []
     assert "dice" not in node.sim.catalogue and "soap" in node.sim.catalogue
+    # Read-only: the catalogue is fixed once the world is built.
+    from rclpy.parameter import Parameter
+
+    refused = node.set_parameters([Parameter("objects_dirs", value=["/tmp"])])[0]
+    assert not refused.successful and "read-only" in refused.reason

@@ -18,7 +18,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from pr2_perception.ros import qos
 from pr2_perception.classifier import UNKNOWN_LABEL, ModelError, ModelNotFoundError, load_model
 from pr2_perception.ros.diagnostics import StageClock, ThrottledWarning, guarded
-from pr2_perception.ros.params import declare_core_parameters, validate_updates_with
+from pr2_perception.ros.params import core_parameters, declare_all, on_set
 from pr2_perception.ros.process import spin_node
 from pr2_perception.paths import resolve_data_path
 from pr2_perception.pipeline import recognise, warm_up
@@ -32,8 +32,9 @@ INPUT_TOPIC = "/pr2/clusters"
 class ClassifierNode(Node):
     def __init__(self, **kwargs):
         super().__init__("classifier_node", **kwargs)
-        specs, build, params = declare_core_parameters(self, "classifier_node")
-        validate_updates_with(self, specs, build, self.set_params)
+        specs, build = core_parameters("classifier_node")
+        params = declare_all(self, specs, build)
+        on_set(self, specs, build, self.set_params)
         warm_up()
         self.warn = ThrottledWarning(self)
         self.model = None

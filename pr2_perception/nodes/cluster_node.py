@@ -17,7 +17,7 @@ from sensor_msgs.msg import PointCloud2
 from pr2_perception.ros import qos
 from pr2_perception.cloud import Cloud
 from pr2_perception.ros.diagnostics import StageClock, ThrottledWarning, guarded
-from pr2_perception.ros.params import declare_core_parameters, validate_updates_with
+from pr2_perception.ros.params import core_parameters, declare_all, on_set
 from pr2_perception.ros.process import spin_node
 from pr2_perception.pipeline import cluster_objects
 from pr2_perception.ros.pointcloud2 import cloud_to_msg, has_colour, msg_to_cloud
@@ -43,8 +43,9 @@ def colour_by_cluster(clusters) -> Cloud:
 class ClusterNode(Node):
     def __init__(self, **kwargs):
         super().__init__("cluster_node", **kwargs)
-        specs, build, self.params = declare_core_parameters(self, "cluster_node")
-        validate_updates_with(self, specs, build, self.set_params)
+        specs, build = core_parameters("cluster_node")
+        self.params = declare_all(self, specs, build)
+        on_set(self, specs, build, self.set_params)
         self.warn = ThrottledWarning(self)
         self.clusters_pub = self.create_publisher(DetectedObjectArray, "/pr2/clusters", qos.CLOUD)
         self.points_pub = self.create_publisher(PointCloud2, "/pr2/clusters/points", qos.CLOUD)

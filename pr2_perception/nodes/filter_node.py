@@ -16,7 +16,7 @@ from sensor_msgs.msg import PointCloud2
 
 from pr2_perception.ros import qos
 from pr2_perception.ros.diagnostics import StageClock, ThrottledWarning, guarded
-from pr2_perception.ros.params import declare_core_parameters, validate_updates_with
+from pr2_perception.ros.params import core_parameters, declare_all, on_set
 from pr2_perception.ros.process import spin_node
 from pr2_perception.pipeline import filter_scene, warm_up
 from pr2_perception.ros.pointcloud2 import cloud_to_msg, has_colour, msg_to_cloud
@@ -28,8 +28,9 @@ INPUT_TOPIC = "/pr2/world/points"
 class FilterNode(Node):
     def __init__(self, **kwargs):
         super().__init__("filter_node", **kwargs)
-        specs, build, self.params = declare_core_parameters(self, "filter_node")
-        validate_updates_with(self, specs, build, self.set_params)
+        specs, build = core_parameters("filter_node")
+        self.params = declare_all(self, specs, build)
+        on_set(self, specs, build, self.set_params)
         warm_up()
         self.warn = ThrottledWarning(self)
         self.objects_pub = self.create_publisher(PointCloud2, "/pr2/objects/points", qos.CLOUD)

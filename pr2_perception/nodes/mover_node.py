@@ -13,13 +13,13 @@ from collections import deque
 from pathlib import Path
 
 import yaml
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from pr2_perception.ros import qos
-from pr2_perception.ros.params import ParamSpec, declare_parameters, file_defaults, parameter_values
+from pr2_perception.ros.params import Param, declare_all, on_set, parameter_values
 from pr2_perception.ros.process import spin_node
 from pr2_perception.pick_plan import (
     Detection, StableLabels, check_pick_list, make_dropboxes, make_pick_list, plan_picks, write_output,
@@ -27,18 +27,28 @@ from pr2_perception.pick_plan import (
 from pr2_perception_interfaces.msg import DetectedObjectArray
 from pr2_perception_interfaces.srv import PickPlace
 
-SPECS = [
-    ParamSpec("stable_frames", "consecutive frames with the same label set before acting", 1, 100),
-    ParamSpec("output_dir", "folder for output_<test_scene_num>.yaml"),
-    ParamSpec("execute_picks", "call /pick_place_routine after writing the file"),
-    ParamSpec("service_wait", "seconds to wait for /pick_place_routine to appear", 0.0, 600.0),
-    ParamSpec("pick_timeout", "seconds to wait for each pick-place answer", 0.1, 3600.0),
-    ParamSpec("model", "classifier model whose labels the pick list must use ('' skips the check)"),
-]
-DROPBOX_SPECS = [
-    ParamSpec("dropbox.arms", "arm serving each dropbox: left or right"),
-    ParamSpec("dropbox.groups", "group (colour) of each dropbox"),
-    ParamSpec("dropbox.positions", "x, y, z of each dropbox, flattened in the order of dropbox.arms"),
+STRINGS, NUMBERS = Parameter.Type.STRING_ARRAY, Parameter.Type.DOUBLE_ARRAY
+PARAMETERS = [
+    Param("stable_frames", 3, "consecutive frames with the same label set before acting", 1, 100),
+    Param("output_dir", "outputs", "folder for output_<test_scene_num>.yaml (relative: to the "
+                                   "working directory)"),
+    Param("execute_picks", True, "call /pick_place_routine after writing the file (false: only write it)"),
+    Param("service_wait", 10.0, "seconds to wait for /pick_place_routine to appear", 0.0, 600.0),
+    Param("pick_timeout", 120.0, "seconds to wait for each pick-place answer", 0.1, 3600.0),
+    Param("model", "default", "classifier model whose labels the pick list must use ('default': "
+                              "the shipped model, '' skips the check)"),
+    # The task's data, not settings: they come from params files, so the code's values are
+    # empty, and the node reports what is missing (see configure).
+    Param("test_scene_num", 0, "scene number written to output_N.yaml and sent with each request "
+                               "(from --params-file config/pick_list_N.yaml; 0: not set)", 0, 2**31 - 1),
+    Param("pick_list.objects", [], "objects to pick, in order (from --params-file "
+                                   "config/pick_list_N.yaml)", type=STRINGS),
+    Param("pick_list.groups", [], "group (dropbox colour) of each pick-list object", type=STRINGS),
+    Param("dropbox.arms", [], "arm serving each dropbox: left or right (from --params-file "
+                              "config/dropbox.yaml)", type=STRINGS),
+    Param("dropbox.groups", [], "group (colour) of each dropbox", type=STRINGS),
+    Param("dropbox.positions", [], "x, y, z of each dropbox in the world frame, m, flattened in the "
+                                   "order of dropbox.arms", -100.0, 100.0, type=NUMBERS),
 ]
 
 
@@ -57,15 +67,9 @@ def known_labels(model_setting: str):
 class MoverNode(Node):
     def __init__(self, **kwargs):
         super().__init__("mover_node", **kwargs)
-        declare_parameters(self, SPECS, file_defaults("mover_node", "mover.yaml"))
-        declare_parameters(self, DROPBOX_SPECS, {
-            f"dropbox.{k}": v for k, v in file_defaults("mover_node", "dropbox.yaml")["dropbox"].items()})
-        self.declare_parameter("test_scene_num", 0, ParameterDescriptor(
-            description="scene number written to output_N.yaml and sent with each request"))
-        for name in ("pick_list.objects", "pick_list.groups"):
-            self.declare_parameter(name, [""], ParameterDescriptor(
-                type=ParameterType.PARAMETER_STRING_ARRAY,
-                description="the pick list, from --params-file config/pick_list_N.yaml"))
+        declare_all(self, PARAMETERS)
+        # configure() reads the values again on every ~/run: a change needs checking only.
+        on_set(self, PARAMETERS, dict, lambda values: None)
 
         self.client = self.create_client(PickPlace, "/pick_place_routine")
         self.report_pub = self.create_publisher(String, "/pr2/mover/report", qos.LATCHED)
@@ -85,14 +89,14 @@ class MoverNode(Node):
         """Validate the pick list and dropboxes; on error, report it and do nothing else."""
         self.error = None
         try:
-            values = parameter_values(self, SPECS + DROPBOX_SPECS)
+            values = parameter_values(self, PARAMETERS)
             self.settings = values
-            self.scene = int(self.get_parameter("test_scene_num").value)
-            objects = [o for o in self.get_parameter("pick_list.objects").value if o]
-            groups = [g for g in self.get_parameter("pick_list.groups").value if g]
+            self.scene = values["test_scene_num"]
             if self.scene < 1:
                 raise ValueError("test_scene_num is not set: pass --params-file config/pick_list_N.yaml")
-            self.pick_list = make_pick_list(objects, groups)
+            self.pick_list = make_pick_list(values["pick_list.objects"], values["pick_list.groups"])
+            if not values["dropbox.arms"]:
+                raise ValueError("no dropboxes: pass --params-file config/dropbox.yaml")
             self.dropboxes = make_dropboxes(values["dropbox.arms"], values["dropbox.groups"],
                                             values["dropbox.positions"])
             check_pick_list(self.pick_list, self.dropboxes, known_labels(values["model"]))
