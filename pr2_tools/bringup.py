@@ -21,10 +21,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pr2_perception.paths import config_dir
+from .defaults import OUTPUT_DIR, SEED, TEST_SCENE_NUMBERS, TEST_SCENES
 
-TEST_SCENES = {"test1": 1, "test2": 2, "test3": 3}
-DEFAULTS = {"scene": "test1", "seed": "0", "rate": "15.0", "noise": "true", "execute_picks": "true",
-            "width": "1024", "height": "576", "output_dir": "outputs", "composed": "true"}
+PICK_LISTS = dict(zip(TEST_SCENES, TEST_SCENE_NUMBERS))
+"""Scenes with a pick list (config/pick_list_N.yaml), hence a mover: the test scenes."""
+DEFAULTS = {"scene": TEST_SCENES[0], "seed": str(SEED), "rate": "15.0", "noise": "true",
+            "execute_picks": "true", "width": "1024", "height": "576", "output_dir": OUTPUT_DIR,
+            "composed": "true"}
 
 
 def parse_launch_args(argv) -> dict:
@@ -77,7 +80,7 @@ def graph_commands(settings: dict) -> list[list[str]]:
         perception = [[executable(name)] + perception_params
                       for name in ("filter_node", "cluster_node", "classifier_node")]
     commands = [sim] + perception
-    number = TEST_SCENES.get(settings["scene"])
+    number = PICK_LISTS.get(settings["scene"])
     if number is not None:
         commands.append([
             executable("mover_node"), "--ros-args",

@@ -17,9 +17,9 @@ capture index), so a dataset does not depend on the number of worker processes, 
 same arguments always write a byte-identical file. Workers (``--jobs``, default: one per
 core) each own a renderer (EGL contexts are per process).
 
-``--train`` then runs ``train_svm`` on the new dataset (model, report, confusion
-matrices): adding an object is adding its folder to models/objects and running
-``capture_features --train``.
+``--train`` then trains on the new dataset as ``train_svm`` does (model, report, confusion
+matrices; ``train_svm.train_and_check``): adding an object is adding its folder to
+models/objects and running ``capture_features --train``.
 """
 from __future__ import annotations
 
@@ -31,28 +31,17 @@ import time
 import zlib
 from pathlib import Path
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from pr2_perception import paths  # noqa: E402
-from pr2_perception.pipeline import cluster_objects, featurise, filter_scene, load_params  # noqa: E402
-from .dataset import Dataset, write_dataset  # noqa: E402
+from pr2_perception.pipeline import cluster_objects, featurise, filter_scene, load_params
+from pr2_sim.camera import HEIGHT, WIDTH
+from . import defaults, train_svm
+from .dataset import Dataset, write_dataset
+from .ground_truth import NO_OWNER, match_clusters, select_catalogue
 
 DEFAULT_PER_OBJECT = 100
 DEFAULT_LYING_SHARE = 0.25
 MAX_ATTEMPTS = 20
-# A voxel centroid lies within half a voxel diagonal (4.3 mm at 5 mm) of a camera point
-# of its own object; 1 cm leaves room for the haze the outlier filter keeps.
-MATCH_DISTANCE = 0.01
-
-
-def default_params_file() -> Path | None:
-    candidate = paths.config_dir() / "perception.yaml"
-    return candidate if candidate.is_file() else None
-
-
-def default_dataset_path() -> Path:
-    return paths.models_dir() / "classifier" / "training_set.npz"
-
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -68,12 +57,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--objects", help="comma-separated object names (default: all)")
     parser.add_argument("--per-object", type=int, default=DEFAULT_PER_OBJECT, metavar="N",
                         help=f"captures per object (default {DEFAULT_PER_OBJECT})")
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--seed", type=int, default=defaults.SEED,
+                        help=f"random seed (default {defaults.SEED})")
     parser.add_argument("--params", help="perception params file (default: config/perception.yaml)")
-    parser.add_argument("--width", type=int, default=1024,
-                        help="camera width, px (default 1024, the real camera)")
-    parser.add_argument("--height", type=int, default=576,
-                        help="camera height, px (default 576; keep 16:9)")
+    parser.add_argument("--width", type=int, default=WIDTH,
+                        help=f"camera width, px (default {WIDTH}, the real camera)")
+    parser.add_argument("--height", type=int, default=HEIGHT,
+                        help=f"camera height, px (default {HEIGHT}; keep 16:9)")
     parser.add_argument("--lying-share", type=float, default=DEFAULT_LYING_SHARE, metavar="F",
                         help="share of captures with the object lying on a random face of its "
                              f"box instead of standing upright (default {DEFAULT_LYING_SHARE})")
@@ -93,9 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
                                           "file's model_path, models/classifier/model.skops)")
     training.add_argument("--report-dir", help="with --train: confusion matrix folder "
                                                "(default docs/images)")
-    training.add_argument("--check-scenes", nargs="?", const="test1,test2,test3",
+    training.add_argument("--check-scenes", nargs="?", const=",".join(defaults.TEST_SCENES),
                           help="with --train: recognise these simulator scenes with the new "
-                               "model (default test1,test2,test3)")
+                               f"model (default {','.join(defaults.TEST_SCENES)})")
     return parser
 
 
@@ -107,21 +97,15 @@ def capture_seed(seed: int, name: str, index: int) -> np.random.SeedSequence:
     return np.random.SeedSequence([seed, zlib.crc32(name.encode("utf-8")), index])
 
 
-def object_cluster(clusters, object_cloud, match_distance: float = MATCH_DISTANCE):
-    """The cluster made of the object's points (most points within ``match_distance`` of
-    its true camera points, and at least half of its points), or None."""
-    from scipy.spatial import cKDTree
-
-    if not clusters or len(object_cloud) == 0:
+def object_cluster(clusters, object_cloud):
+    """The cluster made of the object's points (at least half of its points match the
+    object's true camera points, and most of them of all such clusters), or None."""
+    owner, matched = match_clusters(clusters, object_cloud.xyz,
+                                    np.zeros(len(object_cloud), dtype=np.int64), 1)
+    matched = np.where(owner != NO_OWNER, matched, 0)
+    if not matched.any():
         return None
-    tree = cKDTree(object_cloud.xyz)
-    best, best_matched = None, 0
-    for cluster in clusters:
-        distance, _ = tree.query(cluster.xyz, distance_upper_bound=match_distance)
-        matched = int(np.isfinite(distance).sum())
-        if matched > best_matched and matched >= len(cluster) / 2:
-            best, best_matched = cluster, matched
-    return best
+    return clusters[int(matched.argmax())]  # of equals, the first
 
 
 def capture_sample(station, name: str, index: int, seed: int, params, lying_share: float):
@@ -231,27 +215,6 @@ def _run(tasks, catalogue, args, params, progress) -> dict:
 
 # --------------------------------------------------------------------------- main
 
-def select_catalogue(models_dirs, objects):
-    """The simulator's catalogue with the ``--models-dir`` folders added (as the sim node's
-    ``objects_dirs`` adds them), optionally narrowed to ``objects`` (comma-separated)."""
-    from pr2_sim.objects import load_catalogue
-    from pr2_sim.paths import objects_dirs
-
-    folders = objects_dirs(models_dirs or [])
-    catalogue = load_catalogue(folders)
-    if not catalogue:
-        raise ValueError(f"no object models (folders with an object.yaml) in "
-                         f"{', '.join(str(f) for f in folders)}")
-    if objects:
-        names = [n.strip() for n in objects.split(",") if n.strip()]
-        unknown = [n for n in names if n not in catalogue]
-        if unknown:
-            raise ValueError(f"unknown object(s) {unknown}; the catalogue has "
-                             f"{', '.join(catalogue)}")
-        catalogue = {n: catalogue[n] for n in dict.fromkeys(names)}
-    return catalogue
-
-
 def _check_args(args) -> None:
     if args.per_object < 1:
         raise ValueError(f"--per-object must be at least 1, got {args.per_object}")
@@ -267,7 +230,7 @@ def _check_args(args) -> None:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    params_file = args.params or default_params_file()
+    params_file = args.params or defaults.params_file()
     try:
         _check_args(args)
         params = load_params(params_file)
@@ -275,7 +238,7 @@ def main(argv=None) -> int:
     except (OSError, ValueError) as error:
         print(f"capture_features: error: {error}", file=sys.stderr)
         return 2
-    output = Path(args.output) if args.output else default_dataset_path()
+    output = Path(args.output) if args.output else defaults.dataset_path()
     names = list(catalogue)
     tasks = [(name, index) for index in range(args.per_object) for name in names]
     print(f"capture_features: {len(names)} objects x {args.per_object} captures at "
@@ -331,20 +294,11 @@ def main(argv=None) -> int:
         print(f"capture_features: warning: no cluster of its own for {failed} capture(s)",
               file=sys.stderr)
     if args.train:
-        from . import train_svm
-
-        train_args = [str(output)]
-        if params_file:
-            train_args += ["--params", str(params_file)]
-        if args.model:
-            train_args += ["--model", args.model]
-        if args.report_dir:
-            train_args += ["--report-dir", args.report_dir]
-        if args.check_scenes:
-            train_args += ["--check-scenes", args.check_scenes]
-            for directory in args.models_dir or []:
-                train_args += ["--models-dir", directory]
-        return train_svm.main(train_args)
+        # The scene check gets the --models-dir folders, not the --objects selection: a
+        # scene holds objects of the whole catalogue.
+        return train_svm.train_and_check(
+            output, params, model_path=args.model, report_dir=args.report_dir,
+            scenes=args.check_scenes, models_dir=args.models_dir)
     return 0
 
 

@@ -24,6 +24,8 @@ import numpy as np
 import yaml
 
 from pr2_perception.machine import describe as describe_machine
+from .bringup import DEFAULTS, Graph, graph_commands
+from .defaults import OUTPUT_DIR, TEST_SCENE_NUMBERS, test_scene
 
 COURSE_BAR = {1: 3, 2: 4, 3: 6}
 RECOGNISED_WITHIN = 0.05  # m; a mislabel puts the pick pose on another object, further away
@@ -143,12 +145,10 @@ class Observer:
 
 def run_scene(number: int, context, executor, observer: Observer, output_dir: Path, timeout_s: float,
               log_dir: Path) -> SceneScore:
-    from pr2_tools.bringup import DEFAULTS, Graph, graph_commands
-
     observer.reset()
     output = output_dir / f"output_{number}.yaml"
     output.unlink(missing_ok=True)
-    settings = dict(DEFAULTS, scene=f"test{number}", output_dir=str(output_dir))
+    settings = dict(DEFAULTS, scene=test_scene(number), output_dir=str(output_dir))
     *perception, mover = graph_commands(settings)
     log_path = log_dir / f"scene_{number}.log"
     started = time.monotonic()
@@ -201,7 +201,7 @@ def save_pictures(number, output_dir: Path, detections, image, clusters, info, p
     if image is None or info is None or pose is None:
         return
     from pr2_perception.ros.pointcloud2 import msg_to_cloud
-    from pr2_tools.pictures import draw_clusters, draw_labels, image_array
+    from .pictures import draw_clusters, draw_labels, image_array
 
     rgb = image_array(image)
     if detections is not None:
@@ -229,8 +229,9 @@ def scorecard(scores) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="demo", description=__doc__.split("\n")[0])
-    parser.add_argument("--scenes", default="1,2,3", help="comma-separated test scene numbers")
-    parser.add_argument("--output-dir", default="outputs", type=Path)
+    parser.add_argument("--scenes", default=",".join(map(str, TEST_SCENE_NUMBERS)),
+                        help="comma-separated test scene numbers")
+    parser.add_argument("--output-dir", default=OUTPUT_DIR, type=Path)
     parser.add_argument("--timeout", default=240.0, type=float, help="seconds allowed per scene")
     options = parser.parse_args(argv)
     try:

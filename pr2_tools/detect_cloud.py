@@ -20,6 +20,7 @@ import yaml
 from pr2_perception.classifier import ModelError, ModelNotFoundError, UNKNOWN_LABEL, load_model
 from pr2_perception.cloud_io import read_cloud
 from pr2_perception.pipeline import cluster_objects, filter_scene, load_params, recognise, warm_up
+from .defaults import model_path as default_model_path
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -44,7 +45,8 @@ def main(argv=None) -> int:
         print(f"detect_cloud: error: {error}", file=sys.stderr)
         return 2
 
-    model_path = args.model or params.classifier.model_path
+    # The default is found as the classifier node finds it, so it works from any directory.
+    model_path = args.model or default_model_path(params)
     model = None
     try:
         model = load_model(model_path, params.classifier.feature_config)

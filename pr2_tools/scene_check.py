@@ -14,13 +14,12 @@ import argparse
 import sys
 from dataclasses import dataclass
 
-import numpy as np  # noqa: E402
+from pr2_perception.classifier import ModelError, ModelNotFoundError, load_model
+from pr2_perception.paths import resolve_data_path
+from pr2_perception.pipeline import cluster_objects, filter_scene, load_params, recognise
+from . import defaults
+from .ground_truth import NO_OWNER, match_clusters, select_catalogue
 
-from pr2_perception.classifier import ModelError, ModelNotFoundError, load_model  # noqa: E402
-from pr2_perception.paths import resolve_data_path  # noqa: E402
-from pr2_perception.pipeline import cluster_objects, filter_scene, load_params, recognise  # noqa: E402
-
-MATCH_DISTANCE = 0.01
 NO_OBJECT = "(none)"
 
 
@@ -42,29 +41,22 @@ class SceneResult:
         return f"{len(self.recognised)}/{len(self.objects)}"
 
 
-def cluster_truth(clusters, frame, match_distance: float = MATCH_DISTANCE) -> list[str]:
-    """The object owning most points of each cluster (NO_OBJECT when under half are any's)."""
-    from scipy.spatial import cKDTree
-
+def cluster_truth(clusters, frame) -> list[str]:
+    """The object owning most points of each cluster (NO_OBJECT when under half are any's),
+    read off the frame's per-point object ids (furniture and haze points are nobody's)."""
     ids = frame.object_ids[:frame.n_camera_points]
-    on_object = np.flatnonzero(ids >= 0)
-    if len(on_object) == 0:
-        return [NO_OBJECT] * len(clusters)
-    tree = cKDTree(frame.cloud.xyz[on_object])
-    owners = ids[on_object]
-    truths = []
-    for cluster in clusters:
-        distance, nearest = tree.query(cluster.xyz, distance_upper_bound=match_distance)
-        hit = np.isfinite(distance)
-        if hit.sum() < len(cluster) / 2:
-            truths.append(NO_OBJECT)
-            continue
-        votes = np.bincount(owners[nearest[hit]], minlength=len(frame.object_names))
-        truths.append(frame.object_names[int(votes.argmax())])
-    return truths
+    on_object = ids >= 0
+    owner, _ = match_clusters(clusters, frame.cloud.xyz[:frame.n_camera_points][on_object],
+                              ids[on_object], len(frame.object_names))
+    return [NO_OBJECT if o == NO_OWNER else frame.object_names[o] for o in owner]
 
 
-def check_scene(scene, model, params, catalogue=None, seed: int = 0) -> SceneResult:
+def scene_names(text: str) -> list[str]:
+    """Scene names (or YAML paths) of a comma-separated option."""
+    return [name.strip() for name in text.split(",") if name.strip()]
+
+
+def check_scene(scene, model, params, catalogue=None, seed: int = defaults.SEED) -> SceneResult:
     from pr2_sim.simulator import Simulator
 
     sim = Simulator(scene, catalogue=catalogue, noise=True, seed=seed)
@@ -79,6 +71,12 @@ def check_scene(scene, model, params, catalogue=None, seed: int = 0) -> SceneRes
     detections = [(t, p, float(c), len(cl))
                   for t, p, c, cl in zip(truths, labels, confidences, clusters)]
     return SceneResult(sim.scene.name, list(sim.object_names), detections)
+
+
+def check_scenes(scenes, model, params, catalogue=None,
+                 seed: int = defaults.SEED) -> list[SceneResult]:
+    """``check_scene`` of each scene (a name, a YAML path or a pr2_sim Scene), in order."""
+    return [check_scene(scene, model, params, catalogue, seed) for scene in scenes]
 
 
 def report(results) -> str:
@@ -110,35 +108,30 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="scene_check", description=__doc__.splitlines()[0])
     parser.add_argument("--model", help="model file (default: the params file's model_path)")
     parser.add_argument("--params", help="perception params file (default: config/perception.yaml)")
-    parser.add_argument("--scenes", default="test1,test2,test3",
+    parser.add_argument("--scenes", default=",".join(defaults.TEST_SCENES),
                         help="comma-separated scene names or YAML paths")
     parser.add_argument("--models-dir", action="append", metavar="DIR",
                         help="a folder of your own object models, added to the simulator's "
                              "catalogue (as capture_features --models-dir); repeatable")
-    parser.add_argument("--seed", type=int, default=0, help="noise seed of the frames")
+    parser.add_argument("--seed", type=int, default=defaults.SEED,
+                        help="noise seed of the frames")
     parser.add_argument("--random", type=int, default=0, metavar="N",
                         help="also N random scenes (pr2_sim.scenes.random_scene, seeds 0..N-1)")
     parser.add_argument("--random-objects", type=int, default=6, metavar="K",
                         help="objects per random scene (default 6)")
     args = parser.parse_args(argv)
-    from .capture_features import default_params_file
-
     try:
-        params = load_params(args.params or default_params_file())
-        model_path = resolve_data_path(args.model or params.classifier.model_path)
+        params = load_params(args.params or defaults.params_file())
+        model_path = resolve_data_path(args.model) if args.model else defaults.model_path(params)
         model = load_model(model_path, params.classifier.feature_config)
-        catalogue = None
-        if args.models_dir:
-            from .capture_features import select_catalogue
-
-            catalogue = select_catalogue(args.models_dir, None)
-        scenes = [s.strip() for s in args.scenes.split(",") if s.strip()]
+        catalogue = select_catalogue(args.models_dir, None) if args.models_dir else None
+        scenes = scene_names(args.scenes)
         if args.random:
             from pr2_sim.scenes import random_scene
 
             scenes += [random_scene(args.random_objects, seed, catalogue)
                        for seed in range(args.random)]
-        results = [check_scene(s, model, params, catalogue, args.seed) for s in scenes]
+        results = check_scenes(scenes, model, params, catalogue, args.seed)
     except (OSError, ValueError, ModelError, ModelNotFoundError) as error:
         print(f"scene_check: error: {error}", file=sys.stderr)
         return 2

@@ -18,17 +18,24 @@ import argparse
 import io
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from pr2_perception import paths
 from pr2_perception.atomic import write_bytes_atomic
-from pr2_perception.classifier import fit_classifier, predict, save_model
+from pr2_perception.classifier import TrainedClassifier, fit_classifier, predict, save_model
 from pr2_perception.pipeline import load_params
+from . import defaults
 from .dataset import DatasetError, read_dataset
+from .ground_truth import select_catalogue
+from .scene_check import check_scenes, report, scene_names
 
 DEFAULT_FOLDS = 5
+DEFAULT_KERNEL = "rbf"
+DEFAULT_C = 10.0
+DEFAULT_GAMMA = "scale"
+DEFAULT_CLIP = 3.0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,16 +50,20 @@ def build_parser() -> argparse.ArgumentParser:
                                              "(default docs/images)")
     parser.add_argument("--folds", type=int, default=DEFAULT_FOLDS,
                         help=f"cross-validation folds (default {DEFAULT_FOLDS})")
-    parser.add_argument("--seed", type=int, default=0, help="fold shuffling seed (default 0)")
-    parser.add_argument("--kernel", default="rbf", choices=("rbf", "linear", "poly", "sigmoid"))
-    parser.add_argument("--C", type=float, default=10.0, help="SVC regularisation (default 10)")
-    parser.add_argument("--gamma", default="scale",
-                        help="RBF gamma: 'scale', 'auto' or a number (default scale)")
-    parser.add_argument("--clip", type=float, default=3.0,
-                        help="clip standardised features to +-clip; 0 = no clipping (default 3)")
-    parser.add_argument("--check-scenes", nargs="?", const="test1,test2,test3",
+    parser.add_argument("--seed", type=int, default=defaults.SEED,
+                        help=f"fold shuffling seed (default {defaults.SEED})")
+    parser.add_argument("--kernel", default=DEFAULT_KERNEL,
+                        choices=("rbf", "linear", "poly", "sigmoid"))
+    parser.add_argument("--C", type=float, default=DEFAULT_C,
+                        help=f"SVC regularisation (default {DEFAULT_C:g})")
+    parser.add_argument("--gamma", default=DEFAULT_GAMMA,
+                        help=f"RBF gamma: 'scale', 'auto' or a number (default {DEFAULT_GAMMA})")
+    parser.add_argument("--clip", type=float, default=DEFAULT_CLIP,
+                        help="clip standardised features to +-clip; 0 = no clipping "
+                             f"(default {DEFAULT_CLIP:g})")
+    parser.add_argument("--check-scenes", nargs="?", const=",".join(defaults.TEST_SCENES),
                         help="afterwards recognise these simulator scenes with the new model "
-                             "(default test1,test2,test3)")
+                             f"(default {','.join(defaults.TEST_SCENES)})")
     parser.add_argument("--models-dir", action="append", metavar="DIR",
                         help="with --check-scenes: object model folder(s), as for "
                              "capture_features (default: the simulator's catalogue)")
@@ -117,106 +128,136 @@ def confusion_png(matrix: np.ndarray, names, normalised: bool, title: str) -> by
     return buffer.getvalue()
 
 
-def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
-    from .capture_features import default_dataset_path, default_params_file
+@dataclass(frozen=True)
+class TrainingResult:
+    model: TrainedClassifier
+    """Fitted on the whole dataset, and saved to ``model_path``."""
+    model_path: Path
+    accuracy: float
+    """Cross-validated (out-of-fold) accuracy."""
+    fold_accuracies: list[float]
+    names: list[str]
+    matrix: np.ndarray
+    """Confusion matrix of the out-of-fold predictions; rows true, columns predicted."""
+    images: list[Path]
+    """The confusion matrix images, raw and row-normalised."""
 
-    dataset_path = Path(args.dataset) if args.dataset else default_dataset_path()
-    params_file = args.params or default_params_file()
-    try:
-        params = load_params(params_file)
-        gamma = _gamma(args.gamma)
-        if args.folds < 2:
-            raise ValueError(f"--folds must be at least 2, got {args.folds}")
-        if args.C <= 0:
-            raise ValueError(f"--C must be positive, got {args.C}")
-        dataset = read_dataset(dataset_path)
-        runtime = params.classifier.feature_config
-        dataset.check_feature_config(runtime, dataset_path)
-        counts = dataset.counts
-        if len(counts) < 2:
-            raise DatasetError(f"{dataset_path}: a classifier needs at least two objects, "
-                               f"the dataset has {sorted(counts)}")
-        scarce = {n: c for n, c in counts.items() if c < args.folds}
-        if scarce:
-            raise DatasetError(f"{dataset_path}: {args.folds}-fold cross-validation needs at "
-                               f"least {args.folds} rows per object; too few for {scarce}")
-    except (OSError, ValueError) as error:
-        print(f"train_svm: error: {error}", file=sys.stderr)
-        return 2
+
+def train(dataset_path=None, params=None, *, model_path=None, report_dir=None,
+          folds: int = DEFAULT_FOLDS, seed: int = defaults.SEED, kernel: str = DEFAULT_KERNEL,
+          C: float = DEFAULT_C, gamma=DEFAULT_GAMMA, clip: float = DEFAULT_CLIP,
+          log=print) -> TrainingResult:
+    """Cross-validate, write the confusion matrices, fit on all rows and save the model.
+
+    Every argument defaults as the command's option does (``params``: those of
+    config/perception.yaml). Progress and the report go to ``log`` line by line. Raises
+    ValueError (DatasetError included) for an unusable request before anything is written,
+    OSError when writing.
+    """
+    params = load_params(defaults.params_file()) if params is None else params
+    dataset_path = Path(dataset_path) if dataset_path else defaults.dataset_path()
+    if folds < 2:
+        raise ValueError(f"--folds must be at least 2, got {folds}")
+    if C <= 0:
+        raise ValueError(f"--C must be positive, got {C}")
+    dataset = read_dataset(dataset_path)
+    runtime = params.classifier.feature_config
+    dataset.check_feature_config(runtime, dataset_path)
+    counts = dataset.counts
+    if len(counts) < 2:
+        raise DatasetError(f"{dataset_path}: a classifier needs at least two objects, "
+                           f"the dataset has {sorted(counts)}")
+    scarce = {n: c for n, c in counts.items() if c < folds}
+    if scarce:
+        raise DatasetError(f"{dataset_path}: {folds}-fold cross-validation needs at "
+                           f"least {folds} rows per object; too few for {scarce}")
 
     from sklearn.metrics import classification_report, confusion_matrix
 
-    svc = {"kernel": args.kernel, "C": args.C, "gamma": gamma,
-           "clip": args.clip if args.clip > 0 else None}
+    svc = {"kernel": kernel, "C": C, "gamma": gamma, "clip": clip if clip > 0 else None}
     features, labels = dataset.features, dataset.labels
     names = sorted(counts)
-    print(f"train_svm: {len(labels)} rows, {len(names)} objects, {runtime.length} features "
-          f"({dataset_path})")
+    log(f"train_svm: {len(labels)} rows, {len(names)} objects, {runtime.length} features "
+        f"({dataset_path})")
     start = time.monotonic()
-    predicted, fold_accuracies = cross_validate(features, labels, runtime, args.folds,
-                                                args.seed, **svc)
+    predicted, fold_accuracies = cross_validate(features, labels, runtime, folds, seed, **svc)
     cv_time = time.monotonic() - start
     accuracy = float(np.mean(predicted == labels))
     matrix = confusion_matrix(labels, predicted, labels=names)
-    print(f"{args.folds}-fold cross-validated accuracy: {accuracy:.4f} "
-          f"(folds: {', '.join(f'{a:.3f}' for a in fold_accuracies)}; "
-          f"std {np.std(fold_accuracies):.4f}; {cv_time:.1f} s)")
-    print(classification_report(labels, predicted, labels=names, digits=3, zero_division=0))
-    print("confusion matrix (rows: true, columns: predicted; " + ", ".join(names) + "):")
-    print(matrix)
+    log(f"{folds}-fold cross-validated accuracy: {accuracy:.4f} "
+        f"(folds: {', '.join(f'{a:.3f}' for a in fold_accuracies)}; "
+        f"std {np.std(fold_accuracies):.4f}; {cv_time:.1f} s)")
+    log(classification_report(labels, predicted, labels=names, digits=3, zero_division=0))
+    log("confusion matrix (rows: true, columns: predicted; " + ", ".join(names) + "):")
+    log(str(matrix))
     pairs = confused_pairs(matrix, names)
     if pairs:
-        print("confused pairs (true -> predicted):")
+        log("confused pairs (true -> predicted):")
         for true, guess, count, share in pairs:
-            print(f"  {true} -> {guess}: {count} ({100 * share:.1f} % of {true})")
+            log(f"  {true} -> {guess}: {count} ({100 * share:.1f} % of {true})")
     else:
-        print("confused pairs: none")
+        log("confused pairs: none")
 
-    report_dir = Path(args.report_dir) if args.report_dir else paths.data_root() / "docs" / "images"
-    model_path = Path(args.model) if args.model else paths.resolve_data_path(
-        params.classifier.model_path)
-    title = f"{args.folds}-fold CV, accuracy {accuracy:.3f}, {len(labels)} captures"
+    report_dir = Path(report_dir) if report_dir else defaults.report_dir()
+    model_path = Path(model_path) if model_path else defaults.model_path(params)
+    title = f"{folds}-fold CV, accuracy {accuracy:.3f}, {len(labels)} captures"
+    images = []
+    for name, normalised, suffix in (("confusion_matrix.png", False, ""),
+                                     ("confusion_matrix_normalised.png", True,
+                                      " (row-normalised)")):
+        png = confusion_png(matrix, names, normalised, title + suffix)
+        images.append(write_bytes_atomic(report_dir / name, png))
+    start = time.monotonic()
+    metadata = {
+        "dataset": dataset_path.name, "samples": int(len(labels)),
+        "counts": {n: int(c) for n, c in counts.items()}, "dataset_seed": int(dataset.seed),
+        "cv_folds": int(folds), "cv_seed": int(seed), "cv_accuracy": accuracy,
+        "kernel": kernel, "C": float(C), "gamma": str(gamma),
+        "capture": {k: dataset.capture[k] for k in ("width", "height", "per_object",
+                                                      "lying_share", "tilt")
+                    if k in dataset.capture},
+    }
+    model = fit_classifier(features, labels, runtime, metadata=metadata, **svc)
+    save_model(model_path, model)
+    fit_time = time.monotonic() - start
+    log(f"confusion matrices: {images[0]}, {images[1]}")
+    log(f"model: {model_path} (fitted on all {len(labels)} rows in {fit_time:.1f} s)")
+    return TrainingResult(model, model_path, accuracy, fold_accuracies, names, matrix, images)
+
+
+def train_and_check(dataset_path, params, *, scenes=None, models_dir=None, **options) -> int:
+    """The train_svm command once its arguments are read (capture_features --train runs it
+    too): ``train`` with ``options``, then, with ``scenes`` (comma-separated), recognise
+    those simulator scenes with the new model (``models_dir``: catalogue folders added).
+    Errors are printed; returns the exit status."""
     try:
-        images = []
-        for name, normalised, suffix in (("confusion_matrix.png", False, ""),
-                                         ("confusion_matrix_normalised.png", True,
-                                          " (row-normalised)")):
-            png = confusion_png(matrix, names, normalised, title + suffix)
-            images.append(write_bytes_atomic(report_dir / name, png))
-        start = time.monotonic()
-        metadata = {
-            "dataset": dataset_path.name, "samples": int(len(labels)),
-            "counts": {n: int(c) for n, c in counts.items()}, "dataset_seed": int(dataset.seed),
-            "cv_folds": int(args.folds), "cv_seed": int(args.seed), "cv_accuracy": accuracy,
-            "kernel": args.kernel, "C": float(args.C), "gamma": str(gamma),
-            "capture": {k: dataset.capture[k] for k in ("width", "height", "per_object",
-                                                          "lying_share", "tilt")
-                        if k in dataset.capture},
-        }
-        model = fit_classifier(features, labels, runtime, metadata=metadata, **svc)
-        save_model(model_path, model)
-        fit_time = time.monotonic() - start
-    except OSError as error:
+        result = train(dataset_path, params, **options)
+    except (OSError, ValueError) as error:
         print(f"train_svm: error: {error}", file=sys.stderr)
         return 2
-    print(f"confusion matrices: {images[0]}, {images[1]}")
-    print(f"model: {model_path} (fitted on all {len(labels)} rows in {fit_time:.1f} s)")
-
-    if args.check_scenes:
-        from .scene_check import check_scene, report
-
-        from .capture_features import select_catalogue
-
+    if scenes:
         try:
-            catalogue = select_catalogue(args.models_dir, None) if args.models_dir else None
-            results = [check_scene(s.strip(), model, params, catalogue)
-                       for s in args.check_scenes.split(",") if s.strip()]
+            catalogue = select_catalogue(models_dir, None) if models_dir else None
+            results = check_scenes(scene_names(scenes), result.model, params, catalogue)
         except ValueError as error:
             print(f"train_svm: error: scene check: {error}", file=sys.stderr)
             return 2
         print(report(results))
     return 0
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        params = load_params(args.params or defaults.params_file())
+        gamma = _gamma(args.gamma)
+    except (OSError, ValueError) as error:
+        print(f"train_svm: error: {error}", file=sys.stderr)
+        return 2
+    return train_and_check(args.dataset, params, scenes=args.check_scenes,
+                           models_dir=args.models_dir, model_path=args.model,
+                           report_dir=args.report_dir, folds=args.folds, seed=args.seed,
+                           kernel=args.kernel, C=args.C, gamma=gamma, clip=args.clip)
 
 
 if __name__ == "__main__":

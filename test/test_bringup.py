@@ -1,7 +1,8 @@
 """`bringup` starts a scene's whole graph; the `ros2` subset inspects and tunes it over Fast DDS.
 
 One graph (scene 1 at 512x288, picks off) runs for the module; the tests
-query it in file order and the last one stops it with SIGINT. Discovery on
+query it in any order, and one that changes it (a parameter) puts it back.
+The stopping tests start a small graph of their own each. Discovery on
 this machine takes from a fraction of a second to several seconds per
 process, and the nodes start one after another on two cores, so every wait
 is generous and bounded: the tests poll until what they expect shows up or
@@ -17,11 +18,6 @@ from pathlib import Path
 import psutil
 import pytest
 import yaml
-
-# Isolate DDS even without the suite's conftest (which sets these first).
-if not os.environ.get("ROS_DOMAIN_ID"):
-    os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 BIN = Path(sys.executable).parent
 GRAPH_NODES = ["/classifier_node", "/cluster_node", "/filter_node", "/mover_node", "/tabletop_sim"]
@@ -222,16 +218,42 @@ def param_get(node, name):
     return ros2("param", "get", "--spin-time", SPIN_TIME, node, name)
 
 
+def param_set(node, name, value):
+    return ros2("param", "set", "--spin-time", SPIN_TIME, node, name, value)
+
+
+def param_get_when_up(node, name):
+    """`param get` once the node answers: a node that is listed can still be too busy
+    starting (loading the model, the first frames) to answer before the call times out."""
+    results = []
+
+    def answered():
+        results.append(param_get(node, name))
+        return results[-1].returncode == 0
+
+    poll(answered, STARTUP_TIMEOUT)
+    return results[-1]
+
+
 @pytest.mark.dds
 @pytest.mark.slow
 def test_param_set_changes_the_cluster_tolerance(graph):
-    result = ros2("param", "set", "--spin-time", SPIN_TIME, "/cluster_node",
-                  "cluster_tolerance", "0.02")
-    assert result.returncode == 0, result.stderr + graph.describe()
-    assert result.stdout == "Set parameter successful\n"
-    got = param_get("/cluster_node", "cluster_tolerance")
-    assert got.returncode == 0, got.stderr
-    assert got.stdout == "Double value is: 0.02\n"
+    before = param_get_when_up("/cluster_node", "cluster_tolerance")
+    assert before.returncode == 0, before.stderr + graph.describe()
+    assert before.stdout != "Double value is: 0.02\n"  # so that setting it changes it
+    try:
+        result = param_set("/cluster_node", "cluster_tolerance", "0.02")
+        assert result.returncode == 0, result.stderr + graph.describe()
+        assert result.stdout == "Set parameter successful\n"
+        got = param_get("/cluster_node", "cluster_tolerance")
+        assert got.returncode == 0, got.stderr
+        assert got.stdout == "Double value is: 0.02\n"
+    finally:
+        # The other tests see the graph as bringup started it, whatever their order.
+        original = before.stdout.removeprefix("Double value is: ").strip()
+        restored = param_set("/cluster_node", "cluster_tolerance", original)
+        assert restored.returncode == 0, restored.stderr
+        assert param_get("/cluster_node", "cluster_tolerance").stdout == before.stdout
 
 
 @pytest.mark.dds
@@ -241,10 +263,10 @@ def test_param_set_changes_the_cluster_tolerance(graph):
     ("cluster_min_size", "30000", ["cluster_max_size", "cluster_min_size"]),
 ])
 def test_param_set_refuses_a_bad_value_with_its_reason(graph, name, value, words):
-    before = param_get("/cluster_node", name)
+    before = param_get_when_up("/cluster_node", name)
     assert before.returncode == 0, before.stderr + graph.describe()
 
-    result = ros2("param", "set", "--spin-time", SPIN_TIME, "/cluster_node", name, value)
+    result = param_set("/cluster_node", name, value)
     assert result.returncode == 1, result.stdout + result.stderr
     assert result.stderr.startswith("Setting parameter failed: "), result.stderr
     reason = result.stderr.partition("Setting parameter failed: ")[2]
@@ -253,41 +275,35 @@ def test_param_set_refuses_a_bad_value_with_its_reason(graph, name, value, words
     assert param_get("/cluster_node", name).stdout == before.stdout  # unchanged
 
 
-@pytest.mark.dds
-@pytest.mark.slow
-def test_sigint_stops_every_process_of_the_graph(graph):
-    """Last in the module: it stops the shared graph."""
-    children = graph.children + [c for c in children_of(graph.process) if c not in graph.children]
-    names = sorted(Path(c.cmdline()[1] if len(c.cmdline()) > 1 else c.name()).name
-                   for c in children if c.is_running())
-    assert names == ["mover_node", "perception_container", "tabletop_sim"], names
-    assert graph.process.poll() is None, graph.describe()
-
-    graph.process.send_signal(signal.SIGINT)
-    assert graph.process.wait(timeout=STOP_TIMEOUT) == 0, graph.describe()
-    _, alive = psutil.wait_procs(children, timeout=10)
-    assert not alive, f"still running after bringup exited: {alive}"
-
-
-# -- stopping in other ways (a small graph of its own each) ---------------------------
+# -- stopping (a small graph of its own each) -----------------------------------------
 def _ignore_sigint():
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def process_name(process):
+    """The executable a child runs: the script of a Python console script, else its name."""
+    command = process.cmdline()
+    return Path(command[1] if len(command) > 1 else process.name()).name
+
+
 @pytest.mark.dds
 @pytest.mark.slow
-@pytest.mark.parametrize("how", ["SIGTERM", "SIGINT inherited as ignored"])
-def test_bringup_stops_its_children_when_terminated(tmp_path, how):
-    """SIGTERM (what `kill` and process managers send), and SIGINT for a bringup that was
-    started in the background by a shell script (which makes it inherit SIGINT ignored)."""
+@pytest.mark.parametrize("how", ["SIGINT", "SIGTERM", "SIGINT inherited as ignored"])
+def test_bringup_stops_every_process_of_the_graph(tmp_path, how):
+    """Ctrl-C (SIGINT), SIGTERM (what `kill` and process managers send), and SIGINT for a
+    bringup that was started in the background by a shell script (which makes it inherit
+    SIGINT ignored)."""
     running = RunningGraph(tmp_path / "outputs", tmp_path / "bringup.log",
                            ["scene:=test1", "width:=128", "height:=72", "execute_picks:=false"],
-                           preexec_fn=_ignore_sigint if how.startswith("SIGINT") else None)
+                           preexec_fn=_ignore_sigint if how.endswith("ignored") else None)
     try:
         children = running.wait_for_children(3)
         assert len(children) == 3, running.describe()
         assert running.wait_for_log("[tabletop_sim]: scene test1", STARTUP_TIMEOUT), \
             running.describe()
+        names = sorted(process_name(c) for c in children if c.is_running())
+        assert names == ["mover_node", "perception_container", "tabletop_sim"], names
+        assert running.process.poll() is None, running.describe()
         running.process.send_signal(signal.SIGTERM if how == "SIGTERM" else signal.SIGINT)
         assert running.process.wait(timeout=STOP_TIMEOUT) == 0, running.describe()
         _, alive = psutil.wait_procs(children, timeout=10)

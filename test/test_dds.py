@@ -1,13 +1,10 @@
 """Our interfaces over the real Fast DDS middleware: in one process and across two."""
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from pr2_perception.ros import qos
@@ -21,23 +18,6 @@ pytestmark = pytest.mark.dds
 PEER = Path(__file__).parent / "peers" / "dds_peer.py"
 
 
-@pytest.fixture
-def ros():
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    executor = SingleThreadedExecutor(context=context)
-    yield context, executor
-    executor.shutdown()
-    rclpy.shutdown(context=context)
-
-
-def spin_until(executor, done, timeout_s=10.0):
-    deadline = time.monotonic() + timeout_s
-    while not done() and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
-    return done()
-
-
 def pick_request(name, arm):
     request = PickPlace.Request()
     request.test_scene_num.data = 1
@@ -49,11 +29,8 @@ def pick_request(name, arm):
 
 
 def test_two_nodes_exchange_objects_and_call_pick_place(ros):
-    context, executor = ros
-    talker = Node("talker", context=context)
-    listener = Node("listener", context=context)
-    for node in (talker, listener):
-        executor.add_node(node)
+    talker = ros.add(Node("talker", context=ros.context))
+    listener = ros.add(Node("listener", context=ros.context))
 
     received = []
     listener.create_subscription(DetectedObjectArray, "/test/objects", received.append, qos.CLOUD)
@@ -73,9 +50,9 @@ def test_two_nodes_exchange_objects_and_call_pick_place(ros):
     sent.header.frame_id = "world"
     sent.objects = [DetectedObject(label="soap", confidence=0.9, cloud=xyz_cloud(1000))]
     sent.objects[0].centroid.x = 0.56
-    assert spin_until(executor, lambda: publisher.get_subscription_count() > 0)
+    assert ros.spin_until(lambda: publisher.get_subscription_count() > 0)
     publisher.publish(sent)
-    assert spin_until(executor, lambda: received)
+    assert ros.spin_until(lambda: received)
 
     got = received[0]
     assert got.header.frame_id == "world"
@@ -89,7 +66,7 @@ def test_two_nodes_exchange_objects_and_call_pick_place(ros):
     assert client.wait_for_service(timeout_sec=5.0)
     good = client.call_async(pick_request("soap", "right"))
     bad = client.call_async(pick_request("book", "left"))
-    assert spin_until(executor, lambda: good.done() and bad.done())
+    assert ros.spin_until(lambda: good.done() and bad.done())
     assert good.result().success is True
     assert bad.result().success is False
     assert asked == [("soap", "right"), ("book", "left")]
@@ -98,14 +75,12 @@ def test_two_nodes_exchange_objects_and_call_pick_place(ros):
 @pytest.mark.parametrize("n_points", [1000, 640_000], ids=["small", "full_size_cloud"])
 def test_across_two_processes(ros, n_points):
     """A separate process is how nodes on different machines talk; 640k points is a full camera cloud."""
-    context, executor = ros
     peer = subprocess.Popen([sys.executable, str(PEER), str(n_points)])
     try:
-        node = Node("cross_process_test", context=context)
-        executor.add_node(node)
+        node = ros.add(Node("cross_process_test", context=ros.context))
         received = []
         node.create_subscription(DetectedObjectArray, "/peer/objects", received.append, qos.CLOUD)
-        assert spin_until(executor, lambda: len(received) >= 3, timeout_s=30.0), "no clouds from the peer"
+        assert ros.spin_until(lambda: len(received) >= 3, timeout_s=30.0), "no clouds from the peer"
         cloud = received[-1].objects[0].cloud
         assert cloud.width == n_points
         assert len(cloud.data) == 12 * n_points
@@ -115,10 +90,10 @@ def test_across_two_processes(ros, n_points):
         client = node.create_client(PickPlace, "/pick_place_routine")
         assert client.wait_for_service(timeout_sec=10.0)
         future = client.call_async(pick_request("soap", "right"))
-        assert spin_until(executor, future.done)
+        assert ros.spin_until(future.done)
         assert future.result().success is True
         future = client.call_async(pick_request("soap", "left"))
-        assert spin_until(executor, future.done)
+        assert ros.spin_until(future.done)
         assert future.result().success is False
     finally:
         peer.terminate()

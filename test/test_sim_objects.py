@@ -142,7 +142,7 @@ def test_environment_variable_adds_folders_after_the_package(tmp_path, monkeypat
 
 
 def test_capture_features_models_dir_adds_to_the_catalogue_like_the_sim(tmp_path):
-    from pr2_tools.capture_features import select_catalogue
+    from pr2_tools.ground_truth import select_catalogue
     from pr2_sim.sim_node import build_simulator
 
     make_mesh_catalogue(tmp_path)

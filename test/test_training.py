@@ -9,14 +9,16 @@ import numpy as np
 import pytest
 
 from pr2_perception.classifier import load_model, predict
+from pr2_perception.cloud import Cloud
 from pr2_perception.features import FeatureConfig
 from pr2_perception.pipeline import load_params
 from pr2_perception.paths import models_dir
-from pr2_tools import capture_features, train_svm
+from pr2_tools import capture_features, defaults, train_svm
 from pr2_tools.dataset import (Dataset, DatasetFeatureMismatch, read_dataset,
-                                          write_dataset)
+                               write_dataset)
+from pr2_tools.ground_truth import NO_OWNER, match_clusters, select_catalogue
 
-from test_sim_objects import make_mesh_catalogue
+from catalogue_fixtures import make_mesh_catalogue
 
 WIDTH, HEIGHT = 384, 216
 PER_OBJECT = 6
@@ -45,7 +47,7 @@ def dataset_path(own_models, tmp_path_factory):
 
 def test_dataset_holds_the_runtime_configuration(dataset_path):
     dataset = read_dataset(dataset_path)
-    params = load_params(capture_features.default_params_file())
+    params = load_params(defaults.params_file())
     assert dataset.counts == {"dice": PER_OBJECT, "soap": PER_OBJECT}
     assert dataset.feature_config == params.classifier.feature_config
     assert dataset.features.shape == (2 * PER_OBJECT, dataset.feature_config.length)
@@ -69,15 +71,14 @@ def test_train_writes_model_and_confusion_matrices_and_it_recognises_a_fresh_cap
     for name in ("confusion_matrix.png", "confusion_matrix_normalised.png"):
         assert (report_dir / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
-    params = load_params(capture_features.default_params_file())
+    params = load_params(defaults.params_file())
     model = load_model(model_path, params.classifier.feature_config)
     assert model.labels == ("dice", "soap")
     assert model.metadata["samples"] == 2 * PER_OBJECT
 
     from pr2_sim.capture import TableCaptureStation
 
-    catalogue = capture_features.select_catalogue(
-        [str(models_dir() / "objects"), str(own_models)], "soap,dice")
+    catalogue = select_catalogue([str(models_dir() / "objects"), str(own_models)], "soap,dice")
     station = TableCaptureStation(catalogue, WIDTH, HEIGHT)
     try:
         for name in ("soap", "dice"):
@@ -89,6 +90,63 @@ def test_train_writes_model_and_confusion_matrices_and_it_recognises_a_fresh_cap
             assert labels == [name] and confidences[0] > 0.5
     finally:
         station.close()
+
+
+def test_train_returns_its_result_and_logs_what_the_command_prints(dataset_path, tmp_path):
+    lines = []
+    result = train_svm.train(dataset_path, load_params(defaults.params_file()),
+                             model_path=tmp_path / "model.skops", report_dir=tmp_path / "report",
+                             log=lines.append)
+    assert result.accuracy == 1.0 and len(result.fold_accuracies) == train_svm.DEFAULT_FOLDS
+    assert result.names == ["dice", "soap"]
+    assert np.array_equal(result.matrix, np.diag([PER_OBJECT, PER_OBJECT]))
+    assert result.model.labels == ("dice", "soap")
+    assert result.model_path.is_file() and all(image.is_file() for image in result.images)
+    assert lines[-1].startswith(f"model: {result.model_path}")
+    assert "5-fold cross-validated accuracy: 1.0000" in lines[1]
+
+
+def test_capture_with_train_trains_and_checks_scenes_in_one_command(dataset_path, own_models,
+                                                                    tmp_path, capsys):
+    model_path, output = tmp_path / "model.skops", tmp_path / "set.npz"
+    assert capture_features.main(_capture_args(own_models, output) + [
+        "--train", "--model", str(model_path), "--report-dir", str(tmp_path / "report"),
+        "--check-scenes", "test1"]) == 0
+    out = capsys.readouterr().out
+    assert output.read_bytes() == dataset_path.read_bytes()
+    assert "5-fold cross-validated accuracy: 1.0000" in out
+    assert load_model(model_path).labels == ("dice", "soap")
+    # The scene check ran with the new model: it knows no biscuits, so test1 is not 3/3.
+    assert "test1: " in out and "test1: 3/3" not in out
+    assert (tmp_path / "report" / "confusion_matrix.png").is_file()
+
+
+def test_clusters_are_matched_to_the_object_most_of_their_points_lie_on():
+    def cloud(xyz):
+        xyz = np.asarray(xyz, np.float32)
+        return Cloud(xyz, np.zeros_like(xyz, dtype=np.uint8))
+
+    line = np.stack([np.linspace(0.0, 0.1, 11), np.zeros(11), np.zeros(11)], axis=1)
+    truth = np.concatenate([line, line + [0.0, 1.0, 0.0]])   # object 0, then object 1
+    owners = np.repeat([0, 1], 11)
+    shifted = defaults.MATCH_DISTANCE / 2
+    far = [0.0, 0.0, 1.0]
+    clusters = [
+        cloud(line[:6] + [0.0, 1.0 + shifted, 0.0]),                  # 6 of 6 on object 1
+        cloud(np.concatenate([line[:3], line[:5] + far])),            # 3 of 8: nobody's
+        cloud(np.concatenate([line[:2], line[:7] + [0.0, 1.0, 0.0],   # 2 on object 0, 7 on
+                              line[:1] + far])),                      # object 1, 1 off: 9 of 10
+    ]
+    owner, matched = match_clusters(clusters, truth, owners, 2)
+    assert owner.tolist() == [1, NO_OWNER, 1]
+    assert matched.tolist() == [6, 3, 9]
+    assert match_clusters(clusters, truth[:0], owners[:0], 2)[0].tolist() == [NO_OWNER] * 3
+    assert match_clusters([], truth, owners, 2)[1].tolist() == []
+
+    # capture_features keeps the cluster of its one object with most points on it (7 > 6).
+    object_points = cloud(truth[11:])
+    assert capture_features.object_cluster(clusters, object_points) is clusters[2]
+    assert capture_features.object_cluster(clusters[1:2], object_points) is None
 
 
 def test_same_seed_same_file_other_seed_other_features(dataset_path, own_models, tmp_path):
@@ -151,7 +209,7 @@ def test_table_captures_rest_on_the_front_table_inside_the_crop():
     from pr2_sim.capture import TableCaptureStation
     from pr2_sim.objects import load_catalogue
 
-    crop = load_params(capture_features.default_params_file()).filter.crop_limits
+    crop = load_params(defaults.params_file()).filter.crop_limits
     catalogue = {n: m for n, m in load_catalogue().items() if n in ("book", "soda_can")}
     station = TableCaptureStation(catalogue, WIDTH, HEIGHT)
     try:
