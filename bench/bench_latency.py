@@ -40,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 from pr2_perception.machine import describe as describe_machine
+from pr2_perception.ros.process import isolate_graph
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -316,8 +317,7 @@ def main(argv=None) -> int:
                         help="perception_container --executor (default: the container's)")
     parser.add_argument("--transport", default="large-data", choices=["large-data", "default"])
     args = parser.parse_args(argv)
-    os.environ.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 40))
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    isolate_graph(private=True)
     os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
     print(f"{describe_machine()}; RMW {os.environ.get('RMW_IMPLEMENTATION')}")
     print(f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}; OMP_NUM_THREADS in the nodes: "

@@ -5,8 +5,8 @@
 Each benchmark runs as a subprocess of its own, with its output passed
 straight through; one that fails or overruns --timeout is reported and the
 rest still run (the exit status is then 1). DDS traffic stays on this
-machine and off the default domain: ROS_DOMAIN_ID is set (unless already
-set) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST. Benchmarks print numbers;
+machine and off the default domain: a ROS_DOMAIN_ID claimed for this run alone
+(isolate_graph) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST. Benchmarks print numbers;
 none of them asserts a time.
 """
 from __future__ import annotations
@@ -21,6 +21,7 @@ import time
 from importlib import metadata
 from pathlib import Path
 from pr2_perception.machine import cpu_model, memory, usable_cores
+from pr2_perception.ros.process import isolate_graph
 
 HERE = Path(__file__).resolve().parent
 # In order; each with the arguments that keep `make bench` at a few minutes.
@@ -92,8 +93,7 @@ def main(argv=None) -> int:
                         help="longest run of one benchmark, s (default: %(default)s)")
     args = parser.parse_args(argv)
 
-    os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    isolate_graph(private=True)
     os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ["PYTHONUNBUFFERED"] = "1"

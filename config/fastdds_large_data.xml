@@ -12,7 +12,9 @@
   UDPv4 stays for discovery and for peers on other machines.
 
   The perception nodes use this file unless FASTRTPS_DEFAULT_PROFILES_FILE
-  is already set (pr2_perception.ros.process.configure_process); give it to
+  is already set or /dev/shm has less than ~70 MB free (the segment plus Fast
+  DDS's bookkeeping; they then warn once and keep the default transports),
+  see pr2_perception.ros.process.configure_process; give it to
   any other process that publishes clouds, e.g.
     FASTRTPS_DEFAULT_PROFILES_FILE=config/fastdds_large_data.xml tabletop_sim
 -->

@@ -9,9 +9,13 @@ one dict::
     labels: [str, ...], feature_config: {FeatureConfig fields}, metadata: {...},
     clip: float or None (standardised features are clipped to +-clip)
 
-``load_model`` refuses files with any type outside :data:`TRUSTED_TYPES`,
-files of another structure, and models whose feature configuration differs
-from the runtime's (naming the fields).
+``load_model`` refuses files with any type outside :data:`TRUSTED_TYPES` and
+:data:`DATA_TYPES` (checked in the archive's schema before anything is built:
+skops itself would also trust every scikit-learn estimator and NumPy/SciPy
+ufunc), files of another structure, fitted arrays that make no sense
+(shapes, dtypes, non-finite values, zero scales, an unknown kernel: libsvm
+reads them unchecked) and models whose feature configuration differs from the
+runtime's (naming the fields).
 
 Confidences: scikit-learn 1.9 deprecates ``SVC(probability=True)``, and its
 Platt scaling could disagree with ``predict`` anyway. ``predict`` therefore
@@ -34,12 +38,27 @@ FORMAT = "pr2_perception.classifier"
 FORMAT_VERSION = 1
 UNKNOWN_LABEL = "unknown"
 TRAIN_COMMAND = "train_svm"
-# Types a model file may contain beyond skops' always-safe built-ins
-# (dict, list, str, numbers, NumPy arrays).
+# The only objects a model file may build. skops would trust more by default
+# (every scikit-learn estimator, NumPy and SciPy ufuncs, bit generators), so
+# load_model checks the archive's schema against these lists itself.
 TRUSTED_TYPES = [
     "sklearn.svm._classes.SVC",
     "sklearn.preprocessing._data.StandardScaler",
 ]
+# Plain data beside them: containers, JSON scalars and the NumPy arrays and
+# scalars a fitted SVC and StandardScaler hold.
+DATA_TYPES = [
+    "builtins.dict", "builtins.list", "builtins.tuple", "builtins.str", "builtins.int",
+    "builtins.float", "builtins.bool", "builtins.NoneType",
+    "numpy.ndarray", "numpy.float64", "numpy.int64", "numpy.int32", "numpy.bool_",
+]
+# How skops builds each kind: objects only through ObjectNode, data only through
+# data nodes (never a FunctionNode, MethodNode, ReduceNode, ...).
+_DATA_LOADERS = {"DictNode", "ListNode", "TupleNode", "JsonNode", "TypeNode", "NdArrayNode"}
+# What libsvm can evaluate from our dense SVC: LIBSVM_IMPL[0] and the kernels
+# that need no callable or precomputed Gram matrix.
+_SVC_IMPL = "c_svc"
+_SVC_KERNELS = ("linear", "poly", "rbf", "sigmoid")
 
 
 class ModelError(ValueError):
@@ -144,13 +163,12 @@ def load_model(path, runtime_feature_config: FeatureConfig | None = None) -> Tra
             f"(or set the classifier_node parameter model_path)"
         )
     try:
-        untrusted = sio.get_untrusted_types(file=path)
+        refused = _untrusted_types(path)
     except (zipfile.BadZipFile, KeyError, ValueError, TypeError) as error:
         raise ModelError(
             f"{path} is not a valid model file (expected a skops archive written by "
             f"`{TRAIN_COMMAND}`): {error}"
         ) from None
-    refused = sorted(set(untrusted) - set(TRUSTED_TYPES))
     if refused:
         raise ModelError(f"{path} contains untrusted types {refused}; refusing to load it")
     try:
@@ -171,8 +189,6 @@ def load_model(path, runtime_feature_config: FeatureConfig | None = None) -> Tra
         raise invalid("'classifier' is not a fitted SVC")
     if not isinstance(scaler, StandardScaler) or not hasattr(scaler, "mean_"):
         raise invalid("'scaler' is not a fitted StandardScaler")
-    if not isinstance(labels, list) or [str(c) for c in svc.classes_] != labels:
-        raise invalid("'labels' do not match the classifier's classes")
     try:
         config = FeatureConfig.from_dict(dict(content.get("feature_config") or {}))
     except (TypeError, ValueError) as error:
@@ -180,6 +196,11 @@ def load_model(path, runtime_feature_config: FeatureConfig | None = None) -> Tra
     if scaler.n_features_in_ != config.length or svc.n_features_in_ != config.length:
         raise invalid(f"it expects {svc.n_features_in_} features, its feature_config gives "
                       f"{config.length}")
+    problem = _fitted_problem(svc, scaler, config.length)
+    if problem:
+        raise invalid(problem)
+    if not isinstance(labels, list) or [str(c) for c in svc.classes_] != labels:
+        raise invalid("'labels' do not match the classifier's classes")
     if runtime_feature_config is not None:
         differences = config.differences(runtime_feature_config)
         if differences:
@@ -189,6 +210,108 @@ def load_model(path, runtime_feature_config: FeatureConfig | None = None) -> Tra
         raise invalid(f"'clip' must be a positive float or None, got {clip!r}")
     metadata = content.get("metadata") or {}
     return TrainedClassifier(svc, scaler, tuple(labels), config, dict(metadata), clip)
+
+
+def _untrusted_types(path) -> list[str]:
+    """Every type in the archive's schema outside TRUSTED_TYPES / DATA_TYPES (or built
+    by a node kind that is not for plain data), read before skops builds anything."""
+    import json
+
+    with zipfile.ZipFile(path) as archive:
+        schema = json.loads(archive.read("schema.json"))
+    refused, pending = set(), [schema]
+    while pending:
+        node = pending.pop()
+        if isinstance(node, list):
+            pending.extend(node)
+            continue
+        if not isinstance(node, dict):
+            continue
+        pending.extend(node.values())
+        if "__class__" not in node:
+            continue
+        name = f"{node.get('__module__')}.{node['__class__']}"
+        loader = node.get("__loader__")
+        allowed = (name in TRUSTED_TYPES if loader == "ObjectNode"
+                   else loader in _DATA_LOADERS and name in DATA_TYPES)
+        if not allowed:
+            refused.add(name)
+    return sorted(refused)
+
+
+def _fitted_problem(svc, scaler, n_features: int) -> str | None:
+    """What is wrong with the fitted arrays, naming the field; None when all make sense.
+
+    libsvm indexes support vectors by the class counts and pair coefficients it
+    is given without checking them, so a cut-short array is an out-of-bounds
+    read, not an error; NaN parameters and zero scales give silent garbage.
+    """
+    def array(owner, name, dtype, shape, finite=True):
+        value = getattr(owner, name, None)
+        label = f"{'classifier' if owner is svc else 'scaler'}.{name}"
+        if not isinstance(value, np.ndarray) or value.dtype != dtype:
+            return None, f"{label} must be a {np.dtype(dtype)} array, got {type(value).__name__}"
+        if value.shape != shape or not value.flags.c_contiguous:
+            return None, f"{label} has shape {value.shape}, expected {shape} (C order)"
+        if finite and not np.isfinite(value).all():
+            return None, f"{label} has non-finite values"
+        return value, None
+
+    if getattr(svc, "_impl", None) != _SVC_IMPL:
+        return f"classifier._impl is {getattr(svc, '_impl', None)!r}, expected {_SVC_IMPL!r}"
+    if getattr(svc, "kernel", None) not in _SVC_KERNELS:
+        return f"classifier.kernel is {svc.kernel!r}, expected one of {_SVC_KERNELS}"
+    if getattr(svc, "_sparse", None) is not False:
+        return "classifier._sparse must be False (a dense model)"
+    if getattr(svc, "decision_function_shape", None) != "ovr":
+        return "classifier.decision_function_shape must be 'ovr'"
+    classes = svc.classes_
+    if not isinstance(classes, np.ndarray) or classes.ndim != 1 or len(classes) < 2 \
+            or len(np.unique(classes)) != len(classes):
+        return "classifier.classes_ must list two or more different classes"
+    n_classes = len(classes)
+    n_pairs = n_classes * (n_classes - 1) // 2
+    counts, problem = array(svc, "_n_support", np.int32, (n_classes,))
+    if problem:
+        return problem
+    if (counts < 1).any():
+        return f"classifier._n_support has a class without support vectors: {counts.tolist()}"
+    vectors = getattr(svc, "support_vectors_", None)
+    n_sv = int(counts.sum())
+    if not isinstance(vectors, np.ndarray) or vectors.ndim != 2 or len(vectors) != n_sv:
+        rows = len(vectors) if isinstance(vectors, np.ndarray) and vectors.ndim == 2 else "no"
+        return (f"classifier._n_support sums to {n_sv} support vectors, but "
+                f"classifier.support_vectors_ has {rows} rows")
+    checks = [(svc, "support_", np.int32, (n_sv,)),
+              (svc, "support_vectors_", np.float64, (n_sv, n_features)),
+              (svc, "_dual_coef_", np.float64, (n_classes - 1, n_sv)),
+              (svc, "_intercept_", np.float64, (n_pairs,))]
+    # Platt-scaling pairs: empty unless the model was fitted with probability=True.
+    n_prob = n_pairs if len(getattr(svc, "_probA", ())) == n_pairs else 0
+    checks += [(svc, "_probA", np.float64, (n_prob,)), (svc, "_probB", np.float64, (n_prob,))]
+    if scaler.with_mean:
+        checks.append((scaler, "mean_", np.float64, (n_features,)))
+    if scaler.with_std:
+        checks.append((scaler, "scale_", np.float64, (n_features,)))
+    for owner, name, dtype, shape in checks:
+        value, problem = array(owner, name, dtype, shape)
+        if problem:
+            return problem
+        if name == "scale_" and (value <= 0).any():
+            return f"scaler.scale_ must be > 0, got {value.min()} (a feature would be divided by it)"
+    def number(value):
+        return isinstance(value, (int, float, np.integer, np.floating)) \
+            and not isinstance(value, bool) and bool(np.isfinite(value))
+
+    if not (number(svc._gamma) and svc._gamma > 0):
+        return f"classifier._gamma is {svc._gamma!r}, expected a finite number > 0"
+    if not number(svc.coef0):
+        return f"classifier.coef0 is {svc.coef0!r}, expected a finite number"
+    if not (number(svc.degree) and svc.degree >= 0 and float(svc.degree).is_integer()):
+        return f"classifier.degree is {svc.degree!r}, expected a whole number >= 0"
+    if not (number(svc.cache_size) and svc.cache_size > 0):
+        return f"classifier.cache_size is {svc.cache_size!r}, expected a number > 0"
+    return None
 
 
 def predict(model: TrainedClassifier, features) -> tuple[list[str], np.ndarray]:

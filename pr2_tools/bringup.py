@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pr2_perception.paths import config_dir
+from pr2_perception.ros.process import isolate_graph
 from .defaults import OUTPUT_DIR, SEED, TEST_SCENE_NUMBERS, TEST_SCENES
 
 PICK_LISTS = dict(zip(TEST_SCENES, TEST_SCENE_NUMBERS))
@@ -164,6 +165,7 @@ def _ignore_stop_signals() -> None:
 
 
 def main(argv=None) -> int:
+    isolate_graph()  # localhost-only, off domain 0, unless the user chose
     argv = sys.argv[1:] if argv is None else argv
     if any(arg in ("-h", "--help") for arg in argv):
         print(__doc__)

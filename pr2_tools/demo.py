@@ -24,6 +24,7 @@ import numpy as np
 import yaml
 
 from pr2_perception.machine import describe as describe_machine
+from pr2_perception.ros.process import isolate_graph
 from .bringup import DEFAULTS, Graph, graph_commands
 from .defaults import OUTPUT_DIR, TEST_SCENE_NUMBERS, test_scene
 
@@ -228,6 +229,7 @@ def scorecard(scores) -> str:
 
 
 def main(argv=None) -> int:
+    isolate_graph()  # localhost-only, off domain 0, unless the user chose
     parser = argparse.ArgumentParser(prog="demo", description=__doc__.split("\n")[0])
     parser.add_argument("--scenes", default=",".join(map(str, TEST_SCENE_NUMBERS)),
                         help="comma-separated test scene numbers")

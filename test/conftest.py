@@ -3,9 +3,12 @@ import os
 
 import pytest
 
+from pr2_perception.ros.process import isolate_graph
+
 # Set before anything imports rclpy, and inherited by every subprocess a test
-# starts, so parallel runs on one machine never see each other's nodes.
-os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
+# starts: a domain claimed for this run alone (a lock file per domain id), so
+# parallel runs never see each other's nodes nor a user's live graph.
+isolate_graph(private=True)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
 os.environ.setdefault("MUJOCO_GL", "egl")

@@ -91,3 +91,68 @@ def test_feature_config_mismatch_names_the_fields(tmp_path):
     assert set(error.value.differences) == {"colour_space", "normal_radius"}
     assert "colour_space: model 'hsv' vs runtime 'rgb'" in str(error.value)
     assert load_model(path).feature_config == CONFIG  # no runtime config: no check
+
+
+def _corrupt(obj, name, value):
+    setattr(obj, name, value)
+
+
+# One fitted attribute damaged at a time: each file is made only of trusted types
+# and loaded without complaint before load-time validation existed, then misread
+# in libsvm, gave wrong labels, or raised on every frame.
+CORRUPTIONS = {
+    "support_vectors_": lambda m: _corrupt(m.classifier, "support_vectors_",
+                                           m.classifier.support_vectors_[:-3]),
+    "_dual_coef_": lambda m: _corrupt(m.classifier, "_dual_coef_", m.classifier._dual_coef_[:, :-3]),
+    "_intercept_": lambda m: _corrupt(m.classifier, "_intercept_", m.classifier._intercept_[:-1]),
+    "_n_support": lambda m: _corrupt(m.classifier, "_n_support",
+                                     m.classifier._n_support + np.int32(5)),
+    "support_": lambda m: _corrupt(m.classifier, "support_", m.classifier.support_[:-1]),
+    "_impl": lambda m: _corrupt(m.classifier, "_impl", "bogus"),
+    "kernel": lambda m: _corrupt(m.classifier, "kernel", "precomputed"),
+    "_gamma": lambda m: _corrupt(m.classifier, "_gamma", np.float64("nan")),
+    "_probA": lambda m: _corrupt(m.classifier, "_probA", np.ones(7)),
+    "classes_": lambda m: _corrupt(m.classifier, "classes_", m.classifier.classes_[[0, 0, 1]]),
+    "support_vectors_ (finite)": lambda m: m.classifier.support_vectors_.__setitem__((0, 0), np.inf),
+    "scale_": lambda m: m.scaler.scale_.__setitem__(4, 0.0),
+    "mean_": lambda m: _corrupt(m.scaler, "mean_", m.scaler.mean_[:-1]),
+}
+
+
+@pytest.mark.parametrize("field", list(CORRUPTIONS))
+def test_corrupt_fitted_arrays_are_refused_naming_file_and_field(tmp_path, field):
+    features, labels = _data()
+    model = fit_classifier(features, labels, CONFIG)
+    CORRUPTIONS[field](model)
+    path = tmp_path / "corrupt.skops"
+    save_model(path, model)
+    with pytest.raises(ModelError) as error:
+        load_model(path, CONFIG)
+    message = str(error.value)
+    assert str(path) in message
+    assert field.split()[0] in message, message
+
+
+def test_shipped_model_passes_validation():
+    from pr2_perception.paths import models_dir
+
+    path = models_dir() / "classifier" / "model.skops"
+    assert path.is_file(), "the repository ships a trained model"
+    model = load_model(path, CONFIG)
+    assert len(model.labels) >= 2
+
+
+@pytest.mark.parametrize("payload", ["estimator", "ufunc"])
+def test_types_skops_trusts_by_default_are_refused(tmp_path, payload):
+    # skops trusts every scikit-learn estimator and NumPy/SciPy ufuncs by default;
+    # a model file may hold only the types TRUSTED_TYPES names.
+    from sklearn.linear_model import LogisticRegression
+
+    features, labels = _data()
+    model = fit_classifier(features, labels, CONFIG)
+    extra = LogisticRegression() if payload == "estimator" else np.add
+    path = tmp_path / "extra.skops"
+    save_model(path, type(model)(model.classifier, model.scaler, model.labels, model.feature_config,
+                                 {"extra": extra}, model.clip))
+    with pytest.raises(ModelError, match="untrusted types"):
+        load_model(path, CONFIG)

@@ -1,28 +1,158 @@
 """Process life of every node: environment settings, rclpy start-up with one-line
-configuration errors, spin until Ctrl-C, clean shutdown."""
+configuration errors, spin until Ctrl-C, clean shutdown; and the DDS isolation
+of the project's own entry points (isolate_graph).
+
+rclpy is imported only where it is used, so that tools which only start other
+processes (bringup, the benchmarks, the test set-up) can set the environment
+first without loading it.
+"""
 from __future__ import annotations
 
+import fcntl
 import os
+import re
 import sys
+import time
+import xml.etree.ElementTree as ElementTree
 from pathlib import Path
-from typing import Callable
-
-import rclpy
-from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
+from typing import TYPE_CHECKING, Callable
 
 from pr2_perception.paths import config_dir
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
 
 FASTDDS_PROFILE = "fastdds_large_data.xml"
 PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 
+# Domains. 0 is every ROS 2 user's default graph; ours is another one, so that a
+# bringup never joins (or sends pick requests into) a graph the user runs anyway.
+DEFAULT_DOMAIN_ID = 73
+# Domains a test or benchmark run claims for itself: 0-101 is the range the ROS 2
+# docs give as safe on Linux (Fast DDS computes UDP ports 7400 + 250 * domain + ...;
+# above 101 they run into the kernel's ephemeral ports); 0 and ours stay free for
+# the user's live graphs.
+PRIVATE_DOMAIN_IDS = [d for d in range(1, 102) if d != DEFAULT_DOMAIN_ID]
+DOMAIN_LOCK_DIR = "/tmp"
+# Set by claim_domain_id: the children of a run use the domain their parent holds.
+CLAIMED_DOMAIN_VARIABLE = "PR2_PERCEPTION_CLAIMED_DOMAIN"
+_held_domain_locks = []  # open lock files: a claim lasts as long as the process
 
-def configure_process(environ=os.environ) -> list[str]:
+# Fast DDS shared-memory segments: /dev/shm/fastrtps_<16 hex digits>, each with a
+# "_el" file its participant keeps flock()ed while alive. Fast DDS does not remove
+# the segment of a killed process (measured with 2.14: kill -9, start another
+# participant, the 70 MB file stays), so configure_process does.
+SHM_DIR = "/dev/shm"
+_SEGMENT_NAME = re.compile(r"fastrtps_[0-9a-f]{16}")
+# A segment this young may belong to a participant that has not locked it yet.
+STALE_SEGMENT_AGE = 10.0
+# Fast DDS adds its bookkeeping to the profile's segment_size (70.3 MB for 64 MiB).
+SHM_OVERHEAD = 1.1
+
+
+def isolate_graph(environ=os.environ, *, private: bool = False) -> list[str]:
+    """Keep the graph of this process and its children on this machine and off the
+    default domain 0: ROS_DOMAIN_ID=DEFAULT_DOMAIN_ID and
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless the user has set them.
+
+    private=True (tests, benchmarks) replaces ROS_DOMAIN_ID with a domain claimed
+    for this process alone (claim_domain_id), or the one an ancestor claimed, so
+    a run never joins a user's live graph or another run's. Returns what was set.
+    """
+    applied = []
+    if private:
+        inherited = environ.get(CLAIMED_DOMAIN_VARIABLE)
+        if not (inherited and inherited == environ.get("ROS_DOMAIN_ID")):
+            domain = str(claim_domain_id())
+            environ["ROS_DOMAIN_ID"] = environ[CLAIMED_DOMAIN_VARIABLE] = domain
+            applied.append(f"ROS_DOMAIN_ID={domain} (claimed)")
+    elif not environ.get("ROS_DOMAIN_ID"):
+        environ["ROS_DOMAIN_ID"] = str(DEFAULT_DOMAIN_ID)
+        applied.append(f"ROS_DOMAIN_ID={DEFAULT_DOMAIN_ID}")
+    if not environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        applied.append("ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST")
+    return applied
+
+
+def claim_domain_id(lock_dir=DOMAIN_LOCK_DIR) -> int:
+    """A domain id no other process on this machine holds: an exclusive flock on
+    <lock_dir>/pr2_perception_domain_<id>.lock, kept until this process exits
+    (the kernel drops it even after kill -9, so a claim never goes stale)."""
+    start = os.getpid() % len(PRIVATE_DOMAIN_IDS)  # parallel runs try different ids first
+    for domain in PRIVATE_DOMAIN_IDS[start:] + PRIVATE_DOMAIN_IDS[:start]:
+        path = Path(lock_dir, f"pr2_perception_domain_{domain}.lock")
+        try:
+            # Read-only, so that another user's lock file can be locked too.
+            fd = os.open(path, os.O_RDONLY | (0 if path.exists() else os.O_CREAT), 0o644)
+        except OSError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        _held_domain_locks.append(fd)
+        return domain
+    raise RuntimeError(f"every ROS domain id {PRIVATE_DOMAIN_IDS[0]}-{PRIVATE_DOMAIN_IDS[-1]} "
+                       f"is claimed by another run (lock files in {lock_dir})")
+
+
+def reclaim_stale_segments(shm_dir=SHM_DIR, min_age: float = STALE_SEGMENT_AGE) -> list[str]:
+    """Remove the Fast DDS segments of dead participants: ours (same user), named
+    like a segment, older than min_age s, whose "_el" lock nobody holds. Returns
+    the names removed."""
+    removed = []
+    try:
+        entries = list(os.scandir(shm_dir))
+    except OSError:
+        return removed
+    now = time.time()
+    for entry in entries:
+        name = entry.name[:-3]
+        if not (entry.name.endswith("_el") and _SEGMENT_NAME.fullmatch(name)):
+            continue
+        try:
+            info = entry.stat(follow_symlinks=False)
+            if info.st_uid != os.getuid() or now - info.st_mtime < min_age:
+                continue
+            fd = os.open(entry.path, os.O_RDONLY)
+        except OSError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # fails while the owner lives
+        except OSError:
+            os.close(fd)
+            continue
+        try:
+            for path in (os.path.join(shm_dir, name), entry.path):
+                try:
+                    os.unlink(path)
+                except FileNotFoundError:
+                    pass
+            removed.append(name)
+        finally:
+            os.close(fd)
+    return removed
+
+
+def profile_segment_bytes(profile) -> int:
+    """The largest shared-memory segment_size a Fast DDS profile file asks for."""
+    sizes = [int(element.text) for element in ElementTree.parse(profile).iter()
+             if element.tag.rsplit("}", 1)[-1] == "segment_size"]
+    return max(sizes, default=0)
+
+
+def configure_process(environ=os.environ, *, shm_dir=SHM_DIR, shm_free: int | None = None) -> list[str]:
     """Process settings for the perception nodes, applied before rclpy and Open3D load;
     each only when the user has not set it. Returns what was set, for the log.
 
     - The Fast DDS large-data profile (config/fastdds_large_data.xml): a 9 MB
-      cloud takes ~20 ms instead of ~50-60 ms between processes.
+      cloud takes ~20 ms instead of ~50-60 ms between processes. Its segment
+      needs ~70 MB of shared memory per process: with less free in shm_dir
+      (Docker's default /dev/shm is 64 MB; shm_free overrides the measurement,
+      for tests) the process stays on Fast DDS's default transports, with one
+      warning. Segments left by killed processes are removed first.
     - OMP_NUM_THREADS=1 for Open3D, and one BLAS thread: the nodes are a
       pipeline whose stages already run in parallel (one process each, on a
       2-core machine), and OpenMP threads that spin while waiting for a busy
@@ -30,11 +160,28 @@ def configure_process(environ=os.environ) -> list[str]:
     """
     applied = []
     rmw = environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    if rmw.startswith("rmw_fastrtps"):
+        removed = reclaim_stale_segments(shm_dir)
+        if removed:
+            applied.append(f"removed {len(removed)} stale Fast DDS segment(s) from {shm_dir}")
     if rmw.startswith("rmw_fastrtps") and not any(environ.get(v) for v in PROFILE_VARIABLES):
         profile = Path(config_dir(), FASTDDS_PROFILE)
         if profile.is_file():
-            environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
-            applied.append(f"FASTRTPS_DEFAULT_PROFILES_FILE={profile}")
+            needed = int(profile_segment_bytes(profile) * SHM_OVERHEAD)
+            if shm_free is None:
+                try:
+                    stat = os.statvfs(shm_dir)
+                    shm_free = stat.f_bavail * stat.f_frsize
+                except OSError:
+                    shm_free = 0
+            if shm_free >= needed:
+                environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
+                applied.append(f"FASTRTPS_DEFAULT_PROFILES_FILE={profile}")
+            else:
+                print(f"[WARN] {shm_dir} has {shm_free / 2**20:.0f} MB free, the large-data "
+                      f"transport needs {needed / 2**20:.0f} MB: using Fast DDS's default "
+                      f"transports (large clouds ~2.5x slower; give the container more, "
+                      f"e.g. docker run --shm-size=1g)", file=sys.stderr)
     if "OMP_NUM_THREADS" not in environ:
         environ["OMP_NUM_THREADS"] = "1"
         applied.append("OMP_NUM_THREADS=1")
@@ -53,6 +200,7 @@ def configure_process(environ=os.environ) -> list[str]:
 def init_ros(args=None) -> bool:
     """rclpy.init, with a one-line error instead of a traceback for bad --ros-args
     (a params file that is missing or not valid YAML is the usual one)."""
+    import rclpy
     from rclpy._rclpy_pybind11 import RCLError
 
     try:
@@ -75,6 +223,9 @@ def spin_node(node_factory: Callable[[], Node], args=None) -> int:
     Returns 1 (with the reason in one line on stderr) when the node cannot
     start, e.g. a parameter given with --ros-args is out of range.
     """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
     configure_process()
     if not init_ros(args):
         return 1
