@@ -13,6 +13,12 @@ mover_node:
     # Seconds to wait for /pick_place_routine to appear, and for each answer.
     service_wait: 10.0
     pick_timeout: 120.0
+    # Detections must be in this frame (header.frame_id); others are refused, with one warning.
+    frame_id: world
+    # A detection whose centroid is not finite or lies outside this box (world frame, m) is dropped.
+    workspace_x: [-1.0, 2.0]
+    workspace_y: [-2.0, 2.0]
+    workspace_z: [0.0, 2.0]
     # Classifier model whose labels the pick list is checked against ('' skips the check;
     # 'default' is the shipped model).
     model: default

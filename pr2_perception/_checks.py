@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from numbers import Integral, Real
 
+import numpy as np
+
 from .cloud import Cloud
 
 
@@ -17,6 +19,23 @@ def check_cloud(cloud, name: str = "cloud") -> Cloud:
     if not isinstance(cloud, Cloud):
         raise TypeError(f"{name} must be a pr2_perception.cloud.Cloud, got {type(cloud).__name__}")
     return cloud
+
+
+def check_weights(weight, name: str = "weight"):
+    """The per-point weights of a cloud (how many camera points each point stands for), or None.
+
+    A weight that is zero, negative or not finite has no meaning, and downstream it divides
+    by zero or turns every centroid and histogram into NaN; refuse it where the cloud comes in.
+    """
+    if weight is None:
+        return None
+    weight = np.asarray(weight)
+    bad = ~(weight > 0) | ~np.isfinite(weight)  # NaN compares false, so ~(w > 0) catches it
+    if bad.any():
+        first = weight[np.flatnonzero(bad)[0]]
+        raise ValueError(f"{name} must be a finite number > 0 for every point; {int(bad.sum())} of "
+                         f"{weight.size} are not (e.g. {float(first)})")
+    return weight
 
 
 def check_int(value, name: str, low: int | None = None, high: int | None = None) -> int:

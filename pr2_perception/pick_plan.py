@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
 
+import numpy as np
 import yaml
 
 from pr2_perception.atomic import write_text_atomic
@@ -117,6 +118,108 @@ def plan_picks(scene: int, pick_list: Sequence[PickItem], dropboxes: dict[str, D
     return requests, missing
 
 
+def implausible(detection: Detection, workspace) -> str | None:
+    """Why a detection cannot be picked, or None: its centroid must be finite and inside
+    ``workspace`` ``((xmin, xmax), (ymin, ymax), (zmin, zmax))``, bounds included."""
+    centroid = np.asarray(detection.centroid, float)
+    if not np.isfinite(centroid).all():
+        return f"'{detection.label}' at {tuple(centroid.tolist())} is not finite"
+    low, high = np.asarray(workspace, float).T
+    if not ((centroid >= low) & (centroid <= high)).all():
+        return (f"'{detection.label}' at ({', '.join(f'{v:.3g}' for v in centroid)}) is outside "
+                f"the workspace x {tuple(workspace[0])}, y {tuple(workspace[1])}, z {tuple(workspace[2])}")
+    return None
+
+
+def merge_requests(pick_list: Sequence[PickItem], new: Sequence[PickRequest],
+                   previous: Sequence[PickRequest], placed: Iterable[str]) -> list[PickRequest]:
+    """The output of a resumed run, in pick-list order, never smaller than ``previous``: an
+    object already placed keeps its earlier entry (it is in a dropbox now, or a stray detection
+    would replace the pose it was picked at), others take the new detection, and an object
+    not detected now keeps its earlier entry."""
+    placed, fresh = set(placed), {r.object_name: r for r in new}
+    earlier = {r.object_name: r for r in previous}
+    merged = []
+    for item in pick_list:
+        first, second = (earlier, fresh) if item.name in placed else (fresh, earlier)
+        chosen = first.get(item.name) or second.get(item.name)
+        if chosen is not None:
+            merged.append(chosen)
+    return merged
+
+
+def read_output(path) -> list[PickRequest]:
+    """The requests of an existing output_N.yaml ([] when there is none); ValueError naming
+    the file when it is not one."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    try:
+        entries = yaml.safe_load(path.read_text())["object_list"]
+        return [PickRequest(int(e["test_scene_num"]), str(e["object_name"]), str(e["arm_name"]),
+                            _position(e["pick_pose"]), _position(e["place_pose"])) for e in entries]
+    except (yaml.YAMLError, KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"{path} is not an output file the mover can resume from ({error}); "
+                         f"move it away to start afresh") from None
+
+
+def _position(pose) -> tuple[float, float, float]:
+    return tuple(float(pose["position"][axis]) for axis in "xyz")
+
+
+class PickJournal:
+    """The answered picks of an unfinished run, beside its output (``output_N.picks.yaml``).
+
+    Rewritten atomically after every answer, so a mover killed at any moment leaves either
+    the journal before or after that answer; a restarted mover reads it and does not ask
+    again for an object already placed. A run that ends removes it: the next start is a
+    fresh run.
+    """
+
+    def __init__(self, path, scene: int):
+        self.path, self.scene = Path(path), int(scene)
+        self.picks: list[tuple[str, str, bool | None]] = []
+
+    @classmethod
+    def for_output(cls, output_path, scene: int) -> "PickJournal":
+        output_path = Path(output_path)
+        return cls(output_path.with_name(output_path.stem + ".picks.yaml"), scene)
+
+    def load(self) -> bool:
+        """Read the journal if there is one (True); ValueError naming the file if it is damaged
+        or of another scene."""
+        if not self.path.exists():
+            return False
+        try:
+            document = yaml.safe_load(self.path.read_text())
+            scene = int(document["test_scene_num"])
+            picks = [(str(p["object"]), str(p["arm"]), None if p["success"] is None else bool(p["success"]))
+                     for p in document["picks"]]
+        except (yaml.YAMLError, KeyError, TypeError, ValueError) as error:
+            raise ValueError(f"damaged pick journal {self.path} ({error}); delete it to start afresh") from None
+        if scene != self.scene:
+            raise ValueError(f"pick journal {self.path} is of scene {scene}, not {self.scene}; "
+                             f"delete it to start afresh")
+        self.picks = picks
+        return True
+
+    def placed(self) -> set[str]:
+        """Objects whose latest answer was a success."""
+        latest = {name: success for name, _, success in self.picks}
+        return {name for name, success in latest.items() if success}
+
+    def record(self, name: str, arm: str, success: bool | None) -> None:
+        self.picks.append((name, arm, success))
+        write_text_atomic(self.path, yaml.safe_dump({
+            "test_scene_num": self.scene,
+            "picks": [{"object": n, "arm": a, "success": ok} for n, a, ok in self.picks],
+        }, sort_keys=False))
+
+    def remove(self) -> None:
+        self.picks = []
+        self.path.unlink(missing_ok=True)
+
+
 def _pose(position) -> dict:
     x, y, z = (float(v) for v in position)
     # Orientation is unused by the original task and left all-zero, as there.
@@ -148,7 +251,7 @@ def write_output(path, requests: Sequence[PickRequest]) -> Path:
 
 
 class StableLabels:
-    """True once the same set of labels has been seen in `frames` consecutive frames."""
+    """True once the same non-empty set of labels has been seen in `frames` consecutive frames."""
 
     def __init__(self, frames: int):
         if int(frames) < 1:
@@ -156,5 +259,8 @@ class StableLabels:
         self.recent: deque = deque(maxlen=int(frames))
 
     def update(self, labels: Iterable[str]) -> bool:
+        """Add one frame's labels. An empty frame is never stable: a table seen empty (a camera
+        hiccup, a filter misconfigured) must not end a run with nothing picked."""
         self.recent.append(frozenset(labels))
-        return len(self.recent) == self.recent.maxlen and len(set(self.recent)) == 1
+        return (len(self.recent) == self.recent.maxlen and len(set(self.recent)) == 1
+                and bool(self.recent[0]))

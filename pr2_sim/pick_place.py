@@ -321,3 +321,44 @@ class PickPlaceTask:
             if np.abs(sim.arm_joints(arm) - path.joints[-1]).max() < 0.01:
                 break
             yield from self._chunk()
+
+
+class RequestQueue:
+    """Pick-place requests answered one at a time, in arrival order, by a worker thread.
+
+    Whoever feeds it (the simulator node's service) only queues each request, so a request's
+    wait is measured from its arrival. PickPlace (fixed by the course) cannot be cancelled, and
+    a client that gave up on an answer (the mover after its ``pick_timeout``) has moved on: a
+    request that waited longer than ``max_wait`` is refused as stale instead of moving an
+    object nobody is waiting for.
+    """
+
+    def __init__(self, sim):
+        import queue
+        import threading
+
+        self.sim = sim
+        self._queue = queue.Queue()
+        self._worker = threading.Thread(target=self._work, name="pick_place", daemon=True)
+        self._worker.start()
+
+    def submit(self, done, object_name: str, arm: str, pick_position, place_position, *,
+               max_wait: float, real_time_factor: float | None = None) -> None:
+        """Queue a request; ``done((success, reason))`` is called from the worker thread."""
+        self._queue.put((wallclock.monotonic(), done, (object_name, arm, pick_position, place_position),
+                         max_wait, real_time_factor))
+
+    def _work(self) -> None:
+        while (item := self._queue.get()) is not None:
+            arrived, done, request, max_wait, real_time_factor = item
+            waited = wallclock.monotonic() - arrived
+            if waited > max_wait:
+                done((False, f"refused as stale: it waited {waited:.1f} s for earlier pick-places, "
+                             f"longer than max_request_age {max_wait:g} s (its caller has given up)"))
+            else:
+                done(self.sim.pick_place(*request, real_time_factor=real_time_factor))
+
+    def close(self, timeout: float = 5.0) -> None:
+        """Stop after the request being run (queued ones are dropped with the process)."""
+        self._queue.put(None)
+        self._worker.join(timeout)

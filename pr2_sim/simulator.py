@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from . import furniture, robot, world
-from .camera import HAZE, NOT_AN_OBJECT, RGBDCamera, Frame  # noqa: F401  (re-exported ids)
+from .camera import NOT_AN_OBJECT, Frame, RGBDCamera
 from .objects import ObjectModel, load_catalogue
 from .pick_place import PickPlaceTask
 from .scenes import Scene, load_scene, validate_scene
@@ -77,8 +77,8 @@ class Simulator:
         self._body_ids = {n: self.model.body(world.body_name(n)).id for n in self.object_names}
         self._geom_ids = {n: self.model.geom(world.body_name(n)).id for n in self.object_names}
         self.geom_to_object = np.full(self.model.ngeom, NOT_AN_OBJECT, dtype=np.int32)
-        for index, name in enumerate(self.object_names):
-            self.geom_to_object[self._geom_ids[name]] = index
+        for index, name in enumerate(self.object_names):  # every geom of the body: visual too
+            self.geom_to_object[self.model.geom_bodyid == self._body_ids[name]] = index
         self._welds = {(arm, n): self.model.equality(world.weld_name(robot.ARMS[arm].prefix, n)).id
                        for arm in robot.ARMS for n in self.object_names}
         self._kinematics = {arm: robot.ArmKinematics(self.model, a) for arm, a in robot.ARMS.items()}

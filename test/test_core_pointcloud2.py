@@ -121,10 +121,24 @@ def test_native_byte_order_flag():
 
 def test_weights_travel_in_a_weight_field():
     cloud = _cloud()
-    weighted = Cloud(cloud.xyz, cloud.rgb, np.arange(len(cloud), dtype=np.float32))
+    weighted = Cloud(cloud.xyz, cloud.rgb, np.arange(1, len(cloud) + 1, dtype=np.float32))  # weights are > 0
     msg = cloud_to_msg(weighted)
     assert [f.name for f in msg.fields] == ["x", "y", "z", "rgb", "weight"] and msg.point_step == 20
     back = msg_to_cloud(msg)
     assert np.array_equal(back.weight, weighted.weight) and np.array_equal(back.rgb, cloud.rgb)
     np.testing.assert_allclose(back.centroid(), weighted.centroid())
     assert msg_to_cloud(cloud_to_msg(cloud)).weight is None
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, np.nan, np.inf])
+def test_a_weight_that_is_not_positive_and_finite_is_refused_clearly(bad):
+    weight = np.ones(20, np.float32)
+    weight[7] = bad
+    msg = arrays_to_msg(np.zeros((20, 3)), weight=weight)
+    with pytest.raises(ValueError, match=r"'weight' field must be a finite number > 0 for every "
+                                         r"point; 1 of 20 are not"):
+        msg_to_cloud(msg)
+    # The weight of a point dropped for its NaN coordinates does not matter.
+    xyz = np.zeros((20, 3))
+    xyz[7] = np.nan
+    assert len(msg_to_cloud(arrays_to_msg(xyz, weight=weight))) == 19

@@ -16,8 +16,9 @@ from rosutil import overrides
 pytestmark = pytest.mark.dds
 
 
-def detections(*objects):
+def detections(*objects, frame_id="world"):
     msg = DetectedObjectArray()
+    msg.header.frame_id = frame_id  # as the perception nodes stamp it (the simulator's frame)
     for label, confidence, (x, y, z) in objects:
         obj = DetectedObject(label=label, confidence=confidence)
         obj.centroid.x, obj.centroid.y, obj.centroid.z = x, y, z
@@ -162,3 +163,81 @@ def test_a_bad_parameter_value_stops_the_node_with_one_clear_line(tmp_path):
         "[ERROR] mover_node: parameter pick_timeout = 0.0 is not allowed: "
         "it must be a number with a decimal point from 0.1 to 3600.0")
     assert "Traceback" not in run.stderr
+
+
+def pick_robot(ros, answer=lambda name: True):
+    """A stand-in pick-place service recording the names asked for, and a detections publisher."""
+    robot = ros.add(Node("fake_robot", context=ros.context))
+    asked = []
+
+    def on_pick(request, response):
+        asked.append(request.object_name.data)
+        response.success = answer(request.object_name.data)
+        return response
+
+    robot.create_service(PickPlace, "/pick_place_routine", on_pick)
+    publisher = robot.create_publisher(DetectedObjectArray, "/pr2/detected_objects", qos.DETECTIONS)
+    assert ros.spin_until(lambda: publisher.get_subscription_count() > 0)
+    return publisher, asked
+
+
+def test_implausible_detections_wrong_frames_and_empty_frames_are_not_trusted(ros, tmp_path, capfd):
+    mover = start_mover(ros, output_dir=str(tmp_path), **dict(SCENE_1, stable_frames=2))
+    publisher, asked = pick_robot(ros)
+    for _ in range(4):  # empty tables: never "stable"
+        publisher.publish(detections())
+        ros.spin_for(0.1)
+    for _ in range(3):  # the right objects, in another frame: refused, warned about once
+        publisher.publish(detections(("soap", 0.9, (0.56, 0.0, 0.66)), frame_id="camera_link"))
+        ros.spin_for(0.1)
+    assert mover.state == "waiting" and mover.output_path is None
+    frame = detections(("soap", 0.9, (0.56, 0.0, 0.66)), ("biscuits", 0.9, (float("nan"), 0.0, 0.7)),
+                       ("soap2", 0.8, (0.5, 0.2, 1e6)))
+    for _ in range(2):
+        publisher.publish(frame)
+        ros.spin_for(0.1)
+    assert ros.spin_until(lambda: mover.state == "done", timeout_s=10)
+    written = yaml.safe_load((tmp_path / "output_1.yaml").read_text())["object_list"]
+    assert [e["object_name"] for e in written] == ["soap"] and asked == ["soap"]
+    assert mover.missing == ["biscuits", "soap2"]
+    err = capfd.readouterr().err
+    assert err.count("refusing detections in frame 'camera_link'") == 1
+    assert err.count("dropping an implausible detection") == 1  # throttled: one line, not four
+    assert "'biscuits' at (nan, 0.0, 0.7) is not finite" in err
+
+
+def test_a_restarted_mover_resumes_without_repeating_a_pick_or_shrinking_the_output(ros, tmp_path):
+    everything = detections(("biscuits", 0.8, (0.54, -0.24, 0.70)), ("soap", 0.9, (0.56, 0.0, 0.66)),
+                            ("soap2", 0.9, (0.46, 0.22, 0.66)))
+    mover = start_mover(ros, output_dir=str(tmp_path), **dict(SCENE_1, stable_frames=1))
+    publisher, asked = pick_robot(ros, answer=lambda name: name != "soap")
+    publisher.publish(everything)
+    # Killed once the first answer is journaled: biscuits is in its box, soap and soap2 are not.
+    assert ros.spin_until(lambda: len(mover.results) == 1, timeout_s=10)
+    mover.destroy_node()
+    ros.executor.remove_node(mover)
+    ros.nodes.remove(mover)
+    journal = tmp_path / "output_1.picks.yaml"
+    assert yaml.safe_load(journal.read_text())["picks"] == [
+        {"object": "biscuits", "arm": "right", "success": True}]
+
+    restarted = start_mover(ros, output_dir=str(tmp_path), **dict(SCENE_1, stable_frames=1))
+    ros.spin_for(0.3)
+    # Biscuits left the table; a stray detection labels something else 'biscuits'.
+    publisher.publish(detections(("biscuits", 0.6, (0.7, 0.3, 0.7)), ("soap", 0.9, (0.56, 0.0, 0.66)),
+                                 ("soap2", 0.9, (0.46, 0.22, 0.66))))
+    assert ros.spin_until(lambda: restarted.state == "done", timeout_s=10)
+    assert asked == ["biscuits", "soap", "soap2"]  # biscuits once only
+    written = yaml.safe_load((tmp_path / "output_1.yaml").read_text())["object_list"]
+    assert [e["object_name"] for e in written] == ["biscuits", "soap", "soap2"]
+    assert written[0]["pick_pose"]["position"] == {"x": 0.54, "y": -0.24, "z": 0.70}
+    assert restarted.results == [("biscuits", "right", True), ("soap", "right", False),
+                                 ("soap2", "left", True)]
+    assert not journal.exists()  # a finished run: the next start is a fresh one
+
+
+def test_output_dir_cannot_be_changed_after_start(ros, tmp_path):
+    mover = start_mover(ros, output_dir=str(tmp_path), **SCENE_1)
+    result = mover.set_parameters([Parameter("output_dir", value="/tmp/elsewhere")])[0]
+    assert not result.successful and "read-only" in result.reason
+    assert mover.get_parameter("output_dir").value == str(tmp_path)

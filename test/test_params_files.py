@@ -78,7 +78,9 @@ def test_the_shipped_files_give_every_parameter():
 def test_mover_yaml_writes_out_the_code_defaults():
     given = parameter_dict_from_yaml_file(str(config_dir() / "mover.yaml"), target_nodes=["mover_node"])
     defaults = {spec.name: spec.default for spec in mover_node.PARAMETERS}
-    assert {name: Parameter.from_parameter_msg(msg).value for name, msg in given.items()} == {
+    from pr2_perception.ros.params import plain_value  # number lists come back as array.array
+
+    assert {name: plain_value(Parameter.from_parameter_msg(msg).value) for name, msg in given.items()} == {
         name: defaults[name] for name in given}
 
 

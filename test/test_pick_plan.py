@@ -1,11 +1,12 @@
 """Pick planning and output_N.yaml, without ROS."""
+import numpy as np
 import pytest
 import yaml
 
 from pr2_perception import paths
 from pr2_perception.pick_plan import (
-    Detection, StableLabels, check_pick_list, make_dropboxes, make_pick_list, plan_picks,
-    write_output,
+    Detection, PickJournal, StableLabels, check_pick_list, implausible, make_dropboxes, make_pick_list,
+    merge_requests, plan_picks, read_output, write_output,
 )
 
 
@@ -119,3 +120,56 @@ def test_stability_needs_k_identical_frames():
     assert stable.update({"a"})
     with pytest.raises(ValueError):
         StableLabels(0)
+
+
+WORKSPACE = ((-1.0, 2.0), (-2.0, 2.0), (0.0, 2.0))
+
+
+def test_implausible_detections_are_named_with_the_reason():
+    assert implausible(Detection("soap", 0.9, (0.5, 0.0, 0.65)), WORKSPACE) is None
+    assert "not finite" in implausible(Detection("soap", 0.9, (np.nan, 0.0, 0.65)), WORKSPACE)
+    assert "not finite" in implausible(Detection("soap", 0.9, (0.5, np.inf, 0.65)), WORKSPACE)
+    assert "outside the workspace" in implausible(Detection("soap", 0.9, (0.5, 0.0, 1e6)), WORKSPACE)
+
+
+def test_empty_frames_are_never_stable():
+    stability = StableLabels(3)
+    assert not any(stability.update([]) for _ in range(10))
+    assert [stability.update(["soap"]) for _ in range(3)] == [False, False, True]
+
+
+def test_a_resumed_output_never_shrinks_and_keeps_where_placed_objects_were(tmp_path, dropboxes):
+    scene, pick_list = scene_pick_list(1)
+    first, _ = plan_picks(scene, pick_list, dropboxes, [
+        Detection("biscuits", 0.9, (0.5, -0.2, 0.7)), Detection("soap", 0.9, (0.6, 0.0, 0.65)),
+        Detection("soap2", 0.9, (0.45, 0.2, 0.66))])
+    path = write_output(tmp_path / "output_1.yaml", first)
+    assert read_output(path) == first
+    # After a restart: biscuits was placed, soap is gone too, a stray 'biscuits' is seen elsewhere.
+    again, _ = plan_picks(scene, pick_list, dropboxes, [
+        Detection("biscuits", 0.9, (0.7, 0.3, 0.7)), Detection("soap2", 0.9, (0.46, 0.21, 0.66))])
+    merged = merge_requests(pick_list, again, read_output(path), placed={"biscuits"})
+    assert [r.object_name for r in merged] == ["biscuits", "soap", "soap2"]
+    assert merged[0] == first[0] and merged[1] == first[1] and merged[2] == again[1]
+    assert read_output(tmp_path / "none.yaml") == []
+    (tmp_path / "bad.yaml").write_text("object_list: [{test_scene_num: one}]\n")
+    with pytest.raises(ValueError, match="bad.yaml is not an output file"):
+        read_output(tmp_path / "bad.yaml")
+
+
+def test_the_journal_is_written_atomically_and_read_back(tmp_path):
+    journal = PickJournal.for_output(tmp_path / "output_2.yaml", 2)
+    assert journal.path == tmp_path / "output_2.picks.yaml" and not journal.load()
+    journal.record("soap", "right", True)
+    journal.record("book", "left", False)
+    journal.record("glue", "left", None)
+    again = PickJournal.for_output(tmp_path / "output_2.yaml", 2)
+    assert again.load() and again.picks == journal.picks and again.placed() == {"soap"}
+    assert not list(tmp_path.glob(".*.tmp"))
+    with pytest.raises(ValueError, match="of scene 2, not 3"):
+        PickJournal.for_output(tmp_path / "output_2.yaml", 3).load()
+    journal.path.write_text("picks: [\n")
+    with pytest.raises(ValueError, match="damaged pick journal"):
+        again.load()
+    journal.remove()
+    assert not journal.path.exists()

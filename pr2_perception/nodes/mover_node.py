@@ -4,7 +4,17 @@ Subscribes /pr2/detected_objects. Once the label set has been the same for
 `stable_frames` frames it matches detections to the pick list, writes
 output_<scene>.yaml (atomically), then calls /pick_place_routine for each
 object in pick-list order, one at a time. `~/run` (std_srvs/Trigger) runs the
-whole sequence again.
+whole sequence again, afresh.
+
+Detections are checked before they are trusted: a frame in another frame_id than
+`frame_id` is refused (warned about once per frame id), a detection with a non-finite
+centroid or one outside the workspace box is dropped (throttled warning), and a frame
+with nothing in it never counts towards "stable".
+
+Each pick's answer is journaled (output_N.picks.yaml beside output_N.yaml, written
+atomically): a mover killed mid-run and started again resumes, neither asking again for
+an object already placed nor writing an output with fewer entries. A finished run (or
+`~/run`) removes the journal.
 """
 from __future__ import annotations
 
@@ -18,11 +28,14 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from pr2_perception._checks import check_interval
 from pr2_perception.ros import qos
+from pr2_perception.ros.diagnostics import ThrottledWarning
 from pr2_perception.ros.params import Param, declare_all, on_set, parameter_values
 from pr2_perception.ros.process import spin_node
 from pr2_perception.pick_plan import (
-    Detection, StableLabels, check_pick_list, make_dropboxes, make_pick_list, plan_picks, write_output,
+    Detection, PickJournal, StableLabels, check_pick_list, implausible, make_dropboxes, make_pick_list,
+    merge_requests, plan_picks, read_output, write_output,
 )
 from pr2_perception_interfaces.msg import DetectedObjectArray
 from pr2_perception_interfaces.srv import PickPlace
@@ -30,11 +43,18 @@ from pr2_perception_interfaces.srv import PickPlace
 STRINGS, NUMBERS = Parameter.Type.STRING_ARRAY, Parameter.Type.DOUBLE_ARRAY
 PARAMETERS = [
     Param("stable_frames", 3, "consecutive frames with the same label set before acting", 1, 100),
+    # Read-only: `~/run` must not write wherever a peer on the network sets it to.
     Param("output_dir", "outputs", "folder for output_<test_scene_num>.yaml (relative: to the "
-                                   "working directory)"),
+                                   "working directory); fixed at start", read_only=True),
     Param("execute_picks", True, "call /pick_place_routine after writing the file (false: only write it)"),
     Param("service_wait", 10.0, "seconds to wait for /pick_place_routine to appear", 0.0, 600.0),
     Param("pick_timeout", 120.0, "seconds to wait for each pick-place answer", 0.1, 3600.0),
+    Param("frame_id", "world", "frame the detections must be in (their header.frame_id); "
+                               "frames in another are refused"),
+    Param("workspace_x", [-1.0, 2.0], "[min, max] x of a plausible detection centroid, m "
+                                      "(others are dropped)", -100.0, 100.0),
+    Param("workspace_y", [-2.0, 2.0], "[min, max] y of a plausible detection centroid, m", -100.0, 100.0),
+    Param("workspace_z", [0.0, 2.0], "[min, max] z of a plausible detection centroid, m", -100.0, 100.0),
     Param("model", "default", "classifier model whose labels the pick list must use ('default': "
                               "the shipped model, '' skips the check)"),
     # The task's data, not settings: they come from params files, so the code's values are
@@ -67,9 +87,11 @@ def known_labels(model_setting: str):
 class MoverNode(Node):
     def __init__(self, **kwargs):
         super().__init__("mover_node", **kwargs)
-        declare_all(self, PARAMETERS)
+        declare_all(self, PARAMETERS, check_settings)
         # configure() reads the values again on every ~/run: a change needs checking only.
-        on_set(self, PARAMETERS, dict, lambda values: None)
+        on_set(self, PARAMETERS, check_settings, lambda values: None)
+        self.warn = ThrottledWarning(self)
+        self.refused_frames: set[str] = set()
 
         self.client = self.create_client(PickPlace, "/pick_place_routine")
         self.report_pub = self.create_publisher(String, "/pr2/mover/report", qos.LATCHED)
@@ -82,11 +104,15 @@ class MoverNode(Node):
         self.missing: list[str] = []
         self.error: str | None = None
         self.state = "idle"
-        self.configure()
+        self.journal: PickJournal | None = None
+        self.configure(resume=True)
 
     # --- configuration -------------------------------------------------------
-    def configure(self) -> None:
-        """Validate the pick list and dropboxes; on error, report it and do nothing else."""
+    def configure(self, resume: bool = False) -> None:
+        """Validate the pick list and dropboxes; on error, report it and do nothing else.
+
+        ``resume``: continue an unfinished run's journal (at start); otherwise remove it.
+        """
         self.error = None
         try:
             values = parameter_values(self, PARAMETERS)
@@ -101,7 +127,17 @@ class MoverNode(Node):
                                             values["dropbox.positions"])
             check_pick_list(self.pick_list, self.dropboxes, known_labels(values["model"]))
             self.stability = StableLabels(values["stable_frames"])
-        except (ValueError, FileNotFoundError) as error:
+            self.workspace = tuple(values[f"workspace_{axis}"] for axis in "xyz")
+            self.path = Path(values["output_dir"]) / f"output_{self.scene}.yaml"
+            self.journal = PickJournal.for_output(self.path, self.scene)
+            if not resume:
+                self.journal.remove()
+            elif self.journal.load():
+                self.get_logger().warning(
+                    f"resuming the unfinished run in {self.journal.path}: already placed "
+                    f"{', '.join(sorted(self.journal.placed())) or 'nothing'} (delete the file, or "
+                    f"call ~/run, to start afresh)")
+        except (ValueError, FileNotFoundError, OSError) as error:
             self.fail(str(error))
             return
         self.state = "waiting"
@@ -117,7 +153,7 @@ class MoverNode(Node):
 
     def on_run(self, request, response):
         self.results, self.missing, self.output_path = [], [], None
-        self.configure()
+        self.configure(resume=False)
         response.success = self.state == "waiting"
         response.message = self.error or "waiting for stable detections"
         return response
@@ -126,25 +162,46 @@ class MoverNode(Node):
     def on_detections(self, msg: DetectedObjectArray) -> None:
         if self.state != "waiting":
             return
-        labels = [o.label for o in msg.objects if o.label]
-        if not self.stability.update(labels):
+        frame = msg.header.frame_id
+        if frame != self.settings["frame_id"]:
+            if frame not in self.refused_frames:  # once per frame id: it will not change by itself
+                self.refused_frames.add(frame)
+                self.get_logger().warning(
+                    f"refusing detections in frame '{frame}': poses in it are not in the "
+                    f"'{self.settings['frame_id']}' frame the pick-place service takes (set "
+                    f"frame_id if that is intended); this is not repeated for '{frame}'")
             return
-        detections = [Detection(o.label, o.confidence, (o.centroid.x, o.centroid.y, o.centroid.z))
-                      for o in msg.objects if o.label]
-        requests, self.missing = plan_picks(self.scene, self.pick_list, self.dropboxes, detections)
-        for name in self.missing:
-            self.get_logger().warning(f"pick-list object '{name}' was not recognised in the scene")
-        path = Path(self.settings["output_dir"]) / f"output_{self.scene}.yaml"
+        detections = []
+        for o in msg.objects:
+            if not o.label:
+                continue
+            detection = Detection(o.label, o.confidence, (o.centroid.x, o.centroid.y, o.centroid.z))
+            problem = implausible(detection, self.workspace)
+            if problem:
+                self.warn("implausible", f"dropping an implausible detection: {problem}")
+            else:
+                detections.append(detection)
+        if not self.stability.update(d.label for d in detections):
+            return
+        requests, _ = plan_picks(self.scene, self.pick_list, self.dropboxes, detections)
+        path, placed = self.path, self.journal.placed()
         try:
-            self.output_path = write_output(path, requests)
-        except OSError as error:
+            previous = read_output(path) if self.journal.picks else []
+            written = merge_requests(self.pick_list, requests, previous, placed)
+            self.output_path = write_output(path, written)
+        except (OSError, ValueError) as error:
             self.fail(f"could not write {path}: {error}")
             return
-        self.get_logger().info(f"wrote {path} with {len(requests)} of {len(self.pick_list)} objects")
+        self.missing = [item.name for item in self.pick_list
+                        if item.name not in {r.object_name for r in written}]
+        for name in self.missing:
+            self.get_logger().warning(f"pick-list object '{name}' was not recognised in the scene")
+        self.get_logger().info(f"wrote {path} with {len(written)} of {len(self.pick_list)} objects")
+        self.results = [entry for entry in self.journal.picks if entry[0] in placed]
         if not self.settings["execute_picks"]:
             self.finish()
             return
-        self.queue = deque(requests)
+        self.queue = deque(r for r in requests if r.object_name not in placed)
         self.state = "picking"
         self.current = None
         self.wait_started = time.monotonic()
@@ -171,7 +228,7 @@ class MoverNode(Node):
         request, future, started = self.current
         if future.done():
             success = bool(future.result().success) if future.result() is not None else False
-            self.results.append((request.object_name, request.arm_name, success))
+            self.answered(request, success)
             if success:
                 self.get_logger().info(f"pick-place of {request.object_name}: success")
             else:
@@ -180,14 +237,27 @@ class MoverNode(Node):
             self.wait_started = time.monotonic()
         elif time.monotonic() - started > self.settings["pick_timeout"]:
             self.client.remove_pending_request(future)
-            self.results.append((request.object_name, request.arm_name, None))
+            self.answered(request, None)
             self.get_logger().error(f"pick-place of {request.object_name}: no answer within "
                                     f"{self.settings['pick_timeout']} s")
             self.current = None
             self.wait_started = time.monotonic()
 
+    def answered(self, request, success: bool | None) -> None:
+        """Book an answer (None: none came), in the journal first: it is what a restart trusts."""
+        self.results.append((request.object_name, request.arm_name, success))
+        try:
+            self.journal.record(request.object_name, request.arm_name, success)
+        except OSError as error:
+            self.warn("journal", f"could not journal the pick of {request.object_name} in "
+                                 f"{self.journal.path}: {error}; a restart would ask for it again")
+
     def finish(self) -> None:
         self.state = "done"
+        try:
+            self.journal.remove()  # the run is complete: a restart starts afresh
+        except OSError as error:
+            self.warn("journal", f"could not remove {self.journal.path}: {error}")
         done = sum(1 for *_, ok in self.results if ok)
         summary = (f"scene {self.scene}: {len(self.pick_list) - len(self.missing)}/{len(self.pick_list)} "
                    f"recognised, {done} picks succeeded; output {self.output_path}")
@@ -206,6 +276,16 @@ class MoverNode(Node):
             "not_found": list(self.missing),
             "picks": [{"object": name, "arm": arm, "success": ok} for name, arm, ok in self.results],
         }, sort_keys=False)
+
+
+def check_settings(values: dict) -> dict:
+    """The values, once the checks a descriptor cannot make pass (ValueError naming them)."""
+    for axis in "xyz":
+        name = f"workspace_{axis}"
+        if len(values[name]) != 2:
+            raise ValueError(f"{name} must be [min, max], got {list(values[name])}")
+        check_interval(*values[name], name)
+    return values
 
 
 def to_service_request(request) -> PickPlace.Request:

@@ -84,8 +84,13 @@ class ThrottledWarning:
         repeats = self.suppressed.pop(key, 0)
         if repeats:
             text += f" ({repeats} more since the last such message)"
-        logger = self.node.get_logger()
-        (logger.error if error else logger.warning)(text)
+        # rclpy ties a severity to each logging call site and raises ValueError when one site
+        # logs at another severity (it would take the node down from inside the safety net):
+        # hence one call per severity.
+        if error:
+            self.node.get_logger().error(text)
+        else:
+            self.node.get_logger().warning(text)
         return True
 
 

@@ -130,6 +130,7 @@ def declare_all(node: Node, specs: Sequence[Param], build: Callable[[dict], Any]
             # without constraints, which reads what was given (the node is not used further).
             given = node.declare_parameter(spec.name, None, ParameterDescriptor(dynamic_typing=True)).value
             raise ParameterError(f"{node.get_name()}: {spec.refusal(given)}") from None
+    warn_unknown(node)
     values = parameter_values(node, specs)
     try:
         for spec in specs:
@@ -137,6 +138,17 @@ def declare_all(node: Node, specs: Sequence[Param], build: Callable[[dict], Any]
         return build(values)
     except ValueError as error:
         raise ParameterError(f"{node.get_name()}: {error}") from None
+
+
+def warn_unknown(node: Node) -> None:
+    """One warning listing the values given for this node (params files, -p) that it does not
+    declare: rclpy ignores them silently, so a typo would otherwise leave a default in force."""
+    # rclpy keeps every override meant for this node; it offers no public accessor.
+    unknown = sorted(set(node._parameter_overrides) - set(node._parameters))
+    if unknown:
+        node.get_logger().warning(
+            f"ignoring unknown parameter(s) {', '.join(unknown)}: {node.get_name()} has no such "
+            f"parameter (a typo in a params file or -p?); `ros2 param list` shows its parameters")
 
 
 def on_set(node: Node, specs: Sequence[Param], build: Callable[[dict], Any],

@@ -17,6 +17,7 @@ import sys
 
 import numpy as np
 
+from pr2_perception._checks import check_weights
 from pr2_perception.cloud import DEFAULT_GREY, Cloud
 
 # PointField datatype constants (sensor_msgs/PointField).
@@ -168,8 +169,11 @@ def msg_to_arrays(msg, *, drop_invalid: bool = True, box=None, with_weight: bool
 
 def msg_to_cloud(msg, *, default_rgb=DEFAULT_GREY, box=None) -> Cloud:
     """The message's valid points (inside ``box``, see :func:`msg_to_arrays`) as a Cloud;
-    colourless clouds get ``default_rgb`` (check :func:`has_colour` to tell them apart)."""
+    colourless clouds get ``default_rgb`` (check :func:`has_colour` to tell them apart).
+    ValueError for a malformed message, or a ``weight`` field that is not > 0 and finite for
+    every kept point."""
     xyz, rgb, weight = msg_to_arrays(msg, box=box, with_weight=True)
+    check_weights(weight, f"the {WEIGHT_FIELD!r} field")
     if rgb is None:
         rgb = np.empty(xyz.shape, np.uint8)
         rgb[:] = np.asarray(default_rgb, np.uint8)
