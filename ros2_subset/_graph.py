@@ -8,6 +8,8 @@ machine (Fast DDS, localhost), another process's endpoints show up after
 """
 import importlib
 import os
+import signal
+import threading
 import time
 
 # rclpy is imported lazily so that `ros2 run`, `ros2 interface` and --help
@@ -72,15 +74,17 @@ class GraphNode:
         self.context = None
         self.node = None
         self.executor = None
+        self.interrupted = False
+        self._previous_sigint = None
 
     def __enter__(self):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
+        self._catch_sigint()
         self.context = rclpy.Context()
-        # Our own SIGINT handling: Ctrl-C becomes a KeyboardInterrupt that
-        # main() turns into a quiet exit.
+        # rclpy's own handlers stay out: Ctrl-C is ours (see _catch_sigint).
         rclpy.init(args=[], context=self.context,
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node(
@@ -90,7 +94,7 @@ class GraphNode:
         self.executor.add_node(self.node)
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, exc_type, exc, traceback):
         try:
             if self.executor is not None:
                 self.executor.shutdown(timeout_sec=0)
@@ -99,11 +103,43 @@ class GraphNode:
         finally:
             if self.context is not None and self.context.ok():
                 self.context.try_shutdown()
+            if self._previous_sigint is not None:
+                signal.signal(signal.SIGINT, self._previous_sigint)
+        if exc_type is None:
+            self.check_interrupt()  # a Ctrl-C after the last check still counts
         return False
+
+    # -- Ctrl-C ---------------------------------------------------------------
+    def _catch_sigint(self):
+        """Make SIGINT only take note; check_interrupt() raises KeyboardInterrupt.
+
+        Python's default handler raises KeyboardInterrupt in whatever Python code
+        runs when the signal is handled, and with rclpy that can be code whose
+        exceptions never reach us: Future.__del__, which runs each time a finished
+        message task is dropped (Python prints "Exception ignored" and carries on,
+        so `ros2 topic echo` never stops), or the message class's __init__ called
+        from take_message's C conversion (the interrupt comes out as a RuntimeError
+        with a traceback).  Raising it ourselves, between spins, loses nothing.
+        """
+        if threading.current_thread() is threading.main_thread():
+            self._previous_sigint = signal.signal(signal.SIGINT, self._note_sigint)
+
+    def _note_sigint(self, signum, frame):
+        self.interrupted = True
+
+    def check_interrupt(self):
+        if self.interrupted:
+            raise KeyboardInterrupt
+
+    def pause(self, seconds):
+        """time.sleep for the waiting loops, which then honour a Ctrl-C."""
+        time.sleep(seconds)
+        self.check_interrupt()
 
     # -- spinning -----------------------------------------------------------
     def spin_once(self, timeout_sec=POLL_PERIOD):
         self.executor.spin_once(timeout_sec=timeout_sec)
+        self.check_interrupt()
 
     def spin_until_future_complete(self, future, timeout_sec):
         deadline = time.monotonic() + timeout_sec
@@ -120,7 +156,7 @@ class GraphNode:
             found = probe()
             if found or time.monotonic() >= deadline:
                 return found
-            time.sleep(POLL_PERIOD)
+            self.pause(POLL_PERIOD)
 
     def settled(self, snapshot, timeout=None):
         """`snapshot()` once the graph has been quiet for a while.
@@ -140,7 +176,7 @@ class GraphNode:
             if (now - start >= MIN_LIST_WAIT and now - last_change >= SETTLE_TIME
                     and self.sees_other_nodes()):
                 return last
-            time.sleep(POLL_PERIOD)
+            self.pause(POLL_PERIOD)
             current = snapshot()
             if current != last:
                 last, last_change = current, time.monotonic()

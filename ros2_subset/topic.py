@@ -145,7 +145,7 @@ def _subscription_qos(graph, topic, args):
             print(f'WARNING: topic [{topic}] does not appear to be published yet',
                   file=sys.stderr)
             while not graph.node.count_publishers(topic):
-                time.sleep(0.1)
+                graph.pause(0.1)
     profile, _ = choose_qos(graph, topic, reliability=args.qos_reliability,
                             durability=args.qos_durability, depth=args.qos_depth,
                             history=args.qos_history)

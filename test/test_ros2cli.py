@@ -305,6 +305,47 @@ def test_ctrl_c_stops_streaming_verbs_without_a_traceback(talker, verb, expected
     assert process.returncode == 130
 
 
+# Runs `ros2 ARGS...` after making WINDOW raise SIGINT on its 3rd run: a Ctrl-C that
+# lands in that window every time rather than once in a few hundred runs. The windows
+# are rclpy code that swallows or rewrites an exception raised in it: Future.__del__
+# (each finished message task; Python prints "Exception ignored" and carries on) and
+# the message's __init__ called from take_message's C conversion (a RuntimeError).
+SIGINT_IN_WINDOW = """
+import signal, sys
+import rclpy.task
+from std_msgs.msg import String
+owner, name = {"task_finalizer": (rclpy.task.Future, "__del__"),
+               "message_conversion": (String, "__init__")}[sys.argv[1]]
+original, calls = getattr(owner, name), []
+def with_sigint(self, *args, **kwargs):
+    calls.append(None)
+    if len(calls) == 3:
+        signal.raise_signal(signal.SIGINT)
+    return original(self, *args, **kwargs)
+setattr(owner, name, with_sigint)
+import ros2_subset
+raise SystemExit(ros2_subset.main(sys.argv[2:]))
+"""
+
+
+@dds
+@pytest.mark.parametrize("verb, window", [("echo", "task_finalizer"), ("hz", "task_finalizer"),
+                                          ("echo", "message_conversion")])
+def test_ctrl_c_inside_rclpy_callbacks_is_not_lost(talker, verb, window):
+    process = subprocess.Popen([sys.executable, "-c", SIGINT_IN_WINDOW, window,
+                                "topic", verb, CHATTER], env=cli_env(),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        _, stderr = process.communicate(timeout=COMMAND_TIMEOUT)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    assert "Exception ignored" not in stderr.decode()
+    assert "Traceback" not in stderr.decode()
+    assert process.returncode == 130
+
+
 # -- node -----------------------------------------------------------------------
 @dds
 def test_node_list_shows_the_nodes_but_not_itself(talker):

@@ -1,0 +1,2 @@
+# The transforms published on /tf and /tf_static.
+geometry_msgs/TransformStamped[] transforms
