@@ -10,8 +10,9 @@ VENV=$ROOT/.venv
 STAMPS=$VENV/.stamps
 say() { printf '[setup] %s\n' "$*"; }
 
-# 1. System libraries: libusb for open3d; EGL + Mesa for headless MuJoCo rendering.
-APT_PACKAGES="libusb-1.0-0 libegl1 libegl-mesa0 libgl1-mesa-dri libgles2"
+# 1. System libraries: libusb for open3d; EGL + Mesa for headless MuJoCo rendering;
+# chromium for test_viewer.py's headless browser.
+APT_PACKAGES="libusb-1.0-0 libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 chromium"
 missing=$(for p in $APT_PACKAGES; do dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || echo "$p"; done)
 if [ -n "$missing" ]; then
   if [ "$(id -u)" -ne 0 ]; then
@@ -56,14 +57,24 @@ colcon_build() {
   }
 }
 mkdir -p build
-src_hash=$(cat package.xml setup.py setup.cfg interfaces/pr2_perception_interfaces/CMakeLists.txt \
-  interfaces/pr2_perception_interfaces/package.xml interfaces/pr2_perception_interfaces/msg/* \
-  interfaces/pr2_perception_interfaces/srv/* | sha256sum | cut -c1-16)
+# tf2_msgs (/tf, /tf_static): a full ROS install has it, the wheels do not, so
+# ours is built when it does not import. Once built here ($STAMPS/tf2_msgs) it
+# imports from the venv itself, so from then on the stamp decides.
+INTERFACES=interfaces/pr2_perception_interfaces
+IMPORTS=pr2_perception_interfaces.msg
+if [ -e "$STAMPS/tf2_msgs" ] || ! (cd / && "$PY" -c "import tf2_msgs.msg") 2>/dev/null; then
+  INTERFACES="$INTERFACES interfaces/tf2_msgs"
+  IMPORTS="$IMPORTS, tf2_msgs.msg"
+fi
+src_hash=$(cat package.xml setup.py setup.cfg \
+  $(for i in $INTERFACES; do find "$i" -type f | LC_ALL=C sort; done) | sha256sum | cut -c1-16)
 if [ "$(cat "$STAMPS/build" 2>/dev/null)" != "$src_hash" ] \
-   || ! (cd / && "$PY" -c "import pr2_perception_interfaces.msg, pr2_perception.paths") 2>/dev/null; then
-  say "building interfaces and package with colcon (log: build/colcon.log)"
+   || ! (cd / && "$PY" -c "import $IMPORTS, pr2_perception.paths") 2>/dev/null; then
+  say "building interfaces ($INTERFACES) and package with colcon (log: build/colcon.log)"
   : > build/colcon.log
-  colcon_build --paths interfaces/pr2_perception_interfaces
+  # shellcheck disable=SC2086  # one path per word
+  colcon_build --paths $INTERFACES
+  case " $INTERFACES " in *" interfaces/tf2_msgs "*) touch "$STAMPS/tf2_msgs" ;; esac
   colcon_build --symlink-install --paths .
   echo "$src_hash" > "$STAMPS/build"
 fi
@@ -90,13 +101,22 @@ SH
   chmod +x "$VENV/bin/ros2"
 fi
 
-# 7. Activation sets the ROS environment the wheels need.
-if ! grep -q "pr2_perception environment" "$VENV/bin/activate"; then
-  cat >> "$VENV/bin/activate" <<SH
+# 7. Activation sets the ROS environment the wheels need. The block is the last
+# thing in `activate`; it is rewritten whenever its text changes, so an existing
+# venv gets new settings too.
+ENV_BLOCK=$(cat <<SH
 # pr2_perception environment (added by scripts/setup.sh)
 export AMENT_PREFIX_PATH="$VENV"
 export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
 export MUJOCO_GL=\${MUJOCO_GL:-egl}
+# Our graphs stay on this machine and off everyone's default domain 0
+# (pr2_perception.ros.process.DEFAULT_DOMAIN_ID); a value you set wins.
+export ROS_DOMAIN_ID=\${ROS_DOMAIN_ID:-73}
+export ROS_AUTOMATIC_DISCOVERY_RANGE=\${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 SH
+)
+if [ "$(sed -n '/^# pr2_perception environment/,$p' "$VENV/bin/activate")" != "$ENV_BLOCK" ]; then
+  sed -i '/^# pr2_perception environment/,$d' "$VENV/bin/activate"
+  printf '%s\n' "$ENV_BLOCK" >> "$VENV/bin/activate"
 fi
 say "ready: . .venv/bin/activate"

@@ -2,7 +2,6 @@
 and a domain of its own for every test or benchmark run."""
 import fcntl
 import os
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -93,23 +92,17 @@ def test_benchmarks_claim_a_private_domain(bench):
     assert "os.getpid() % " not in source  # the old, colliding choice
 
 
-def _activation_lines():
-    setup = (ROOT / "scripts" / "setup.sh").read_text()
-    body = re.search(r'cat >> "\$VENV/bin/activate" <<SH\n(.*?)\nSH\n', setup, re.S)
-    assert body, "scripts/setup.sh step 7 appends to the venv's activate script"
-    return body.group(1)
-
-
 @pytest.mark.parametrize("user, expected", [
     ({}, f"{DEFAULT_DOMAIN_ID} LOCALHOST"),
     ({"ROS_DOMAIN_ID": "7", "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}, "7 SUBNET"),
 ])
-def test_activated_venv_isolates_unless_the_user_chose(tmp_path, user, expected):
-    script = tmp_path / "activate_part"
-    script.write_text(_activation_lines().replace("\\$", "$"))  # as the unquoted heredoc writes it
+def test_activated_venv_isolates_unless_the_user_chose(user, expected):
+    # The venv's real activate script, as scripts/setup.sh (run by `make test`) left it.
+    activate = Path(sys.prefix) / "bin" / "activate"
+    assert activate.is_file(), f"run the tests from the venv `make setup` made ({activate} missing)"
     env = {k: v for k, v in os.environ.items()
            if k not in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
-    env.update(user, VENV=str(tmp_path))
-    result = subprocess.run(["bash", "-c", f'. "{script}"; echo "$ROS_DOMAIN_ID $ROS_AUTOMATIC_DISCOVERY_RANGE"'],
+    env.update(user)
+    result = subprocess.run(["bash", "-c", f'. "{activate}"; echo "$ROS_DOMAIN_ID $ROS_AUTOMATIC_DISCOVERY_RANGE"'],
                             env=env, capture_output=True, text=True, timeout=30, check=True)
     assert result.stdout.strip() == expected
