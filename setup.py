@@ -29,6 +29,8 @@ EXECUTABLES = {
     "train_svm": "pr2_tools.train_svm:main",
     "scene_check": "pr2_tools.scene_check:main",
     "demo": "pr2_tools.demo:main",
+    "viewer": "pr2_tools.viewer:main",
+    "save_cloud": "pr2_tools.save_cloud:main",
 }
 
 # Nodes the container can load by name (the Python counterpart of components).

@@ -1,11 +1,17 @@
 """tabletop_sim: the simulated PR2 and its scene, as a ROS node.
 
-Publishes /pr2/world/points (the noisy world-frame camera cloud),
-/camera/rgb/image_raw (sensor_msgs/Image, rgb8) and /pr2/sim/ground_truth
-(DetectedObjectArray: each object on the table, label = its name, centroid of
-its visible points, latched), /camera/rgb/camera_info and /camera/pose (the
-optical frame's pose in the world: there is no tf here), and serves
-/pick_place_routine (PickPlace).
+Publishes /pr2/world/points (the noisy camera cloud, in the world frame or, with
+``cloud_frame:=camera``, in the camera's optical frame), /camera/rgb/image_raw
+(sensor_msgs/Image, rgb8) and /pr2/sim/ground_truth (DetectedObjectArray: each object on
+the table, label = its name, centroid of its visible points, latched),
+/camera/rgb/camera_info and /camera/pose (the optical frame's pose in the world, latched),
+the camera's transforms on /tf and /tf_static, and serves /pick_place_routine (PickPlace).
+
+Transforms, as a robot's state publisher sends them: the camera is fixed to the head pan
+link, so head_pan_link -> camera_rgb_optical_frame goes once on /tf_static (latched); the
+pan joint moves (``head_pan`` at run time), so world -> head_pan_link goes on /tf with every
+frame, stamped like the frame's cloud and sent before it, so that a listener looks the
+cloud up at its own stamp and finds an exact sample rather than a stale or a future one.
 
 The camera runs in its own thread so frames keep coming while a pick-place
 (which blocks the service callback until the object is in a bin) runs.
@@ -24,19 +30,26 @@ import time
 import numpy as np
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from geometry_msgs.msg import PoseStamped
+from rclpy.task import Future
+from geometry_msgs.msg import PoseStamped, TransformStamped
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+from tf2_msgs.msg import TFMessage
 
+from pr2_perception.frames import transform_cloud
 from pr2_perception.ros import qos
 from pr2_perception.ros.diagnostics import ThrottledWarning
 from pr2_perception.ros.params import Param, declare_all, on_set
 from pr2_perception.ros.process import spin_node
 from pr2_perception.ros.pointcloud2 import cloud_to_msg
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
+from pr2_perception.transforms import invert, quaternion_from_matrix
 from pr2_perception_interfaces.srv import PickPlace
+from pr2_sim import robot
 
 FRAME_ID = "world"
+OPTICAL_FRAME = "camera_rgb_optical_frame"
+CLOUD_FRAMES = {"world": FRAME_ID, "camera": OPTICAL_FRAME}
 HEAD_PAN_LIMIT = (-3.007, 3.007)  # head_pan_joint's range in models/pr2/pr2.xml
 # Read-only ones shape the simulated world and are fixed at start.
 PARAMETERS = [
@@ -56,9 +69,21 @@ PARAMETERS = [
     Param("rate", 15.0, "camera frame rate to aim for, Hz (rendering caps it)", 0.1, 60.0),
     Param("noise", True, "add the reference noise haze to every cloud"),
     Param("publish_image", True, "publish /camera/rgb/image_raw"),
+    Param("cloud_frame", "world", "frame of the published cloud: 'world' or 'camera' (the optical "
+                                  "frame, x right, y down, z forward; its transform is on /tf)"),
+    Param("max_request_age", 60.0, "refuse, as stale, a pick-place request that waited longer than "
+                                   "this behind others, s (keep it below the caller's timeout, the "
+                                   "mover's pick_timeout)", 0.1, 3600.0),
     Param("pick_real_time_factor", 0.0, "pace pick-place physics against the wall clock (1 = real "
                                         "time, 0 = as fast as possible)", 0.0, 100.0),
 ]
+
+
+def check_settings(values: dict) -> dict:
+    """The node's settings; ValueError for a value the descriptors cannot check."""
+    if values["cloud_frame"] not in CLOUD_FRAMES:
+        raise ValueError(f"cloud_frame must be one of {sorted(CLOUD_FRAMES)}, got {values['cloud_frame']!r}")
+    return values
 
 
 def build_simulator(scene: str, seed: int, n_objects: int, width: int, height: int, shadows: bool,
@@ -82,13 +107,13 @@ def build_simulator(scene: str, seed: int, n_objects: int, width: int, height: i
 class TabletopSimNode(Node):
     def __init__(self, **kwargs):
         super().__init__("tabletop_sim", **kwargs)
-        settings = declare_all(self, PARAMETERS)
+        settings = declare_all(self, PARAMETERS, check_settings)
         self.sim = build_simulator(settings["scene"], settings["seed"], settings["n_objects"],
                                    settings["width"], settings["height"], settings["shadows"],
                                    settings["objects_dirs"], settings["head_pan"])
         self.settings = settings
         # Types and ranges are the descriptors' to check; the head's joint range is the simulator's.
-        on_set(self, PARAMETERS, dict, self.apply_settings)
+        on_set(self, PARAMETERS, check_settings, self.apply_settings)
 
         self.warn = ThrottledWarning(self)
         self.cloud_pub = self.create_publisher(PointCloud2, "/pr2/world/points", qos.CLOUD)
@@ -96,6 +121,18 @@ class TabletopSimNode(Node):
         self.truth_pub = self.create_publisher(DetectedObjectArray, "/pr2/sim/ground_truth", qos.LATCHED)
         self.info_pub = self.create_publisher(CameraInfo, "/camera/rgb/camera_info", qos.LATCHED)
         self.pose_pub = self.create_publisher(PoseStamped, "/camera/pose", qos.LATCHED)
+        self.tf_pub = self.create_publisher(TFMessage, "/tf", qos.TF)
+        self.tf_static_pub = self.create_publisher(TFMessage, "/tf_static", qos.TF_STATIC_BROADCASTER)
+        self.pan_link, self.optical_in_pan = self.camera_mount()
+        self.tf_static_pub.publish(TFMessage(transforms=[transform_msg(
+            self.pan_link, OPTICAL_FRAME, self.optical_in_pan, self.get_clock().now().to_msg())]))
+        # Requests run on a worker (RequestQueue) while the executor keeps taking new ones, so
+        # each one's wait is known and a stale one refused; the worker's answer wakes the
+        # executor through `answered`, to resume on_pick_place.
+        from pr2_sim.pick_place import RequestQueue  # with the simulator: MuJoCo loads lazily
+
+        self.picks = RequestQueue(self.sim)
+        self.answered = self.create_guard_condition(lambda: None)
         self.create_service(PickPlace, "/pick_place_routine", self.on_pick_place)
         self.frames = 0
         self.latest_truth: DetectedObjectArray | None = None
@@ -115,6 +152,15 @@ class TabletopSimNode(Node):
         self.settings = settings
 
     # --- camera ----------------------------------------------------------------
+    def camera_mount(self) -> tuple[str, np.ndarray]:
+        """The head pan link's name and the optical frame's fixed pose in it (4x4). Read once,
+        before the camera thread starts; the link is the pan joint's body."""
+        model, data = self.sim.model, self.sim.data
+        body = int(model.joint(robot.HEAD_PAN_JOINT).bodyid[0])
+        world_from_pan = rigid(data.xmat[body].reshape(3, 3), data.xpos[body])
+        camera = self.sim.camera.pose(data)
+        return model.body(body).name, invert(world_from_pan) @ rigid(camera.rotation, camera.position)
+
     def camera_loop(self) -> None:
         while not self._stop.is_set() and self.context.ok():
             started = time.monotonic()
@@ -130,7 +176,14 @@ class TabletopSimNode(Node):
     def publish_frame(self, settings: dict) -> None:
         frame = self.sim.capture(noise=settings["noise"])
         stamp = self.get_clock().now().to_msg()
-        self.cloud_pub.publish(cloud_to_msg(frame.cloud, frame_id=FRAME_ID, stamp=stamp))
+        world_from_optical = rigid(frame.pose.rotation, frame.pose.position)
+        world_from_pan = world_from_optical @ invert(self.optical_in_pan)
+        self.tf_pub.publish(TFMessage(transforms=[transform_msg(FRAME_ID, self.pan_link, world_from_pan,
+                                                                stamp)]))
+        cloud_frame = CLOUD_FRAMES[settings["cloud_frame"]]
+        cloud = frame.cloud if cloud_frame == FRAME_ID else \
+            transform_cloud(frame.cloud, invert(world_from_optical))
+        self.cloud_pub.publish(cloud_to_msg(cloud, frame_id=cloud_frame, stamp=stamp))
         if settings["publish_image"]:
             self.image_pub.publish(image_msg(frame.rgb, stamp))
         self.info_pub.publish(camera_info_msg(frame.intrinsics, stamp))
@@ -156,13 +209,21 @@ class TabletopSimNode(Node):
         return truth
 
     # --- pick and place --------------------------------------------------------
-    def on_pick_place(self, request, response):
+    async def on_pick_place(self, request, response):
         name, arm = request.object_name.data, request.arm_name.data
         pick = request.pick_pose.position
         place = request.place_pose.position
         self.get_logger().info(f"pick-place request: {name} with the {arm} arm")
-        success, reason = self.sim.pick_place(name, arm, (pick.x, pick.y, pick.z), (place.x, place.y, place.z),
-                                              real_time_factor=self.settings["pick_real_time_factor"] or None)
+        answer = Future()
+
+        def done(result):
+            answer.set_result(result)
+            self.answered.trigger()
+
+        self.picks.submit(done, name, arm, (pick.x, pick.y, pick.z), (place.x, place.y, place.z),
+                          max_wait=self.settings["max_request_age"],
+                          real_time_factor=self.settings["pick_real_time_factor"] or None)
+        success, reason = await answer
         response.success = bool(success)
         if success:
             self.get_logger().info(f"pick-place of {name}: {reason}")
@@ -174,11 +235,26 @@ class TabletopSimNode(Node):
         self._stop.set()
         if self._camera.is_alive():
             self._camera.join(timeout=5.0)
+        self.picks.close()
         self.sim.close()
         return super().destroy_node()
 
 
-OPTICAL_FRAME = "camera_rgb_optical_frame"
+def rigid(rotation, translation) -> np.ndarray:
+    matrix = np.eye(4)
+    matrix[:3, :3], matrix[:3, 3] = rotation, translation
+    return matrix
+
+
+def transform_msg(parent: str, child: str, matrix: np.ndarray, stamp) -> TransformStamped:
+    """``child``'s pose in ``parent`` (4x4) as the TransformStamped /tf carries."""
+    msg = TransformStamped(child_frame_id=child)
+    msg.header.frame_id, msg.header.stamp = parent, stamp
+    translation, quaternion = quaternion_from_matrix(matrix)
+    t, q = msg.transform.translation, msg.transform.rotation
+    t.x, t.y, t.z = (float(v) for v in translation)
+    q.x, q.y, q.z, q.w = (float(v) for v in quaternion)
+    return msg
 
 
 def camera_info_msg(intrinsics, stamp) -> CameraInfo:

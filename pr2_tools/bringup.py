@@ -2,10 +2,16 @@
 
     bringup scene:=test2 [seed:=0] [rate:=15.0] [noise:=true] [execute_picks:=true]
             [width:=1024] [height:=576] [output_dir:=outputs] [composed:=true]
+    bringup sim:=false cloud_topic:=/camera/depth/points [working_frame:=base_link]
+            [pick_list:=my_pick_list.yaml] [execute_picks:=false]
 
 Processes: tabletop_sim, perception_container (filter, cluster and classifier
 in one process; composed:=false runs them as three processes), and for the
 test scenes the mover_node with config/pick_list_N.yaml and config/dropbox.yaml.
+On a real robot (sim:=false) there is no simulator: the filter reads the robot's
+own cloud topic (cloud_topic) and brings it into working_frame with the robot's
+tf; the mover runs with pick_list (default: the scene's) and calls the robot's
+/pick_place_routine unless execute_picks:=false.
 Ctrl-C stops them all. Then, in another terminal: `ros2 topic list`,
 `ros2 topic echo /pr2/detected_objects --once`, `ros2 param set /filter_node ...`.
 """
@@ -28,7 +34,8 @@ PICK_LISTS = dict(zip(TEST_SCENES, TEST_SCENE_NUMBERS))
 """Scenes with a pick list (config/pick_list_N.yaml), hence a mover: the test scenes."""
 DEFAULTS = {"scene": TEST_SCENES[0], "seed": str(SEED), "rate": "15.0", "noise": "true",
             "execute_picks": "true", "width": "1024", "height": "576", "output_dir": OUTPUT_DIR,
-            "composed": "true"}
+            "composed": "true", "sim": "true", "cloud_topic": "/pr2/world/points",
+            "working_frame": "world", "pick_list": ""}
 
 
 def parse_launch_args(argv) -> dict:
@@ -67,25 +74,43 @@ def executable(name: str) -> str:
     return shutil.which(name) or name
 
 
+def true(settings: dict, name: str) -> bool:
+    value = settings[name].lower()
+    if value not in ("true", "false"):
+        raise ValueError(f"{name} must be true or false, got '{settings[name]}'")
+    return value == "true"
+
+
 def graph_commands(settings: dict) -> list[list[str]]:
     """The command line of each process of the graph."""
-    check_scene(settings["scene"])
+    simulated = true(settings, "sim")
+    if simulated or not settings["pick_list"]:
+        check_scene(settings["scene"])
     config = config_dir()
-    sim = [executable("tabletop_sim"), "--ros-args"] + [
-        arg for name in ("scene", "seed", "rate", "noise", "width", "height")
-        for arg in ("-p", f"{name}:={settings[name]}")]
-    perception_params = ["--ros-args", "--params-file", str(config / "perception.yaml")]
-    if settings["composed"].lower() == "true":
+    # The filter's own arguments, prefixed with its name so that, in the container, the
+    # other nodes neither get the parameter (they would warn about it) nor the remapping.
+    perception_params = ["--ros-args", "--params-file", str(config / "perception.yaml"),
+                         "-p", f"filter_node:working_frame:={settings['working_frame']}"]
+    if settings["cloud_topic"] != DEFAULTS["cloud_topic"]:
+        perception_params += ["-r", f"filter_node:{DEFAULTS['cloud_topic']}:={settings['cloud_topic']}"]
+    if true(settings, "composed"):
         perception = [[executable("perception_container")] + perception_params]
     else:
         perception = [[executable(name)] + perception_params
                       for name in ("filter_node", "cluster_node", "classifier_node")]
-    commands = [sim] + perception
+    commands = perception
+    if simulated:
+        commands = [[executable("tabletop_sim"), "--ros-args"] + [
+            arg for name in ("scene", "seed", "rate", "noise", "width", "height")
+            for arg in ("-p", f"{name}:={settings[name]}")]] + perception
     number = PICK_LISTS.get(settings["scene"])
-    if number is not None:
+    pick_list = settings["pick_list"] or (number is not None and str(config / f"pick_list_{number}.yaml"))
+    if pick_list:
+        if not os.path.isfile(pick_list):
+            raise ValueError(f"pick list not found: {pick_list}")
         commands.append([
             executable("mover_node"), "--ros-args",
-            "--params-file", str(config / f"pick_list_{number}.yaml"),
+            "--params-file", pick_list,
             "--params-file", str(config / "dropbox.yaml"),
             "-p", f"output_dir:={settings['output_dir']}",
             "-p", f"execute_picks:={settings['execute_picks']}",
@@ -180,8 +205,9 @@ def main(argv=None) -> int:
     graph = None
     try:
         graph = Graph.start(settings)
-        print(f"bringup: scene {settings['scene']} running ({len(commands)} processes); Ctrl-C stops",
-              file=sys.stderr)
+        what = f"scene {settings['scene']}" if settings["sim"].lower() == "true" else \
+            f"perception on {settings['cloud_topic']} (frame {settings['working_frame']}), no simulator"
+        print(f"bringup: {what} running ({len(commands)} processes); Ctrl-C stops", file=sys.stderr)
         while (failed := graph.poll_failed()) is None:
             time.sleep(0.5)
         print(f"bringup: '{os.path.basename(failed.args[0])}' exited with code {failed.returncode}; "

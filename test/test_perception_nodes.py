@@ -72,7 +72,8 @@ def expected(scene, model_path):
     from pr2_perception.classifier import load_model
 
     params = PerceptionParams()
-    objects, _, _ = filter_scene(scene.cloud, params)
+    # The scene is in the working frame ("world"): the node applies no transform, nor auto-levels.
+    objects, _, _ = filter_scene(scene.cloud, params, to_working=np.eye(4))
     clusters, _ = cluster_objects(objects, params)
     labels, _, _ = recognise(clusters, load_model(model_path), params)
     return [(label, c.centroid()) for label, c in zip(labels, clusters)]
