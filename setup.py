@@ -53,6 +53,8 @@ setup(
     + data_tree("config")
     + data_tree("models"),
     install_requires=["setuptools"],
+    # The viewer serves its page from the package, so a plain (non-develop) install needs it too.
+    package_data={"pr2_tools": ["viewer_page/*"]},
     zip_safe=False,
     maintainer="pr2_perception maintainers",
     maintainer_email="maintainers@pr2-perception.dev",
