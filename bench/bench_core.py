@@ -70,9 +70,11 @@ def main(argv=None) -> None:
     from pr2_perception.features import FeatureConfig, compute_features
     from pr2_perception.filters import (crop_box, remove_statistical_outliers, remove_voxel_outliers,
                                         voxel_downsample)
-    from pr2_perception.pipeline import PerceptionParams, cluster_objects, filter_scene
+    from pr2_perception.paths import config_dir
+    from pr2_perception.pipeline import cluster_objects, filter_scene, load_params
     from pr2_perception.ros.pointcloud2 import cloud_to_msg, msg_to_cloud
     from pr2_perception.segmentation import euclidean_clusters, fit_plane
+    from pr2_perception.support import find_surfaces, points_above
     from pr2_sim.analytic import tabletop_scene
 
     print(describe_machine())
@@ -93,7 +95,7 @@ def main(argv=None) -> None:
     print(f"  {'total':12s} {np.median([sum(t.values()) for _, t in runs]) * 1e3:8.2f}"
           f"   clusters: {runs[0][0]}")
 
-    params = PerceptionParams()
+    params = load_params(config_dir() / "perception.yaml")  # the sim path: its workspace hint
     p = params.filter
     print("\nafter: this package's stages (median / min, ms)")
     cropped, *t = timed(lambda: crop_box(cloud, p.crop_limits), r)
@@ -104,8 +106,18 @@ def main(argv=None) -> None:
     print(f"  outliers     {t[0]:8.2f} {t[1]:8.2f}   -> {len(clean)} points")
     (_, on_plane), *t = timed(lambda: fit_plane(clean, p.plane_distance_threshold,
                                                 p.plane_iterations, seed=p.plane_seed), r)
-    objects = clean.select(~on_plane)
-    print(f"  plane        {t[0]:8.2f} {t[1]:8.2f}   -> {len(objects)} object points")
+    print(f"  plane (one RANSAC, the crop-box era)  {t[0]:8.2f} {t[1]:8.2f}   -> "
+          f"{int((~on_plane).sum())} object points")
+
+    def support():
+        surfaces, _, _ = find_surfaces(clean, p.plane_distance_threshold, p.plane_iterations,
+                                       max_angle_deg=p.surface_max_angle_deg,
+                                       min_points=p.surface_min_points, patch_gap=2 * p.voxel_leaf,
+                                       seed=p.plane_seed)
+        return clean.select(points_above(clean, surfaces, min_height=p.min_height,
+                                         max_height=p.max_height, edge_margin=p.surface_edge_margin))
+    objects, *t = timed(support, r)
+    print(f"  support surfaces + prism     {t[0]:8.2f} {t[1]:8.2f}   -> {len(objects)} object points")
     c = params.cluster
     clusters, *t = timed(lambda: euclidean_clusters(objects, c.cluster_tolerance,
                                                     c.cluster_min_size, c.cluster_max_size), r)
@@ -122,7 +134,7 @@ def main(argv=None) -> None:
     print(f"  cloud_to_msg ({len(cloud)} points)   {t_out[0]:8.2f} {t_out[1]:8.2f}")
     _, *t_in = timed(lambda: msg_to_cloud(msg), r)
     print(f"  msg_to_cloud ({len(cloud)} points)   {t_in[0]:8.2f} {t_in[1]:8.2f}")
-    (objects2, _, _), *t = timed(lambda: filter_scene(cloud, params), r)
+    (objects2, _, _), *t = timed(lambda: filter_scene(cloud, params, to_working=np.eye(4)), r)
     print(f"  filter_scene                  {t[0]:8.2f} {t[1]:8.2f}")
     (found, _), *t = timed(lambda: cluster_objects(objects2, params), r)
     print(f"  cluster_objects               {t[0]:8.2f} {t[1]:8.2f}   -> {len(found)} clusters")

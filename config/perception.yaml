@@ -3,19 +3,24 @@
 # The same file is read by detect_cloud and the training tool
 # (pr2_perception.pipeline.load_params), so all of them see the same values.
 # The values are the code's defaults (pr2_perception/pipeline.py, FilterParams and the
-# others), written out to copy and edit; test/test_params_files.py checks every key,
+# others), written out to copy and edit, except the simulator's auto_level and workspace
+# hint (filter_node's first four keys); test/test_params_files.py checks every key,
 # type and range against the code. Ranges are enforced on load.
 
 filter_node:
   ros__parameters:
-    # Pass-through crops [min, max] in the world frame, metres, applied first
-    # (cheap whole-array comparisons that drop ~75 % of the 640k input points).
-    # x, y: the front table's edges (0.54 * 0.914 m table centred at x = 0.6).
+    # The working frame is gravity-aligned (z up). The filter node gets the transform
+    # into it from tf or the camera pose; a cloud without one is auto-levelled when
+    # auto_level is true. The simulator's cloud is in "world", already z up: false here.
+    auto_level: false
+    # Optional workspace hint: [min, max] per working-frame axis, metres, applied first
+    # ([-100, 100] on an axis: no hint; the code's default on every axis). Here, the
+    # simulator's front table (0.54 * 0.914 m centred at x = 0.6, top z = 0.61), from
+    # 5 mm below the top to 30 cm above it: cheap whole-array comparisons drop ~75 % of
+    # the 640k input points and keep the dropboxes and side tables out. The table
+    # itself is still found (the support surface below), not assumed.
     crop_x: [0.33, 0.87]
     crop_y: [-0.457, 0.457]
-    # z: from 5 mm below the table top (z = 0.61; the table's front edge strip
-    # then lies within plane_distance_threshold and leaves with the table)
-    # to 30 cm above it (tallest object 0.235 m).
     crop_z: [0.605, 0.91]
     # Voxel grid leaf, m (after the crop). 5 mm keeps the small glue bottle
     # at ~300 points while bringing the table region to ~27k points.
@@ -32,12 +37,21 @@ filter_node:
     outlier_min_neighbours: 5
     outlier_mean_k: 10
     outlier_std_dev_mul: 0.5
-    # RANSAC table plane: inlier distance (m), hypotheses, max tilt of the
-    # plane from horizontal (deg), and the seed (fixed: reproducible output).
+    # RANSAC planes (the auto-levelling plane and the support surfaces): inlier
+    # distance (m), hypotheses, and the seed (fixed: reproducible output).
     plane_distance_threshold: 0.01
     plane_iterations: 200
-    plane_max_angle_deg: 20.0
     plane_seed: 0
+    # Support surfaces (PCL's polygonal prism): near-horizontal planes (normal within
+    # surface_max_angle_deg of up) of at least surface_min_points voxels, each
+    # connected patch its own polygon, shrunk by surface_edge_margin (m) so that the
+    # riser up to a higher step is no object. Objects: the points above a polygon,
+    # from min_height to max_height (m) above its plane.
+    surface_max_angle_deg: 20.0
+    surface_min_points: 2000
+    surface_edge_margin: 0.015
+    min_height: 0.01
+    max_height: 0.4
 
 cluster_node:
   ros__parameters:

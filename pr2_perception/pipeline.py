@@ -1,17 +1,19 @@
 """The tabletop pipeline, shared by the three nodes, ``detect_cloud`` and the training tool.
 
-    filter_scene:   crop to the table -> voxel grid -> voxel outliers -> RANSAC plane
+    filter_scene:   working frame (given, or auto-levelled) -> optional workspace crop ->
+                    voxel grid -> voxel outliers -> support surfaces -> points above them
     cluster_objects: Euclidean clustering of the non-table points
     featurise / recognise: feature vector per cluster -> classifier
 
-Why this order: the input is ~640k world-frame points (the camera cloud plus
-a displaced 2 cm voxel copy, the "haze"). Cropping first is a handful of
-whole-array comparisons and leaves ~150k points; the voxel grid then brings
+Why this order: the simulator's input is ~640k world-frame points (the camera
+cloud plus a displaced 2 cm voxel copy, the "haze"). Its workspace hint (the
+front table's box, ``config/perception.yaml``; real clouds need none) is a
+handful of whole-array comparisons and leaves ~150k points; the voxel grid then brings
 the table region to ~27k points, one per 5 mm voxel. The outlier filter
 counts each voxel's occupied neighbours on that grid (about 2 ms; the
 statistical k-nearest-neighbour filter it replaced took ~25 ms, and with
-the voxel grid it was the costliest stage). It still runs before the plane
-fit, so the haze just above the table and around the objects is removed
+the voxel grid it was the costliest stage). It still runs before the surface
+search, so the haze just above the table and around the objects is removed
 rather than being left in the objects' clusters. Measured numbers are in
 ``bench/bench_core.py``.
 
@@ -34,15 +36,18 @@ import numpy as np
 from ._checks import check_cloud, check_float, check_int, check_interval
 from .cloud import Cloud
 from .features import COLOUR_SPACES, FeatureConfig, compute_features
-from .filters import (TABLE_CROP_LIMITS, crop_box, remove_statistical_outliers, remove_voxel_outliers,
-                      voxel_downsample)
-from .segmentation import euclidean_clusters, fit_plane
+from .filters import crop_box, remove_statistical_outliers, remove_voxel_outliers, voxel_downsample
+from .frames import Levelling, auto_level, check_transform, is_identity, transform_cloud
+from .segmentation import euclidean_clusters
+from .support import Surface, find_surfaces, points_above
 
 # The PR2 torso camera in the world frame (reference facts); normals are
 # oriented towards it.
 DEFAULT_VIEWPOINT = (0.015, 0.022, 1.39)
 NODE_NAMES = ("filter_node", "cluster_node", "classifier_node")
 OUTLIER_METHODS = ("voxel", "statistical")
+# The crop_* range: an axis left at it is not cropped (the workspace hint is optional).
+NO_WORKSPACE = (-100.0, 100.0)
 
 
 def _param(default, description: str, low=None, high=None):
@@ -99,13 +104,18 @@ class _NodeParams:
 @dataclass(frozen=True)
 class FilterParams(_NodeParams):
     NODE = "filter_node"
-    crop_x: list = _param(list(TABLE_CROP_LIMITS["x"]),
-                          "pass-through crop [min, max] on world x, m (front table edges)", -100.0, 100.0)
-    crop_y: list = _param(list(TABLE_CROP_LIMITS["y"]),
-                          "pass-through crop [min, max] on world y, m (front table edges)", -100.0, 100.0)
-    crop_z: list = _param(list(TABLE_CROP_LIMITS["z"]),
-                          "pass-through crop [min, max] on world z, m (table top 0.61 - 5 mm "
-                          "to 30 cm above it)", -100.0, 100.0)
+    crop_x: list = _param(list(NO_WORKSPACE),
+                          "optional workspace hint: keep working-frame x in [min, max], m "
+                          "([-100, 100]: no hint)", -100.0, 100.0)
+    crop_y: list = _param(list(NO_WORKSPACE),
+                          "optional workspace hint: keep working-frame y in [min, max], m "
+                          "([-100, 100]: no hint)", -100.0, 100.0)
+    crop_z: list = _param(list(NO_WORKSPACE),
+                          "optional workspace hint: keep working-frame z in [min, max], m "
+                          "([-100, 100]: no hint)", -100.0, 100.0)
+    auto_level: bool = _param(
+        True, "with no transform into the working frame, take 'up' from the dominant plane's "
+        "normal turned toward the sensor (the cloud's origin)")
     voxel_leaf: float = _param(0.005, "voxel grid leaf size, m (applied after the crop)",
                                0.0005, 1.0)
     outlier_method: str = _param(
@@ -119,20 +129,37 @@ class FilterParams(_NodeParams):
         0.5, "statistical outlier filter: a point is an outlier when its mean neighbour "
         "distance exceeds mean + std_dev_mul * stddev", 0.01, 20.0)
     plane_distance_threshold: float = _param(
-        0.01, "RANSAC: max distance of a table point from the plane, m", 0.0001, 0.5)
+        0.01, "RANSAC: max distance of a surface point from its plane, m", 0.0001, 0.5)
     plane_iterations: int = _param(200, "RANSAC: number of plane hypotheses", 1, 100_000)
-    plane_max_angle_deg: float = _param(
-        20.0, "RANSAC: max angle between the plane normal and world z, degrees", 0.0, 90.0)
     plane_seed: int = _param(0, "RANSAC: random seed (fixed, so results are reproducible)",
                              0, 2**31 - 1)
+    surface_max_angle_deg: float = _param(
+        20.0, "max angle between a support surface's normal and the working frame's z, degrees",
+        0.0, 90.0)
+    surface_min_points: int = _param(
+        2000, "smallest support surface, in voxels (2000 of 5 mm: 0.05 m2, a 22 cm square; "
+        "larger than the top of any object)", 3, 10_000_000)
+    surface_edge_margin: float = _param(
+        0.015, "a surface's polygon is shrunk by this much, m, so that the riser up to a higher "
+        "step, standing on its edge, is no object", 0.0, 1.0)
+    min_height: float = _param(
+        0.01, "objects: lowest point height above their surface, m", 0.0, 10.0)
+    max_height: float = _param(
+        0.4, "objects: highest point height above their surface, m", 0.0, 10.0)
 
     def _validate(self):
         if self.outlier_method not in OUTLIER_METHODS:
             raise ValueError(f"outlier_method must be one of {OUTLIER_METHODS}, got {self.outlier_method!r}")
+        if self.max_height <= self.min_height:
+            raise ValueError(f"max_height must be > min_height ({self.min_height}), got {self.max_height}")
 
     @property
-    def crop_limits(self) -> dict[str, tuple[float, float]]:
-        return {"x": tuple(self.crop_x), "y": tuple(self.crop_y), "z": tuple(self.crop_z)}
+    def crop_limits(self) -> dict[str, tuple[float, float]] | None:
+        """The workspace hint's narrowed axes ``{axis: (min, max)}``, or None without a hint."""
+        limits = {axis: tuple(interval) for axis, interval in
+                  (("x", self.crop_x), ("y", self.crop_y), ("z", self.crop_z))
+                  if tuple(interval) != NO_WORKSPACE}
+        return limits or None
 
 
 @dataclass(frozen=True)
@@ -281,26 +308,74 @@ def warm_up() -> None:
     import open3d  # noqa: F401
 
 
-def filter_scene(cloud: Cloud, params=None, *, crop: bool = True
-                 ) -> tuple[Cloud, Cloud, dict[str, float]]:
-    """``(objects_cloud, table_cloud, stage_times)`` of a world-frame scene cloud.
+@dataclass(frozen=True)
+class FilterResult:
+    """What :func:`filter_scene` found, in the working frame.
 
-    ``stage_times`` maps each stage (crop, voxel, outliers, plane) to seconds.
-    ``crop=False`` skips the crop for a cloud already cropped to
-    ``params.crop_limits`` (filter_node crops while decoding the message,
-    see ``pointcloud2.msg_to_cloud(box=...)``); there is then no crop stage.
+    ``objects``: the points standing on a support surface; ``surfaces``: the
+    surfaces' points; ``times``: seconds per stage (level when auto-levelling
+    ran, crop, voxel, outliers, plane). ``transform``: cloud frame -> working
+    frame as used; ``levelling``: what auto-levelling assumed (None when a
+    transform was given or auto_level is off). ``points``: how many points
+    each stage kept. ``problem``: None, or one line naming the likely cause of
+    an empty result and the parameter to change. Unpacks as the triple
+    ``objects, surfaces, times`` the callers used before working frames.
+    """
+
+    objects: Cloud
+    surfaces: Cloud
+    times: dict[str, float]
+    transform: np.ndarray
+    levelling: Levelling | None
+    surface_list: list[Surface]
+    points: dict[str, int]
+    problem: str | None = None
+
+    def __iter__(self):
+        return iter((self.objects, self.surfaces, self.times))
+
+    @property
+    def surface_heights(self) -> list[float]:
+        return [round(s.height, 4) for s in self.surface_list]
+
+
+def filter_scene(cloud: Cloud, params=None, *, to_working=None, crop: bool = True) -> FilterResult:
+    """Objects and support surfaces of a scene cloud in any frame; see :class:`FilterResult`.
+
+    ``to_working``: the 4x4 transform from the cloud's frame into a
+    gravity-aligned working frame (z up), when the caller knows it (tf, a
+    camera pose). Without it the cloud is auto-levelled when
+    ``params.auto_level`` is true (:func:`frames.auto_level`), else taken as
+    already z-up. ``crop=False`` skips the workspace hint for a cloud already
+    cropped to ``params.crop_limits`` in the working frame (filter_node can
+    crop while decoding a world-frame message); there is then no crop stage.
     """
     check_cloud(cloud)
     p = _filter_params(params if params is not None else PerceptionParams())
     times: dict[str, float] = {}
+    points = {"input": len(cloud)}
+    limits = p.crop_limits if crop else None
+    levelling = None
+    if to_working is None and p.auto_level and len(cloud) >= 3:
+        start = time.perf_counter()
+        cloud = _finite(cloud)
+        levelling = auto_level(cloud, p.plane_distance_threshold, p.plane_iterations,
+                               level_tolerance_deg=p.surface_max_angle_deg, seed=p.plane_seed)
+        transform = levelling.transform
+        times["level"] = _lap(start)
+    else:
+        transform = np.eye(4) if to_working is None else check_transform(to_working, "to_working")
     if crop:
         start = time.perf_counter()
-        cropped = crop_box(cloud, p.crop_limits)
+        working = cloud if is_identity(transform) else transform_cloud(cloud, transform)
+        # The crop drops NaN points too; without one they are dropped here.
+        working = crop_box(working, limits) if limits else _finite(working)
         times["crop"] = _lap(start)
     else:
-        cropped = cloud
+        working = cloud if is_identity(transform) else transform_cloud(cloud, transform)
+    points["workspace"] = len(working)
     start = time.perf_counter()
-    voxels = voxel_downsample(cropped, p.voxel_leaf)
+    voxels = voxel_downsample(working, p.voxel_leaf)
     times["voxel"] = _lap(start)
     start = time.perf_counter()
     if p.outlier_method == "voxel":
@@ -308,15 +383,47 @@ def filter_scene(cloud: Cloud, params=None, *, crop: bool = True
     else:
         clean = remove_statistical_outliers(voxels, p.outlier_mean_k, p.outlier_std_dev_mul)
     times["outliers"] = _lap(start)
+    points["voxels"] = len(clean)
     start = time.perf_counter()
-    if len(clean) >= 3:
-        _, on_plane = fit_plane(clean, p.plane_distance_threshold, p.plane_iterations,
-                                max_angle_deg=p.plane_max_angle_deg, seed=p.plane_seed)
-    else:
-        on_plane = np.zeros(len(clean), bool)
-    table, objects = clean.select(on_plane), clean.select(~on_plane)
+    surfaces, on_surface, largest = find_surfaces(
+        clean, p.plane_distance_threshold, p.plane_iterations, max_angle_deg=p.surface_max_angle_deg,
+        min_points=p.surface_min_points, patch_gap=2 * p.voxel_leaf, seed=p.plane_seed)
+    standing = points_above(clean, surfaces, min_height=p.min_height, max_height=p.max_height,
+                            edge_margin=p.surface_edge_margin)
+    objects, table = clean.select(standing), clean.select(on_surface)
     times["plane"] = _lap(start)
-    return objects, table, times
+    points.update(surfaces=len(table), objects=len(objects))
+    return FilterResult(objects, table, times, transform, levelling, surfaces, points,
+                        _problem(p, points, surfaces, largest, levelling, to_working, limits))
+
+
+def _finite(cloud: Cloud) -> Cloud:
+    finite = np.isfinite(cloud.xyz).all(axis=1)
+    return cloud if finite.all() else cloud.select(finite)
+
+
+def _problem(p: FilterParams, points, surfaces, largest, levelling, to_working, limits) -> str | None:
+    """One line naming the likely cause of an empty result and the parameter to change."""
+    if points["input"] == 0:
+        return "the cloud is empty (no points with a finite position)"
+    if points["workspace"] == 0:
+        if limits:
+            return (f"no points in the workspace hint {limits} (working frame): the hint misses the "
+                    f"cloud; check the frame, widen crop_x/crop_y/crop_z or set them to "
+                    f"{list(NO_WORKSPACE)} (no hint)")
+        return "the cloud has no points with a finite position"
+    if not surfaces:
+        if to_working is not None:
+            frame = "the transform into the working frame may be wrong (its z must point up)"
+        elif levelling is not None:
+            frame = f"auto-levelling took up = {np.round(levelling.up, 3).tolist()}"
+        else:
+            frame = "auto_level is false, so the cloud's z is taken as up: set auto_level true"
+        return (f"no support surface: the largest near-horizontal patch has {largest} voxels, "
+                f"surface_min_points is {p.surface_min_points} (within surface_max_angle_deg "
+                f"{p.surface_max_angle_deg:g} of up); {frame}; lower surface_min_points or "
+                f"raise surface_max_angle_deg")
+    return None
 
 
 def cluster_objects(objects_cloud: Cloud, params=None) -> tuple[list[Cloud], dict[str, float]]:

@@ -32,7 +32,9 @@ import zlib
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
+from pr2_perception.frames import IDENTITY
 from pr2_perception.pipeline import cluster_objects, featurise, filter_scene, load_params
 from pr2_sim.camera import HEIGHT, WIDTH
 from . import defaults, train_svm
@@ -75,7 +77,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="worker processes (default: one per core)")
     parser.add_argument("--output", "-o", help="dataset file (default "
                                                "models/classifier/training_set.npz)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress bars (there are none when stderr is not a terminal)")
     training = parser.add_argument_group("one-command retrain")
     training.add_argument("--train", action="store_true",
                           help="train_svm on the new dataset afterwards (model, report, images)")
@@ -115,7 +118,7 @@ def capture_sample(station, name: str, index: int, seed: int, params, lying_shar
     for attempt in range(1, MAX_ATTEMPTS + 1):
         pose = "faces" if rng.random() < lying_share else "upright"
         capture = station.capture(name, rng, noise=True, pose=pose)
-        objects, _, _ = filter_scene(capture.cloud, params)
+        objects, _, _ = filter_scene(capture.cloud, params, to_working=IDENTITY)  # sim: world, z up
         clusters, _ = cluster_objects(objects, params)
         cluster = object_cluster(clusters, capture.object_cloud)
         if cluster is not None:
@@ -149,46 +152,6 @@ def _stop_worker():
         station.close()
 
 
-class Progress:
-    """A one-line progress bar with ETA on a stream (a line per 10 % when not a terminal)."""
-
-    def __init__(self, total: int, stream=None, width: int = 30, enabled: bool = True):
-        self.total, self.done, self.width = total, 0, width
-        self.stream = sys.stderr if stream is None else stream
-        self.enabled = enabled
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.start = time.monotonic()
-        self._last_decile = -1
-
-    @staticmethod
-    def _clock(seconds: float) -> str:
-        seconds = int(round(seconds))
-        return f"{seconds // 60:d}:{seconds % 60:02d}"
-
-    def update(self, n: int = 1, note: str = "") -> None:
-        self.done += n
-        if not self.enabled:
-            return
-        elapsed = time.monotonic() - self.start
-        fraction = self.done / self.total if self.total else 1.0
-        eta = elapsed / self.done * (self.total - self.done) if self.done else 0.0
-        filled = int(round(self.width * fraction))
-        line = (f"[{'#' * filled}{'-' * (self.width - filled)}] {self.done}/{self.total} "
-                f"{100 * fraction:3.0f}% {self._clock(elapsed)} elapsed, ETA {self._clock(eta)}"
-                f"{'  ' + note if note else ''}")
-        if self.tty:
-            self.stream.write("\r" + line.ljust(100))
-            self.stream.flush()
-        elif int(fraction * 10) > self._last_decile or self.done == self.total:
-            self._last_decile = int(fraction * 10)
-            self.stream.write(line + "\n")
-
-    def close(self) -> None:
-        if self.enabled and self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
 def _run(tasks, catalogue, args, params, progress) -> dict:
     results = {}
     init = (catalogue, args.width, args.height, not args.no_shadows, args.tilt, params,
@@ -200,7 +163,8 @@ def _run(tasks, catalogue, args, params, progress) -> dict:
             for task in tasks:
                 result = _work(task)
                 results[task] = result
-                progress.update(note=task[0])
+                progress.set_postfix_str(task[0], refresh=False)
+                progress.update()
         finally:
             _stop_worker()
         return results
@@ -209,7 +173,8 @@ def _run(tasks, catalogue, args, params, progress) -> dict:
     with context.Pool(jobs, initializer=_start_worker, initargs=init) as pool:
         for result in pool.imap_unordered(_work, tasks):
             results[result[:2]] = result
-            progress.update(note=result[0])
+            progress.set_postfix_str(result[0], refresh=False)
+            progress.update()
     return results
 
 
@@ -245,11 +210,10 @@ def main(argv=None) -> int:
           f"{args.width}x{args.height}, seed {args.seed}, {min(args.jobs, len(tasks))} "
           f"worker(s)", file=sys.stderr)
     start = time.monotonic()
-    progress = Progress(len(tasks), enabled=not args.quiet)
-    try:
+    # disable=None: tqdm shows the bar on a terminal only, so logs and CI stay clean.
+    with tqdm(total=len(tasks), desc="capture_features", unit="capture", file=sys.stderr,
+              disable=True if args.quiet else None) as progress:
         results = _run(tasks, catalogue, args, params, progress)
-    finally:
-        progress.close()
     elapsed = time.monotonic() - start
 
     rows, labels, failed, retried, points = [], [], {}, {}, {}
@@ -298,7 +262,7 @@ def main(argv=None) -> int:
         # scene holds objects of the whole catalogue.
         return train_svm.train_and_check(
             output, params, model_path=args.model, report_dir=args.report_dir,
-            scenes=args.check_scenes, models_dir=args.models_dir)
+            scenes=args.check_scenes, models_dir=args.models_dir, quiet=args.quiet)
     return 0
 
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 from pr2_perception.classifier import ModelError, ModelNotFoundError, load_model
 from pr2_perception.paths import resolve_data_path
+from pr2_perception.frames import IDENTITY
 from pr2_perception.pipeline import cluster_objects, filter_scene, load_params, recognise
 from . import defaults
 from .ground_truth import NO_OWNER, match_clusters, select_catalogue
@@ -64,7 +65,7 @@ def check_scene(scene, model, params, catalogue=None, seed: int = defaults.SEED)
         frame = sim.capture()
     finally:
         sim.close()
-    objects, _, _ = filter_scene(frame.cloud, params)
+    objects, _, _ = filter_scene(frame.cloud, params, to_working=IDENTITY)  # sim: world, z up
     clusters, _ = cluster_objects(objects, params)
     labels, confidences, _ = recognise(clusters, model, params)
     truths = cluster_truth(clusters, frame)

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from pr2_perception.cloud import Cloud
-from pr2_perception.cloud_io import (CloudFileError, read_cloud, read_pcd_arrays, write_cloud,
-                                     write_pcd)
+from pr2_perception.cloud_io import (CloudFileError, read_cloud, read_cloud_arrays, read_pcd_arrays,
+                                     write_cloud, write_pcd)
 
 
 def _cloud(n=300, seed=0):
@@ -97,4 +97,53 @@ def test_bad_npz_and_missing_and_unknown_files(tmp_path):
     with pytest.raises(FileNotFoundError, match="nothing.pcd"):
         read_cloud(tmp_path / "nothing.pcd")
     with pytest.raises(ValueError, match="unsupported cloud file type"):
-        read_cloud(tmp_path / "c.ply")
+        read_cloud(tmp_path / "c.xyz")
+
+
+@pytest.mark.parametrize("binary", [True, False])
+def test_ply_round_trip(tmp_path, binary):
+    cloud = _cloud()
+    write_cloud(tmp_path / "c.ply", cloud, binary=binary)
+    back = read_cloud(tmp_path / "c.ply")
+    assert np.array_equal(back.xyz, cloud.xyz) and np.array_equal(back.rgb, cloud.rgb)
+
+
+@pytest.mark.parametrize("binary", [True, False])
+def test_ply_with_faces_float_colours_and_nan_vertices(tmp_path, binary):
+    vertices = np.array([(0.1, 0.2, 0.3, 1.0, 0.0, 0.5), (np.nan, 0, 0, 0, 0, 0), (1, 2, 3, 0.2, 0.4, 0.6)],
+                        [(n, "<f4") for n in ("x", "y", "z", "r", "g", "b")])
+    header = ("ply\nformat {} 1.0\ncomment made by hand\nelement vertex 3\n"
+              + "".join(f"property float {n}\n" for n in "xyzrgb")
+              + "element face 1\nproperty list uchar int vertex_indices\nend_header\n")
+    path = tmp_path / "m.ply"
+    if binary:
+        faces = np.array([3], "u1").tobytes() + np.array([0, 1, 2], "<i4").tobytes()
+        path.write_bytes(header.format("binary_little_endian").encode() + vertices.tobytes() + faces)
+    else:
+        rows = "".join(" ".join(f"{v:.9g}" for v in row) + "\n" for row in vertices.tolist())
+        path.write_text(header.format("ascii") + rows + "3 0 1 2\n")
+    xyz, rgb = read_cloud_arrays(path)
+    assert np.allclose(xyz, [[0.1, 0.2, 0.3], [1, 2, 3]])
+    assert rgb.tolist() == [[255, 0, 128], [51, 102, 153]]
+
+
+def test_separate_rgb_fields_and_a_duplicated_field(tmp_path):
+    path = _write(tmp_path / "s.pcd", ("x y z r g b", "4 4 4 1 1 1", "F F F U U U"), ["1 2 3 10 20 30"])
+    assert read_cloud(path).rgb.tolist() == [[10, 20, 30]]
+    table = np.array([(1, 2, 3, 40, 50, 60)], [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("r", "u1"),
+                                              ("g", "u1"), ("b", "u1")])
+    binary = tmp_path / "s_bin.pcd"
+    binary.write_bytes(path.read_bytes().split(b"DATA")[0] + b"DATA binary\n" + table.tobytes())
+    assert read_cloud(binary).rgb.tolist() == [[40, 50, 60]]
+    twice = _write(tmp_path / "d.pcd", ("x y z x", "4 4 4 4", "F F F F"), ["1 2 3 4"])
+    with pytest.raises(CloudFileError, match="field 'x' appears more than once"):
+        read_cloud(twice)
+
+
+def test_binary_compressed_organised_scan_drops_nan_points_and_keeps_colour():
+    from pathlib import Path
+    scan = Path(__file__).parent / "data" / "table_scene_mug_stereo_textured.pcd"
+    assert b"DATA binary_compressed" in scan.read_bytes()[:400]
+    xyz, rgb = read_cloud_arrays(scan)
+    assert 0.5 * 640 * 480 < len(xyz) < 640 * 480 and np.isfinite(xyz).all()
+    assert rgb is not None and rgb.std() > 10  # real colours, not the grey of a colourless file

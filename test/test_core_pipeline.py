@@ -65,9 +65,16 @@ def test_a_wide_tolerance_merges_neighbouring_objects(scene3):
     assert len(cluster_objects(objects, wide)[0]) < len(cluster_objects(objects, params)[0])
 
 
+# What config/perception.yaml sets differently from the code's defaults: the simulator's
+# world frame is z up, and its front table is a workspace hint that speeds the sim path up.
+SIM_FILTER = dict(auto_level=False, crop_x=[0.33, 0.87], crop_y=[-0.457, 0.457], crop_z=[0.605, 0.91])
+
+
 def test_params_file_matches_defaults_and_rejects_mistakes(tmp_path):
-    assert load_params(CONFIG_FILE) == PerceptionParams()
-    assert yaml.safe_load(CONFIG_FILE.read_text()) == PerceptionParams().to_yaml_dict()
+    shipped = PerceptionParams(filter=FilterParams(**SIM_FILTER))
+    assert load_params(CONFIG_FILE) == shipped
+    assert yaml.safe_load(CONFIG_FILE.read_text()) == shipped.to_yaml_dict()
+    assert FilterParams().crop_limits is None  # no workspace hint by default
     typo = tmp_path / "typo.yaml"
     typo.write_text("filter_node:\n  ros__parameters:\n    voxel_lef: 0.01\n")
     with pytest.raises(ValueError, match="voxel_lef"):

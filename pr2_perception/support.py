@@ -1,0 +1,141 @@
+"""Support surfaces found in a gravity-aligned cloud, and the points standing on them.
+
+PCL's tabletop recipe (SACSegmentation -> ConvexHull -> ExtractPolygonalPrismData),
+extended to several surfaces at different heights (the challenge table's steps):
+
+1. RANSAC for the near-horizontal plane with most inliers among the points left;
+2. its inliers split into connected patches on a 2-D grid (one plane through
+   two steps of equal height is two tables, not one polygon spanning the gap);
+3. every patch of at least ``min_points`` points is a surface: its height, and
+   the 2-D convex hull of its points; smaller patches go back to the pool;
+4. repeat while a surface is found.
+
+An object point is a point of no surface that lies above a surface's
+polygon, between ``min_height`` and ``max_height`` above its plane.
+
+Risers (the vertical face from a lower step up to a higher one) stand on the
+lower step's edge, so each polygon is shrunk by ``edge_margin`` before the
+test. The alternative, dropping points of vertical planes, would also drop the
+flat sides of box-shaped objects, which are vertical planes too.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+from scipy.spatial import ConvexHull, QhullError
+
+from ._checks import check_cloud, check_float, check_int
+from .cloud import Cloud
+from .segmentation import fit_plane
+
+MAX_SURFACES = 8  # bounds the time spent on clutter; the challenge table has 6 tops
+
+
+@dataclass(frozen=True)
+class Surface:
+    """One support surface in the working frame.
+
+    ``plane``: (a, b, c, d) with the unit normal pointing up (c > 0).
+    ``edges``: (E, 3) rows (p, q, r) of the polygon's edge lines, a point
+    (x, y) being inside when ``p x + q y + r <= 0`` for every row.
+    """
+
+    plane: np.ndarray
+    height: float
+    edges: np.ndarray
+    points: int
+    area: float
+
+
+def find_surfaces(cloud: Cloud, distance_threshold: float, iterations: int, *, max_angle_deg: float,
+                  min_points: int, patch_gap: float, seed: int = 0
+                  ) -> tuple[list[Surface], np.ndarray, int]:
+    """``(surfaces largest first, mask of their points, largest patch seen)`` of a z-up cloud.
+
+    ``patch_gap``: the grid cell (m) of the connected-patch split; two parts of
+    a plane are one surface when they come within about this distance.
+    """
+    check_cloud(cloud)
+    min_points = check_int(min_points, "min_points", 3)
+    patch_gap = check_float(patch_gap, "patch_gap", 0.0, 10.0, low_open=True)
+    on_surface = np.zeros(len(cloud), bool)
+    surfaces: list[Surface] = []
+    largest_seen = 0
+    pool = np.arange(len(cloud))
+    for attempt in range(MAX_SURFACES):
+        if len(pool) < max(3, min_points):
+            break
+        candidates = cloud.select(pool)
+        plane, inliers = fit_plane(candidates, distance_threshold, iterations,
+                                   max_angle_deg=max_angle_deg, seed=seed + attempt)
+        if inliers.sum() < min_points:
+            largest_seen = max(largest_seen, int(inliers.sum()))
+            break
+        if plane[2] < 0:
+            plane = -plane
+        members = pool[inliers]
+        patch = _patches(cloud.xyz[members, :2], patch_gap)
+        sizes = np.bincount(patch)
+        largest_seen = max(largest_seen, int(sizes.max()))
+        accepted = np.flatnonzero(sizes >= min_points)
+        if len(accepted) == 0:
+            break
+        for label in accepted[np.argsort(-sizes[accepted], kind="stable")]:
+            points = members[patch == label]
+            surface = _surface(plane, cloud.xyz[points], min_width=2 * patch_gap)
+            if surface is not None:
+                surfaces.append(surface)
+                on_surface[points] = True
+        pool = pool[~on_surface[pool]]
+    surfaces.sort(key=lambda s: -s.points)
+    return surfaces, on_surface, largest_seen
+
+
+def _patches(xy: np.ndarray, cell: float) -> np.ndarray:
+    """Connected-patch label (0..K-1) of each 2-D point: 8-connected occupied cells of a grid."""
+    index = np.floor(xy / cell).astype(np.int64)
+    index -= index.min(axis=0)
+    shape = tuple(int(s) for s in index.max(axis=0) + 1)
+    occupied = np.zeros(shape, bool)
+    occupied[index[:, 0], index[:, 1]] = True
+    labels, _ = ndimage.label(occupied, structure=np.ones((3, 3), bool))
+    return labels[index[:, 0], index[:, 1]] - 1
+
+
+def _surface(plane: np.ndarray, xyz: np.ndarray, min_width: float) -> Surface | None:
+    """The surface of a patch, or None when it is no plate: a horizontal slab through a
+    vertical face (a wall, a riser, a box side) is a strip one or two voxels wide, so a
+    patch whose points spread less than ``min_width`` (standard deviation) across its
+    narrow direction is not a surface."""
+    xy = xyz[:, :2].astype(np.float64)
+    if np.sqrt(max(np.linalg.eigvalsh(np.cov(xy.T))[0], 0.0)) < min_width:
+        return None
+    try:
+        hull = ConvexHull(xy)
+    except QhullError:  # all points on a line: no polygon
+        return None
+    # qhull's facet equations are outward normals with offsets: inside is <= 0.
+    return Surface(plane=plane, height=float(xyz[:, 2].mean()), edges=hull.equations.copy(),
+                   points=len(xyz), area=float(hull.volume))
+
+
+def points_above(cloud: Cloud, surfaces: list[Surface], *, min_height: float, max_height: float,
+                 edge_margin: float) -> np.ndarray:
+    """Mask of the points inside a surface's polygon (shrunk by ``edge_margin``) and between
+    ``min_height`` and ``max_height`` above its plane."""
+    check_cloud(cloud)
+    keep = np.zeros(len(cloud), bool)
+    if not len(cloud):
+        return keep
+    xyz = cloud.xyz.astype(np.float64)
+    for surface in surfaces:
+        above = xyz @ surface.plane[:3] + surface.plane[3]
+        candidate = np.flatnonzero((above >= min_height) & (above <= max_height) & ~keep)
+        if not len(candidate):
+            continue
+        edges = surface.edges
+        inside = (xyz[candidate, :2] @ edges[:, :2].T + edges[:, 2] <= -edge_margin).all(axis=1)
+        keep[candidate[inside]] = True
+    return keep
