@@ -1,22 +1,28 @@
 """Benchmark of the simulator in-process: camera frames and pick-place (a benchmark, not a test).
 
-    python bench/bench_sim.py [--scenes test1 test2 test3] [--frames 10] [--width 1024 --height 576]
+    python bench/bench_sim.py [--scenes test1 test2 test3] [--frames 15] [--width 1024 --height 576]
 
 For each scene, one pr2_sim.simulator.Simulator at the real camera's
-resolution (1024 x 576, shadows on, as tabletop_sim runs it) renders
---frames frames after a warm-up. Each frame is timed whole
-(Simulator.capture, noise on) and split by stage:
+resolution (1024 x 576, shadows on, as tabletop_sim runs it) makes --frames
+frames after a warm-up, in two ways:
+  static  nothing moves between frames: the Simulator reuses its last render
+          and draws only fresh haze
+  moving  the right arm is sent to a new target and physics runs 1/15 s
+          before each frame (untimed, as a pick-place's thread would), so
+          every frame is rendered
+Each frame is timed as tabletop_sim makes it: Simulator.capture (noise on),
+Simulator.ground_truth(frame) and pr2_perception.ros.pointcloud2.cloud_to_msg
+of the whole cloud; frames/s is 1 / the median. A rendered frame is also
+split by stage:
   snapshot      RGBDCamera.update: mjv_updateScene and the camera pose
   render        RGBDCamera.draw: the lit colour pass and the segmentation/depth
                 pass on the EGL context, read back and flipped
-  back-project  RGBDCamera.make_frame without noise: range mask, depth -> world
+  back-project  RGBDCamera.view: range mask, cached pixel rays * depth -> world
                 points, per-point object ids
-  noise         the reference haze: 2 cm voxel grid of the camera cloud plus
-                Gaussian displacement
-and, for what tabletop_sim does with a frame on top of capture:
-  ground truth  Simulator.ground_truth(frame)
-  to ROS msg    pr2_perception.ros.pointcloud2.cloud_to_msg of the whole cloud
-Point counts per frame are printed (camera points, haze points, total).
+  haze voxels   the 2 cm voxel copy of the camera cloud (once per render)
+  haze draw     the Gaussian displacement (every frame) and the frame's cloud
+Point counts per frame are printed (camera points, haze points, total), and
+the machine and the load average with every table (the machine is shared).
 Then scene test1 is reset and each arm does one pick-place as fast as the
 physics runs (real_time_factor None), timed on the wall clock against the
 simulated time it covers. Numbers only; nothing is asserted.
@@ -31,10 +37,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
-STAGES = ["snapshot", "render", "back-project", "noise"]
-NODE_STAGES = ["ground truth", "to ROS msg"]
+STAGES = ["snapshot", "render", "back-project", "haze voxels", "haze draw"]
+FRAME_STAGES = ["capture", "ground truth", "to ROS msg"]
 # One pick per arm in scene 1 (config/pick_list_1.yaml, config/dropbox.yaml).
 PICKS = [("right", "biscuits", (0.0, -0.71, 0.605)), ("left", "soap2", (0.0, 0.71, 0.605))]
+ARM_SWING = 0.3
+"""rad: how far each arm joint is sent back and forth between moving frames."""
 
 
 def milliseconds(values) -> str:
@@ -42,10 +50,44 @@ def milliseconds(values) -> str:
     return f"{np.median(values):8.1f} {values.min():8.1f} {values.max():8.1f}"
 
 
-def staged_frame(sim, rng):
-    """One frame built stage by stage, as Simulator.capture does; (frame, haze, seconds per stage)."""
-    from pr2_sim.camera import reference_noise
+def load() -> str:
+    return "load " + ", ".join(f"{v:.2f}" for v in os.getloadavg())
 
+
+def swing_arm(sim, frame_index: int, home) -> None:
+    """Send the right arm to the other side of its swing and let physics move it 1/15 s."""
+    sign = 1.0 if frame_index % 2 == 0 else -1.0
+    sim.set_arm_target("right", home + sign * ARM_SWING)
+    sim.step(1 / 15)
+
+
+def timed_frames(sim, frames: int, moving: bool):
+    """Per frame seconds of what tabletop_sim does with it ({stage: [s]}), and point counts."""
+    from pr2_perception.ros.pointcloud2 import cloud_to_msg
+
+    seconds = {stage: [] for stage in FRAME_STAGES}
+    counts = []
+    home = sim.arm_joints("right")
+    for index in range(frames):
+        if moving:
+            swing_arm(sim, index, home)
+        start = time.perf_counter()
+        frame = sim.capture()
+        captured = time.perf_counter()
+        sim.ground_truth(frame)
+        truth = time.perf_counter()
+        cloud_to_msg(frame.cloud, frame_id="world")
+        done = time.perf_counter()
+        seconds["capture"].append(captured - start)
+        seconds["ground truth"].append(truth - captured)
+        seconds["to ROS msg"].append(done - truth)
+        counts.append((frame.n_camera_points, len(frame.cloud) - frame.n_camera_points,
+                       len(frame.cloud)))
+    return seconds, counts
+
+
+def staged_frame(sim, rng) -> dict[str, float]:
+    """One rendered frame built stage by stage, as Simulator.capture does when the scene moved."""
     camera, seconds = sim.camera, {}
     start = time.perf_counter()
     pose, sim_time = camera.update(sim.data)
@@ -54,63 +96,52 @@ def staged_frame(sim, rng):
     rgb, depth, geoms = camera.draw()
     seconds["render"] = time.perf_counter() - start
     start = time.perf_counter()
-    frame = camera.make_frame(pose, sim_time, rgb, depth, geoms, sim.geom_to_object,
-                              sim.object_names, None)
+    view = camera.view(pose, rgb, depth, geoms, sim.geom_to_object)
     seconds["back-project"] = time.perf_counter() - start
     start = time.perf_counter()
-    haze = reference_noise(frame.camera_cloud, rng)
-    seconds["noise"] = time.perf_counter() - start
-    return frame, haze, seconds
+    view.haze_voxels
+    seconds["haze voxels"] = time.perf_counter() - start
+    start = time.perf_counter()
+    view.frame(sim_time, sim.object_names, rng)
+    seconds["haze draw"] = time.perf_counter() - start
+    return seconds
+
+
+def print_rates(label: str, seconds: dict, counts) -> None:
+    whole = np.sum([seconds[s] for s in FRAME_STAGES], axis=0)
+    camera, haze, total = (np.median([c[i] for c in counts]) for i in range(3))
+    print(f"-- {label}: points per frame (median) camera {camera:.0f}, haze {haze:.0f}, "
+          f"total {total:.0f} ({total * 16 / 1e6:.1f} MB as XYZRGB PointCloud2); {load()}")
+    for stage in FRAME_STAGES:
+        print(f"  {stage:20s} {milliseconds(seconds[stage])}")
+    print(f"  {'frame, all of it':20s} {milliseconds(whole)}   -> {1 / np.median(whole):.1f} frames/s "
+          f"{label}")
 
 
 def bench_scene(scene: str, frames: int, width: int, height: int, shadows: bool = True) -> None:
-    from pr2_perception.ros.pointcloud2 import cloud_to_msg
     from pr2_sim.simulator import Simulator
 
     start = time.perf_counter()
     sim = Simulator(scene, width=width, height=height, noise=True, seed=0, shadows=shadows)
     built = time.perf_counter() - start
     try:
+        print(f"\n== {scene}: {width}x{height}, shadows {'on' if shadows else 'off'}, "
+              f"{len(sim.object_names)} objects; Simulator built in {built:.1f} s ==")
         rng = np.random.default_rng(0)
         sim.capture()  # warm-up: first use of the GL context, numpy buffers
         staged_frame(sim, rng)
-
-        whole, per_stage = [], {stage: [] for stage in STAGES + NODE_STAGES}
-        counts = []
-        for _ in range(frames):
-            start = time.perf_counter()
-            frame = sim.capture()
-            whole.append(time.perf_counter() - start)
-            start = time.perf_counter()
-            sim.ground_truth(frame)
-            per_stage["ground truth"].append(time.perf_counter() - start)
-            start = time.perf_counter()
-            cloud_to_msg(frame.cloud, frame_id="world")
-            per_stage["to ROS msg"].append(time.perf_counter() - start)
-            counts.append((frame.n_camera_points, len(frame.cloud) - frame.n_camera_points,
-                           len(frame.cloud)))
-        for _ in range(frames):
-            _, _, seconds = staged_frame(sim, rng)
-            for stage, value in seconds.items():
-                per_stage[stage].append(value)
-
-        print(f"\n== {scene}: {width}x{height}, shadows {'on' if shadows else 'off'}, "
-              f"{len(sim.object_names)} objects; Simulator built in {built:.1f} s ==")
-        camera, haze, total = (np.median([c[i] for c in counts]) for i in range(3))
-        print(f"points per frame (median): camera {camera:.0f}, haze {haze:.0f}, "
-              f"total {total:.0f} ({total * 16 / 1e6:.1f} MB as XYZRGB PointCloud2)")
         print(f"{'ms per frame':22s} {'median':>8s} {'min':>8s} {'max':>8s}")
+        print_rates("static", *timed_frames(sim, frames, moving=False))
+        print_rates("moving", *timed_frames(sim, frames, moving=True))
+        per_stage = {stage: [] for stage in STAGES}
+        for _ in range(frames):
+            for stage, value in staged_frame(sim, rng).items():
+                per_stage[stage].append(value)
+        print(f"-- a rendered frame by stage; {load()}")
         for stage in STAGES:
             print(f"  {stage:20s} {milliseconds(per_stage[stage])}")
         staged = np.sum([per_stage[s] for s in STAGES], axis=0)
         print(f"  {'sum of the stages':20s} {milliseconds(staged)}")
-        print(f"  {'Simulator.capture':20s} {milliseconds(whole)}"
-              f"   -> {1 / np.median(whole):.1f} frames/s")
-        for stage in NODE_STAGES:
-            print(f"  {stage:20s} {milliseconds(per_stage[stage])}   (tabletop_sim, per frame)")
-        node = np.asarray(whole) + np.sum([per_stage[s] for s in NODE_STAGES], axis=0)
-        print(f"  {'capture + the above':20s} {milliseconds(node)}"
-              f"   -> {1 / np.median(node):.1f} frames/s at most from tabletop_sim")
     finally:
         sim.close()
 
@@ -137,7 +168,7 @@ def bench_picks(width: int, height: int) -> None:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", nargs="+", default=["test1", "test2", "test3"])
-    parser.add_argument("--frames", type=int, default=10, help="timed frames per scene")
+    parser.add_argument("--frames", type=int, default=15, help="timed frames per scene and way")
     parser.add_argument("--width", type=int, default=1024)
     parser.add_argument("--height", type=int, default=576)
     parser.add_argument("--no-shadow-comparison", action="store_true",
@@ -146,8 +177,10 @@ def main(argv=None) -> int:
 
     import mujoco
 
-    print(f"MuJoCo {mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL')}, "
-          f"load average before: {', '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    from pr2_perception.machine import describe
+
+    print(describe())
+    print(f"MuJoCo {mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL')}")
     for scene in args.scenes:
         bench_scene(scene, args.frames, args.width, args.height)
     if not args.no_shadow_comparison:

@@ -3,6 +3,8 @@
 Each frame is rendered in two passes on one EGL context: a lit colour pass (shadows on)
 and a segmentation pass whose colour buffer holds geom ids and whose depth buffer gives
 the depth. Depth is back-projected to a world-frame XYZRGB cloud with whole-array numpy.
+A render and its back-projection make a ``View``; frames are made from a view with fresh
+haze each time, so a scene that did not move need not be rendered again.
 
 Pixel convention (the ROS/OpenCV one): u to the right, v down, integer coordinates at
 pixel centres, so the principal point is ((W - 1) / 2, (H - 1) / 2) and fx = fy.
@@ -76,17 +78,18 @@ def project(points_world: np.ndarray, intrinsics: Intrinsics, pose: CameraPose) 
     return np.stack([u, v], axis=1), z
 
 
-def back_project(depth: np.ndarray, intrinsics: Intrinsics, pose: CameraPose) -> np.ndarray:
-    """World points (H, W, 3) of a planar depth image (metres along the optical axis)."""
-    h, w = depth.shape
-    u = (np.arange(w, dtype=np.float32) - np.float32(intrinsics.cx)) / np.float32(intrinsics.fx)
-    v = (np.arange(h, dtype=np.float32) - np.float32(intrinsics.cy)) / np.float32(intrinsics.fy)
-    optical = np.empty((h, w, 3), dtype=np.float32)
-    optical[..., 0] = u[None, :] * depth
-    optical[..., 1] = v[:, None] * depth
-    optical[..., 2] = depth
-    rotation = pose.rotation.astype(np.float32)
-    return optical @ rotation.T + pose.position.astype(np.float32)
+def pixel_rays(intrinsics: Intrinsics) -> np.ndarray:
+    """Per pixel, row-major (H * W, 3) float32: the optical-frame point at unit depth,
+    ((u - cx) / fx, (v - cy) / fy, 1). A pixel's point is its ray times its planar depth;
+    the rays depend on the intrinsics only, so a camera computes them once."""
+    u = (np.arange(intrinsics.width, dtype=np.float32) - np.float32(intrinsics.cx)) \
+        / np.float32(intrinsics.fx)
+    v = (np.arange(intrinsics.height, dtype=np.float32) - np.float32(intrinsics.cy)) \
+        / np.float32(intrinsics.fy)
+    rays = np.ones((intrinsics.height, intrinsics.width, 3), np.float32)
+    rays[..., 0] = u[None, :]
+    rays[..., 1] = v[:, None]
+    return rays.reshape(-1, 3)
 
 
 def ray_length_factor(intrinsics: Intrinsics) -> np.ndarray:
@@ -103,7 +106,59 @@ def reference_noise(cloud: Cloud, rng: np.random.Generator, voxel: float = NOISE
     Returned alone (callers append it). Haze points are single raw points to the
     perception stack, so they carry no voxel weights."""
     voxels = voxel_downsample(cloud, voxel)
-    return Cloud(voxels.xyz + rng.normal(0.0, sigma, size=voxels.xyz.shape).astype(np.float32), voxels.rgb)
+    return Cloud(displaced(voxels.xyz, rng, sigma), voxels.rgb)
+
+
+def displaced(xyz: np.ndarray, rng: np.random.Generator, sigma: float = NOISE_SIGMA,
+              out: np.ndarray | None = None) -> np.ndarray:
+    """``xyz`` (float32) plus a fresh N(0, sigma^2) draw per coordinate, into ``out`` if given.
+    The only per-frame part of the haze: its voxel copy is the scene's, drawn once a render."""
+    return np.add(xyz, rng.normal(0.0, sigma, size=xyz.shape).astype(np.float32), out=out)
+
+
+class View:
+    """One render of the scene, back-projected: everything in a frame that stays the same
+    while nothing moves. The Simulator keeps it until a body, the head or the base moves,
+    and builds each frame's cloud from it with fresh noise.
+
+    Its arrays are shared by every frame made from it, so they are read-only.
+    """
+
+    def __init__(self, pose: CameraPose, intrinsics: Intrinsics, rgb: np.ndarray, depth: np.ndarray,
+                 pixels: np.ndarray, cloud: Cloud, object_ids: np.ndarray):
+        self.pose, self.intrinsics = pose, intrinsics
+        self.rgb, self.depth, self.pixels, self.object_ids = rgb, depth, pixels, object_ids
+        self.cloud = cloud
+        for array in (rgb, depth, pixels, object_ids, cloud.xyz, cloud.rgb, pose.position,
+                      pose.rotation):
+            array.flags.writeable = False
+        self._haze_voxels: Cloud | None = None
+
+    @property
+    def haze_voxels(self) -> Cloud:
+        """The haze before its displacement: the camera cloud's voxel copy (made at the first
+        noisy frame of this view, then reused: it depends on the geometry only)."""
+        if self._haze_voxels is None:
+            voxels = voxel_downsample(self.cloud, NOISE_VOXEL)
+            self._haze_voxels = Cloud(voxels.xyz, voxels.rgb)
+        return self._haze_voxels
+
+    def frame(self, time: float, object_names: list[str], rng: np.random.Generator | None) -> "Frame":
+        """A frame of this view at ``time``: the camera points and, unless ``rng`` is None,
+        a freshly displaced haze (so no two noisy frames are the same)."""
+        n = len(self.cloud)
+        if rng is None:
+            return Frame(self, self.cloud, self.object_ids, list(object_names), time)
+        voxels = self.haze_voxels
+        # Fill one buffer instead of concatenating: the camera part is copied once, the
+        # haze is drawn straight into its rows.
+        xyz = np.empty((n + len(voxels), 3), np.float32)
+        rgb = np.empty((n + len(voxels), 3), np.uint8)
+        xyz[:n], rgb[:n], rgb[n:] = self.cloud.xyz, self.cloud.rgb, voxels.rgb
+        displaced(voxels.xyz, rng, NOISE_SIGMA, out=xyz[n:])
+        ids = np.empty(n + len(voxels), np.int32)
+        ids[:n], ids[n:] = self.object_ids, HAZE
+        return Frame(self, Cloud(xyz, rgb), ids, list(object_names), time)
 
 
 @dataclass
@@ -113,20 +168,40 @@ class Frame:
     ``cloud`` is in the world frame: first the ``n_camera_points`` camera points (row-major
     pixel order), then the noise model's haze points. ``object_ids`` gives per point the
     index of the object in ``object_names`` it belongs to (from the segmentation render),
-    NOT_AN_OBJECT for furniture/floor/robot and HAZE for noise points.
+    NOT_AN_OBJECT for furniture/floor/robot and HAZE for noise points. The image, depth,
+    pixels and pose are the ``view``'s: frames of a scene that did not move share them.
     """
 
+    view: View
     cloud: Cloud
     object_ids: np.ndarray
     object_names: list[str]
-    n_camera_points: int
-    rgb: np.ndarray
-    depth: np.ndarray
-    pixels: np.ndarray
-    """(n_camera_points,) flat pixel index (v * width + u) of each camera point."""
-    intrinsics: Intrinsics
-    pose: CameraPose
     time: float
+
+    @property
+    def n_camera_points(self) -> int:
+        return len(self.view.cloud)
+
+    @property
+    def rgb(self) -> np.ndarray:
+        return self.view.rgb
+
+    @property
+    def depth(self) -> np.ndarray:
+        return self.view.depth
+
+    @property
+    def pixels(self) -> np.ndarray:
+        """(n_camera_points,) flat pixel index (v * width + u) of each camera point."""
+        return self.view.pixels
+
+    @property
+    def intrinsics(self) -> Intrinsics:
+        return self.view.intrinsics
+
+    @property
+    def pose(self) -> CameraPose:
+        return self.view.pose
 
     @property
     def camera_cloud(self) -> Cloud:
@@ -168,6 +243,7 @@ class RGBDCamera:
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
         self._scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
         self._ray_factor = ray_length_factor(self.intrinsics)
+        self._rays = pixel_rays(self.intrinsics)
         self._rgb = np.empty((height, width, 3), np.uint8)
         self._ids = np.empty((height, width, 3), np.uint8)
         self._zbuffer = np.empty((height, width), np.float32)
@@ -215,11 +291,6 @@ class RGBDCamera:
         segid = ids[..., 0] | (ids[..., 1] << 8) | (ids[..., 2] << 16)
         return rgb, depth, self._segid_to_geom()[segid]
 
-    def render(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``update`` then ``draw``."""
-        self.update(data)
-        return self.draw()
-
     def _segid_to_geom(self) -> np.ndarray:
         """Lookup from segmentation colour (scene geom index + 1, 0 = background) to geom id."""
         n = self._scene.ngeom
@@ -247,27 +318,22 @@ class RGBDCamera:
         """Render and build the cloud; ``rng`` None turns the noise model off."""
         pose, time = self.update(data)
         rgb, depth, geoms = self.draw()
-        return self.make_frame(pose, time, rgb, depth, geoms, geom_to_object, object_names, rng)
+        return self.view(pose, rgb, depth, geoms, geom_to_object).frame(time, object_names, rng)
 
-    def make_frame(self, pose: CameraPose, time: float, rgb: np.ndarray, depth: np.ndarray,
-                   geoms: np.ndarray, geom_to_object: np.ndarray, object_names: list[str],
-                   rng: np.random.Generator | None) -> Frame:
+    def view(self, pose: CameraPose, rgb: np.ndarray, depth: np.ndarray, geoms: np.ndarray,
+             geom_to_object: np.ndarray) -> View:
         """Back-project a drawn frame; ``geom_to_object`` maps geom id to object index or -1."""
         distance = depth * self._ray_factor
         keep = ((distance >= self.min_range) & (distance <= self.max_range)).reshape(-1)
         pixels = np.flatnonzero(keep)
-        xyz = back_project(depth, self.intrinsics, pose).reshape(-1, 3)[pixels]
+        # Only the kept pixels: their cached rays scaled by their depth, then into the world.
+        optical = self._rays[pixels] * depth.reshape(-1)[pixels][:, None]
+        xyz = optical @ pose.rotation.astype(np.float32).T + pose.position.astype(np.float32)
         colours = rgb.reshape(-1, 3)[pixels]
         flat_geoms = geoms.reshape(-1)[pixels]
         ids = np.where(flat_geoms >= 0, geom_to_object[np.maximum(flat_geoms, 0)], NOT_AN_OBJECT)
-        camera_cloud = Cloud(xyz, colours)
-        clouds, id_parts = [camera_cloud], [ids.astype(np.int32)]
-        if rng is not None:
-            haze = reference_noise(camera_cloud, rng)
-            clouds.append(haze)
-            id_parts.append(np.full(len(haze), HAZE, np.int32))
-        return Frame(Cloud.concatenate(clouds), np.concatenate(id_parts), list(object_names),
-                     len(camera_cloud), rgb, depth, pixels, self.intrinsics, pose, time)
+        return View(pose, self.intrinsics, rgb, depth, pixels, Cloud(xyz, colours),
+                    ids.astype(np.int32))
 
     def close(self) -> None:
         if self._gl is not None:

@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from . import furniture, robot, world
-from .camera import NOT_AN_OBJECT, Frame, RGBDCamera
+from .camera import NOT_AN_OBJECT, Frame, RGBDCamera, View
 from .objects import ObjectModel, load_catalogue
 from .pick_place import PickPlaceTask
 from .scenes import Scene, load_scene, validate_scene
@@ -86,6 +86,19 @@ class Simulator:
         self._head_pan_joint = self.model.joint(robot.HEAD_PAN_JOINT)
         self._head_pan_actuator = self.model.actuator(robot.HEAD_PAN_ACTUATOR).id
         self._head_pan = self._checked_head_pan(head_pan)
+        world_joint = self.model.joint(robot.WORLD_JOINT)
+        self._world_qpos, self._world_dof = int(world_joint.qposadr[0]), int(world_joint.dofadr[0])
+        self._world_range = tuple(float(v) for v in world_joint.range)
+        self._world_actuator = self.model.actuator(robot.WORLD_JOINT_ACTUATOR).id
+        self._world_target = 0.0
+        self._world_velocity = 0.0
+        robot_types = [int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)]
+        self._robot_joints = np.flatnonzero(np.isin(self.model.jnt_type, robot_types))
+        self._robot_joint_names = [self.model.joint(int(i)).name for i in self._robot_joints]
+        self._view: View | None = None
+        """The last render (see ``capture``), made at ``_rendered_state``."""
+        self._rendered_state: np.ndarray | None = None
+        self._truth: tuple[View | None, np.ndarray | None, list[GroundTruthObject]] = (None, None, [])
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -95,6 +108,7 @@ class Simulator:
             mujoco.mj_resetData(self.model, self.data)
             robot.apply_home(self.model, self.data)
             self._hold_head_pan()
+            self._world_target, self._world_velocity = 0.0, 0.0  # facing +x, at rest
             self.data.eq_active[:] = self.model.eq_active0
             mujoco.mj_forward(self.model, self.data)
             self.rng = np.random.default_rng(self._seed)
@@ -131,6 +145,55 @@ class Simulator:
         self.data.qpos[self._head_pan_joint.qposadr[0]] = self._head_pan
         self.data.qvel[self._head_pan_joint.dofadr[0]] = 0.0
         self.data.ctrl[self._head_pan_actuator] = self._head_pan
+
+    # ------------------------------------------------------------------ world joint (base yaw)
+    # The course turns its whole robot with a position-controlled world joint. Here the servo
+    # is a rate limiter: ``advance_world_joint`` moves the base towards the commanded angle at
+    # robot.WORLD_JOINT_SPEED (kinematically, as the head is panned, so a turn needs no physics
+    # steps and disturbs nothing), and the joint's position servo holds it during pick-places.
+    @property
+    def world_joint(self) -> float:
+        """The base's yaw in the world, rad (+ turns left)."""
+        with self._physics:
+            return float(self.data.qpos[self._world_qpos])
+
+    @property
+    def world_joint_target(self) -> float:
+        return self._world_target
+
+    def command_world_joint(self, angle: float) -> None:
+        """Turn the base to ``angle`` (rad), as a command to the course's world_joint_controller;
+        ``advance_world_joint`` gets it there. ValueError outside the joint's range."""
+        angle = float(angle)
+        low, high = self._world_range
+        if not low <= angle <= high:
+            raise ValueError(f"world joint command {angle} rad is outside the joint's range [{low}, {high}]")
+        self._world_target = angle
+
+    def advance_world_joint(self, seconds: float) -> bool:
+        """Turn the base towards its commanded angle for ``seconds`` of time at most
+        robot.WORLD_JOINT_SPEED; True once it is there."""
+        with self._physics:
+            current = float(self.data.qpos[self._world_qpos])
+            reach = robot.WORLD_JOINT_SPEED * max(float(seconds), 0.0)
+            turn = float(np.clip(self._world_target - current, -reach, reach))
+            self._world_velocity = turn / seconds if seconds > 0 else 0.0
+            if turn:
+                self.data.qpos[self._world_qpos] = current + turn
+                self.data.qvel[self._world_dof] = 0.0
+                self.data.ctrl[self._world_actuator] = current + turn
+                mujoco.mj_forward(self.model, self.data)
+            return current + turn == self._world_target
+
+    def joint_state(self) -> tuple[list[str], np.ndarray, np.ndarray]:
+        """(names, positions, velocities) of every robot joint, as /joint_states carries them
+        (the objects' free joints are no robot joints)."""
+        with self._physics:
+            positions = self.data.qpos[self.model.jnt_qposadr[self._robot_joints]].copy()
+            velocities = self.data.qvel[self.model.jnt_dofadr[self._robot_joints]].copy()
+        names = list(self._robot_joint_names)
+        velocities[names.index(robot.WORLD_JOINT)] = self._world_velocity  # the servo's, not physics'
+        return names, positions, velocities
 
     def step(self, seconds: float) -> None:
         """Advance physics by ``seconds`` of simulated time."""
@@ -182,8 +245,8 @@ class Simulator:
             return False
         position = self.object_position(name)
         for table in self.layout.tables:
-            if (table.covers(position[None, :2])[0]
-                    and table.height - 0.03 <= position[2] <= table.height + 0.15):
+            surface = table.height_at(position[None, :2])[0]  # NaN off the table: compares False
+            if surface - 0.03 <= position[2] <= surface + 0.15:
                 return True
         return False
 
@@ -202,20 +265,46 @@ class Simulator:
     def capture(self, noise: bool | None = None) -> Frame:
         """One camera frame (cloud in the world frame, RGB image, per-point object ids).
 
-        ``noise`` overrides the simulator's default for this frame.
+        ``noise`` overrides the simulator's default for this frame. The scene is rendered
+        again only when it moved since the last render (a body, the head, the base: see
+        ``_scene_state``); otherwise the last render's geometry and colours are reused,
+        which are what a new render would give, and only the haze is drawn afresh.
         """
         noise = self.noise if noise is None else noise
         with self._render:
             with self._physics:
-                pose, time = self.camera.update(self.data)
-            rgb, depth, geoms = self.camera.draw()
-            return self.camera.make_frame(pose, time, rgb, depth, geoms, self.geom_to_object,
-                                          self.object_names, self.rng if noise else None)
+                time = float(self.data.time)
+                state = self._scene_state()
+                moved = self._view is None or not np.array_equal(state, self._rendered_state)
+                if moved:
+                    pose, _ = self.camera.update(self.data)
+            if moved:
+                rgb, depth, geoms = self.camera.draw()
+                self._view = self.camera.view(pose, rgb, depth, geoms, self.geom_to_object)
+                self._rendered_state = state
+            return self._view.frame(time, self.object_names, self.rng if noise else None)
+
+    def _scene_state(self) -> np.ndarray:
+        """What a render depends on in MjData, flat: every body's pose (the robot's links,
+        the head and so the camera, the objects, mocap bodies) and the joint positions.
+        The model's appearance is fixed once built, so equal states render equal images."""
+        return np.concatenate([self.data.xpos.reshape(-1), self.data.xquat.reshape(-1),
+                               self.data.qpos])
 
     def ground_truth(self, frame: Frame | None = None) -> list[GroundTruthObject]:
         """Objects still on a table, with the centroid of their visible points in ``frame``
-        (a fresh noise-free frame when not given)."""
+        (a fresh noise-free frame when not given). Computed once per render and grasp
+        state: frames of a scene that did not move share it."""
         frame = self.capture(noise=False) if frame is None else frame
+        with self._physics:
+            # Valid while nothing moved since the frame's render and no grasp started or
+            # ended (a grasp takes an object off the table before it moves).
+            still = frame.view is self._view and np.array_equal(self._scene_state(),
+                                                                 self._rendered_state)
+            welds = self.data.eq_active.copy()
+        cached_view, cached_welds, cached = self._truth
+        if still and cached_view is frame.view and np.array_equal(cached_welds, welds):
+            return list(cached)
         camera_ids = frame.object_ids[:frame.n_camera_points]
         xyz = frame.cloud.xyz[:frame.n_camera_points]
         counts = np.bincount(camera_ids[camera_ids >= 0], minlength=len(self.object_names))
@@ -226,7 +315,9 @@ class Simulator:
             centroid = xyz[camera_ids == index].mean(axis=0).astype(float) if counts[index] else None
             result.append(GroundTruthObject(name, centroid, int(counts[index]),
                                             self.object_position(name)))
-        return result
+        if still:
+            self._truth = (frame.view, welds, result)
+        return list(result)
 
     # ------------------------------------------------------------------ pick and place
     def pick_place(self, object_name: str, arm: str, pick_position, place_position,

@@ -6,7 +6,8 @@ import pytest
 
 from pr2_perception.cloud import Cloud
 from pr2_perception.filters import voxel_downsample
-from pr2_sim.camera import HAZE, Intrinsics, project, reference_noise
+from pr2_sim.camera import HAZE, NOISE_SIGMA, Intrinsics, project, reference_noise
+from pr2_sim import world
 from pr2_sim.robot import CAMERA_MOUNT_PITCH, CAMERA_MOUNT_POSITION
 from pr2_sim.scenes import Scene
 from pr2_sim.simulator import Simulator
@@ -204,3 +205,68 @@ def test_head_pan_is_kept_by_reset_and_checked():
         assert sim.head_pan == 0.5
     finally:
         sim.close()
+
+
+# --------------------------------------------------------------------------- re-rendering only on motion
+
+@pytest.fixture(scope="module")
+def small_scene():
+    sim = Simulator("test1", width=256, height=144, seed=11)
+    yield sim
+    sim.close()
+
+
+def test_still_scene_keeps_its_geometry_and_draws_fresh_haze(small_scene):
+    sim = small_scene
+    first, second = sim.capture(), sim.capture()
+    n = first.n_camera_points
+    assert second.n_camera_points == n and len(second.cloud) == len(first.cloud)
+    assert np.array_equal(first.cloud.xyz[:n], second.cloud.xyz[:n])
+    assert np.array_equal(first.cloud.rgb, second.cloud.rgb)  # haze colours are the voxels'
+    assert np.array_equal(first.object_ids, second.object_ids)
+    # Fresh noise: every haze point moved, by the noise model's spread.
+    difference = second.cloud.xyz[n:] - first.cloud.xyz[n:]
+    assert (np.abs(difference).max(axis=1) > 0).all()
+    assert difference.std(axis=0) == pytest.approx([NOISE_SIGMA * math.sqrt(2)] * 3, rel=0.15)
+    # The reused geometry is what rendering the scene again gives.
+    rendered = sim.camera.frame(sim.data, sim.geom_to_object, sim.object_names, None)
+    assert np.array_equal(rendered.pixels, second.pixels)
+    assert np.array_equal(rendered.cloud.xyz, second.cloud.xyz[:n])
+    assert np.array_equal(rendered.cloud.rgb, second.cloud.rgb[:n])
+    assert np.array_equal(rendered.object_ids, second.object_ids[:n])
+
+
+def test_a_moved_object_is_seen_in_the_next_frame(small_scene):
+    sim = small_scene
+    name = "biscuits"
+    index = sim.object_names.index(name)
+    before = sim.capture(noise=False)
+    truth_before = {t.name: t for t in sim.ground_truth(before)}[name]
+    position = sim.object_position(name)
+    quaternion = sim.data.xquat[sim.model.body(world.body_name(name)).id].copy()
+    shift = np.array([0.0, 0.08, 0.0])
+    try:
+        sim.move_object(name, position + shift, quaternion)
+        after = sim.capture(noise=False)
+        seen = after.cloud.xyz[after.object_ids == index].mean(axis=0)
+        was = before.cloud.xyz[before.object_ids == index].mean(axis=0)
+        assert seen[1] - was[1] == pytest.approx(shift[1], abs=0.02)
+        truth_after = {t.name: t for t in sim.ground_truth(after)}[name]
+        assert truth_after.centroid == pytest.approx(seen, abs=1e-6)
+        assert truth_after.position == pytest.approx(truth_before.position + shift, abs=1e-6)
+    finally:
+        sim.move_object(name, position, quaternion)
+    back = sim.capture(noise=False)
+    assert np.array_equal(back.cloud.xyz, before.cloud.xyz)
+
+
+def test_ground_truth_follows_a_grasp_before_anything_moves(small_scene):
+    sim = small_scene
+    frame = sim.capture()
+    assert "soap2" in [t.name for t in sim.ground_truth(frame)]
+    sim.attach("left", "soap2")
+    try:
+        assert "soap2" not in [t.name for t in sim.ground_truth(frame)]
+    finally:
+        sim.detach("left", "soap2")
+    assert "soap2" in [t.name for t in sim.ground_truth(frame)]

@@ -2,8 +2,8 @@
 
 Reading builds one structured dtype from the message's fields (offsets,
 types, point_step, byte order) and views ``msg.data`` through it without a
-copy; writing fills one (N, 4) float32 block (x, y, z, packed colour) and
-hands its bytes to the message in one ``array.array.frombytes`` call.
+copy; writing fills one (N, 4) float32 block (x, y, z, packed colour) inside
+the array.array the message keeps as its data, so nothing is copied after.
 
 Colour conventions (PCL's): a field ``rgb`` is a float32 whose bits are the
 uint32 ``0x00RRGGBB``; a field ``rgba`` is the uint32 ``0xAARRGGBB``
@@ -246,7 +246,12 @@ def arrays_to_msg(xyz, rgb=None, *, frame_id: str = "world", stamp=None,
     with_colour = colour_field is not None
     n = height * width
     columns = 3 + with_colour + (weight is not None)
-    block = np.empty((n, columns), np.float32)
+    # The block is built inside the buffer the message will own, so the cloud is written
+    # once and never copied on its way to the message. Repeating a one-byte array is a
+    # memset (0.5 ms for 9 MB).
+    data = array.array("B", [0]) * (n * columns * 4)
+    block = np.frombuffer(data, np.float32).reshape(n, columns) if n else \
+        np.empty((0, columns), np.float32)
     block[:, :3] = xyz.reshape(n, 3)
     if weight is not None:
         from sensor_msgs.msg import PointField
@@ -273,7 +278,10 @@ def arrays_to_msg(xyz, rgb=None, *, frame_id: str = "world", stamp=None,
         else:
             colour_bytes[:, 1:] = rgb
             colour_bytes[:, 0] = a
-    msg = PointCloud2()
+    # With its field checks on, the message's data setter keeps an array.array('B') as it
+    # is; with them off (the default) it copies it. Measured for 9 MB (577k points): 1.3 ms
+    # per copy, and the former frombytes-then-set made two.
+    msg = PointCloud2(check_fields=True)
     msg.header.frame_id = frame_id
     if stamp is not None:
         msg.header.stamp = stamp
@@ -283,13 +291,6 @@ def arrays_to_msg(xyz, rgb=None, *, frame_id: str = "world", stamp=None,
     msg.point_step = block.shape[1] * 4
     msg.row_step = msg.point_step * int(width)
     msg.is_dense = bool(np.isfinite(xyz.reshape(-1)).all())
-    # The message stores an array.array('B'), and its setter keeps an
-    # array.array as is. frombytes on the block's buffer is one memcpy.
-    # Measured for 9 MB (577k points): frombytes + set 1.3 ms, setting
-    # block.tobytes() 1.3 ms (two copies), array('B', memoryview) 290 ms and
-    # setting the NumPy array itself 520 ms (both iterate per byte).
-    data = array.array("B")
-    data.frombytes(memoryview(block.reshape(-1)).cast("B") if n else b"")
     msg.data = data
     return msg
 
