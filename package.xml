@@ -20,8 +20,10 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>pr2_perception_interfaces</exec_depend>
-  <exec_depend>tf2_msgs</exec_depend>  <!-- built by scripts/setup.sh where no ROS install has it -->
+  <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>  <!-- /clock from `ros2 bag play` -->  <!-- built by scripts/setup.sh where no ROS install has it -->
 
   <!-- Python libraries, by their keys in ros/rosdistro's rosdep/python.yaml.
        System-package keys (apt/dnf): -->
@@ -32,6 +34,7 @@
   <exec_depend>python3-pil</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-websockets</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <!-- pip-only keys (no distribution package): rosdep installs them with pip,
        and a package depending on them can be built from source only. -->
   <exec_depend>python3-open3d-pip</exec_depend>
@@ -40,6 +43,12 @@
        below follows the pip-key convention, so rosdep must be told to skip it
        (its skip-keys option) and pip installs skops from requirements.txt. -->
   <exec_depend>python3-skops-pip</exec_depend>
+  <!-- `ros2 bag` (ros2_subset): the MCAP libraries are on PyPI only; rosdistro's
+       rosdep/python.yaml has no key for either (no python3-mcap), so these follow the
+       pip-key convention and, like skops, rosdep must skip them (pip installs them from
+       requirements.txt). On a full ROS install the real rosbag2 is used instead. -->
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-psutil</test_depend>

@@ -1,9 +1,10 @@
 """`ros2`: the subset of ROS 2's ros2cli that pr2_perception's users need.
 
 The real ros2cli cannot be installed into the plain venv this project runs
-from, so this module provides `ros2 run`, `ros2 topic list/echo/hz/info`,
-`ros2 node list`, `ros2 param list/get/set` and `ros2 interface show` with the
-real tool's syntax and output.  When the real ros2cli is importable it is used
+from, so this module provides `ros2 run`, `ros2 topic list/echo/hz/bw/info/pub`,
+`ros2 node list/info`, `ros2 param list/get/set/dump/describe`,
+`ros2 service list/type/call`, `ros2 bag record/play/info` and
+`ros2 interface show` with the real tool's syntax and output.  When the real ros2cli is importable it is used
 instead.
 """
 import argparse
@@ -27,9 +28,9 @@ SUBSET_ONLY_ENV = 'PR2_PERCEPTION_ROS2CLI_SUBSET'  # set to 1 to never hand over
 
 
 def _commands():
-    from . import interface, node, param, run, topic
-    return {'interface': interface, 'node': node, 'param': param, 'run': run,
-            'topic': topic}
+    from . import bag, interface, node, param, run, service, topic
+    return {'bag': bag, 'interface': interface, 'node': node, 'param': param, 'run': run,
+            'service': service, 'topic': topic}
 
 
 def _listing(entries):

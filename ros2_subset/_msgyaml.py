@@ -7,6 +7,7 @@ summary (as ``--no-arr`` does) instead of being cut after N elements: a
 10 MB cloud's ``data`` is never worth printing element by element.
 """
 import array
+import importlib
 import re
 import sys
 
@@ -115,3 +116,51 @@ def message_to_yaml(msg, *, truncate_length=DEFAULT_TRUNCATE_LENGTH, no_arr=Fals
     """The YAML text for one message, ending in a newline."""
     return dump_yaml(to_plain(msg, truncate_length=truncate_length, no_arr=no_arr,
                               no_str=no_str))
+
+
+def _field_value(current, field_type, value):
+    """`value` (from YAML) converted to what the field `field_type` holds now."""
+    if _is_message(current):
+        if not isinstance(value, dict):
+            raise TypeError(f"expected a mapping for a '{type(current).__name__}' field, "
+                            f'got {value!r}')
+        set_message_fields(current, value)
+        return current
+    if _is_array(current) and isinstance(value, list):
+        match = _SEQUENCE.match(field_type) or _ARRAY.match(field_type)
+        item_type = match.group('item').strip() if match else ''
+        if '/' in item_type:  # a sequence of messages: build each item from its mapping
+            package, name = item_type.split('/', 1)
+            item_class = getattr(importlib.import_module(f'{package}.msg'), name)
+            items = []
+            for entry in value:
+                item = item_class()
+                set_message_fields(item, entry)
+                items.append(item)
+            return items
+        return value
+    if isinstance(current, bool) or isinstance(current, str) or isinstance(current, bytes):
+        return type(current)(value) if not isinstance(current, bytes) else bytes([value])
+    if isinstance(current, float):
+        return float(value)
+    if isinstance(current, int):
+        return int(value)
+    return value
+
+
+def set_message_fields(msg, values):
+    """Fill `msg` from a mapping, as rosidl_runtime_py.set_message_fields does.
+
+    Unknown field names are an error (a typo must not go unnoticed); nested
+    messages take nested mappings, sequences of messages lists of mappings.
+    """
+    if values is None:
+        return msg
+    if not isinstance(values, dict):
+        raise TypeError(f'expected a mapping of field names to values, got {values!r}')
+    fields = type(msg).get_fields_and_field_types()
+    for name, value in values.items():
+        if name not in fields:
+            raise AttributeError(f"'{type(msg).__name__}' has no field '{name}'")
+        setattr(msg, name, _field_value(getattr(msg, name), fields[name], value))
+    return msg

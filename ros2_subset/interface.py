@@ -103,6 +103,33 @@ def show(identifier, *, comments, nested_comments, depth=0, out=sys.stdout):
                  depth=depth + 1, out=out)
 
 
+#: What separates the definitions in a `ros2msg` schema (rosbag2's message
+#: definition encoding): a line of 80 '=' and one naming the type.
+DEFINITION_SEPARATOR = '=' * 80
+
+
+def message_definition(identifier):
+    """The complete `ros2msg` definition of a message type, as rosbag2 embeds it.
+
+    The type's own .msg text first, then every type it uses (recursively, each
+    once) after a separator line and a `MSG: package/msg/Name` line.
+    """
+    parts, queue, seen = [], [identifier], {identifier}
+    while queue:
+        current = queue.pop(0)
+        with open(interface_path(current), encoding='utf-8') as handle:
+            text = handle.read()
+        parts.append(text if current == identifier
+                     else f'{DEFINITION_SEPARATOR}\nMSG: {current}\n{text}')
+        package = current.split('/')[0]
+        for line in text.splitlines():
+            inner = nested_type(_split_comment(line)[0].strip(), package)
+            if inner and inner not in seen:
+                seen.add(inner)
+                queue.append(inner)
+    return '\n'.join(part.rstrip('\n') for part in parts) + '\n'
+
+
 def show_main(args):
     identifier = args.type
     if identifier == '-':

@@ -1,4 +1,4 @@
-"""`ros2 param list | get | set`, through the nodes' rcl_interfaces services."""
+"""`ros2 param list | get | set | dump | describe`, through the nodes' rcl_interfaces services."""
 import sys
 
 from ._graph import (LIST_TIMEOUT, CliError, GraphNode, absolute_name,
@@ -60,6 +60,26 @@ def add_verbs(subparsers):
                         help='Consider hidden nodes as well')
     add_discovery_arguments(parser, targeted=True)
     parser.set_defaults(_main=set_main)
+
+    parser = subparsers.add_parser(
+        'dump', help='Show all of the parameters of a node in a YAML file format',
+        description='Show all of the parameters of a node in a YAML file format (a params '
+                    'file that --ros-args --params-file loads back)')
+    parser.add_argument('node_name', help='Name of the ROS node')
+    parser.add_argument('--include-hidden-nodes', action='store_true',
+                        help='Consider hidden nodes as well')
+    add_discovery_arguments(parser, targeted=True)
+    parser.set_defaults(_main=dump_main)
+
+    parser = subparsers.add_parser(
+        'describe', help='Show descriptive information about declared parameters',
+        description='Show descriptive information about declared parameters')
+    parser.add_argument('node_name', help='Name of the ROS node')
+    parser.add_argument('parameter_names', nargs='+', help='Names of the parameters')
+    parser.add_argument('--include-hidden-nodes', action='store_true',
+                        help='Consider hidden nodes as well')
+    add_discovery_arguments(parser, targeted=True)
+    parser.set_defaults(_main=describe_main)
 
 
 def _call(graph, srv_type, service_name, request):
@@ -180,3 +200,68 @@ def set_main(args):
             text += ': ' + result.reason
         print(f'{name}: {text}' if len(pairs) > 1 else text, file=stream)
     return status
+
+
+# -- dump -------------------------------------------------------------------------
+def _plain_value(value):
+    """A ParameterValue as the Python value a params file holds."""
+    if value.type not in _VALUE_FIELDS:
+        return None
+    plain = getattr(value, _VALUE_FIELDS[value.type][1])
+    if value.type >= 5:  # the array types come as array.array, numpy arrays or lists
+        return plain.tolist() if hasattr(plain, 'tolist') else list(plain)
+    return plain
+
+
+def _nest(tree, dotted_name, value):
+    """'a.b.c' -> tree['a']['b']['c'], the nesting params files use for dotted names."""
+    *parents, leaf = dotted_name.split('.')
+    for part in parents:
+        tree = tree.setdefault(part, {})
+    tree[leaf] = value
+
+
+def dump_main(args):
+    import yaml
+    from rcl_interfaces.srv import GetParameters, ListParameters
+
+    with GraphNode(args.spin_time) as graph:
+        full_name = _require_node(graph, args.node_name)
+        names = sorted(_call(graph, ListParameters, f'{full_name}/list_parameters',
+                             ListParameters.Request()).result.names)
+        values = _call(graph, GetParameters, f'{full_name}/get_parameters',
+                       GetParameters.Request(names=names)).values if names else []
+    parameters = {}
+    for name, value in zip(names, values):
+        _nest(parameters, name, _plain_value(value))
+    # Keyed by the node's full name, which --params-file matches as well as its plain name.
+    print(yaml.safe_dump({full_name: {'ros__parameters': parameters}},
+                         default_flow_style=False))
+    return 0
+
+
+# -- describe -----------------------------------------------------------------------
+def describe_main(args):
+    from rcl_interfaces.srv import DescribeParameters
+
+    with GraphNode(args.spin_time) as graph:
+        full_name = _require_node(graph, args.node_name)
+        response = _call(graph, DescribeParameters, f'{full_name}/describe_parameters',
+                         DescribeParameters.Request(names=list(args.parameter_names)))
+    for descriptor in response.descriptors:
+        print('Parameter name:', descriptor.name)
+        print('  Type:', _TYPE_NAMES.get(descriptor.type, 'unknown'))
+        if descriptor.description:
+            print('  Description:', descriptor.description)
+        print('  Constraints:')
+        if descriptor.read_only:
+            print('    Read only: true')
+        ranges = list(descriptor.floating_point_range) + list(descriptor.integer_range)
+        if ranges:
+            print('    Min value:', ranges[0].from_value)
+            print('    Max value:', ranges[0].to_value)
+            if ranges[0].step:
+                print('    Step:', ranges[0].step)
+        if descriptor.additional_constraints:
+            print('    Additional constraints:', descriptor.additional_constraints)
+    return 0

@@ -1,4 +1,4 @@
-"""`ros2 topic list | echo | hz | info`."""
+"""`ros2 topic list | echo | hz | bw | info | pub`."""
 import math
 import sys
 import time
@@ -6,10 +6,11 @@ import time
 from ._graph import (LIST_TIMEOUT, CliError, GraphNode, absolute_name,
                      add_discovery_arguments, add_qos_arguments, choose_qos,
                      import_interface)
-from ._msgyaml import DEFAULT_TRUNCATE_LENGTH, dump_yaml, to_plain
+from ._msgyaml import DEFAULT_TRUNCATE_LENGTH, dump_yaml, set_message_fields, to_plain
 
 DESCRIPTION = 'Various topic related sub-commands'
 DEFAULT_WINDOW_SIZE = 10000
+DEFAULT_BW_WINDOW_SIZE = 100
 
 
 def _non_negative_int(text):
@@ -31,6 +32,17 @@ def _positive_int(text):
         value = 0
     if value <= 0:
         raise argparse.ArgumentTypeError('value must be a positive integer')
+    return value
+
+
+def _positive_float(text):
+    import argparse
+    try:
+        value = float(text)
+    except ValueError:
+        value = 0.0
+    if not value > 0:
+        raise argparse.ArgumentTypeError('value must be positive')
     return value
 
 
@@ -94,6 +106,60 @@ def add_verbs(subparsers):
     add_qos_arguments(parser)
     add_discovery_arguments(parser, targeted=True)
     parser.set_defaults(_main=hz_main)
+
+    parser = subparsers.add_parser('bw', help='Display bandwidth used by topic',
+                                   description='Display bandwidth used by topic')
+    parser.add_argument('topic', help='Topic name to monitor for bandwidth utilization')
+    parser.add_argument(
+        '--window', '-w', type=_positive_int, default=DEFAULT_BW_WINDOW_SIZE, metavar='WINDOW',
+        help='maximum window size, in # of messages, for calculating rate '
+             '(default: %(default)s)')
+    parser.add_argument('--count', '-n', type=_positive_int, default=None, metavar='N',
+                        help='Exit after printing N reports (not in the real ros2cli)')
+    add_discovery_arguments(parser, targeted=True)
+    parser.set_defaults(_main=bw_main)
+
+    parser = subparsers.add_parser('pub', help='Publish a message to a topic',
+                                   description='Publish a message to a topic')
+    parser.add_argument('topic_name',
+                        help="Name of the ROS topic to publish to (e.g. '/chatter')")
+    parser.add_argument('message_type',
+                        help="Type of the ROS message (e.g. 'std_msgs/String')")
+    parser.add_argument(
+        'values', nargs='?', default='{}',
+        help='Values to fill the message with in YAML format (e.g. "data: Hello World"), '
+             'otherwise the message will be published with default values')
+    parser.add_argument('-r', '--rate', metavar='N', type=_positive_float, default=1.0,
+                        help='Publishing rate in Hz (default: 1)')
+    parser.add_argument('-p', '--print', metavar='N', type=int, default=1,
+                        help='Only print every N-th published message (default: 1)')
+    times = parser.add_mutually_exclusive_group()
+    times.add_argument('-1', '--once', action='store_true',
+                       help='Publish one message and exit')
+    times.add_argument('-t', '--times', type=_non_negative_int, default=0,
+                       help='Publish this number of times and then exit')
+    parser.add_argument(
+        '-w', '--wait-matching-subscriptions', type=_non_negative_int, default=None,
+        help='Wait until finding the specified number of matching subscriptions. Defaults '
+             'to 1 when using "-1"/"--once"/"--times", otherwise defaults to 0.')
+    parser.add_argument(
+        '--max-wait-time-secs', type=_positive_float, default=None,
+        help='This sets the maximum wait time in seconds if --wait-matching-subscriptions '
+             'is set. By default, this is not set, meaning it waits forever.')
+    parser.add_argument(
+        '--keep-alive', metavar='N', type=_positive_float, default=0.1,
+        help='Keep publishing node alive for N seconds after the last msg (default: 0.1)')
+    parser.add_argument('--qos-reliability', choices=['reliable', 'best_effort'],
+                        default='reliable',
+                        help='Quality of service reliability setting to publish with '
+                             '(default: %(default)s)')
+    parser.add_argument('--qos-durability', choices=['transient_local', 'volatile'],
+                        default='volatile',
+                        help='Quality of service durability setting to publish with '
+                             '(default: %(default)s)')
+    parser.add_argument('--qos-depth', type=_positive_int, default=1, metavar='N',
+                        help='Queue size setting to publish with (default: %(default)s)')
+    parser.set_defaults(_main=pub_main)
 
     parser = subparsers.add_parser('info', help='Print information about a topic',
                                    description='Print information about a topic')
@@ -264,6 +330,115 @@ def hz_main(args):
             if line:
                 print(line, flush=True)
                 reports += 1
+    return 0
+
+
+# -- bw ---------------------------------------------------------------------------
+def _size_text(num_bytes, unit):
+    if unit == 'B':
+        return f'{num_bytes:.0f} B'
+    return f'{num_bytes / (1000 if unit == "KB" else 1e6):.2f} {unit}'
+
+
+class BandwidthMeter:
+    """Message sizes and arrival times over a sliding window, as ros2cli's `bw`."""
+
+    def __init__(self, window_size):
+        self.window_size = window_size
+        self.times, self.sizes = [], []
+
+    def add(self, now, size):
+        self.times.append(now)
+        self.sizes.append(size)
+        if len(self.times) > self.window_size:
+            del self.times[0], self.sizes[0]
+
+    def report(self, now):
+        """The two report lines, or None before two messages have arrived."""
+        if len(self.times) < 2 or now <= self.times[0]:
+            return None
+        total, n = sum(self.sizes), len(self.sizes)
+        rate = total / (now - self.times[0])
+        # One unit for every figure, chosen by the rate, as ros2cli does.
+        unit = 'B' if rate < 1000 else 'KB' if rate < 1e6 else 'MB'
+        bw, mean, smallest, largest = (_size_text(v, unit) for v in
+                                       (rate, total / n, min(self.sizes), max(self.sizes)))
+        return (f'{bw}/s from {n} messages\n\tMessage size mean: {mean} min: {smallest} '
+                f'max: {largest}')
+
+
+def bw_main(args):
+    topic = absolute_name(args.topic)
+    with GraphNode(args.spin_time) as graph:
+        msg_class = _resolve_type(graph, topic, None)
+        meter = BandwidthMeter(args.window)
+        # ros2cli's `bw` subscribes best-effort, with which large clouds never arrive over
+        # Fast DDS (DESIGN.md): this one is reliable when every publisher is.
+        qos, _ = choose_qos(graph, topic, depth=10)
+        # Raw: the size is that of the serialised message, and nothing is deserialised.
+        graph.node.create_subscription(
+            msg_class, topic, lambda data: meter.add(time.monotonic(), len(data)), qos,
+            raw=True)
+        print(f'Subscribed to [{topic}]', flush=True)
+        reports, next_report = 0, time.monotonic() + 1.0
+        while args.count is None or reports < args.count:
+            graph.spin_once(0.1)
+            now = time.monotonic()
+            if now >= next_report:
+                next_report += 1.0
+                line = meter.report(now)
+                if line:
+                    print(line, flush=True)
+                    reports += 1
+    return 0
+
+
+# -- pub --------------------------------------------------------------------------
+def pub_main(args):
+    import yaml
+    from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
+
+    msg_class = import_interface(args.message_type)
+    values = yaml.safe_load(args.values)
+    if not isinstance(values, dict):
+        raise CliError('The passed value needs to be a dictionary in YAML format')
+    msg = msg_class()
+    try:
+        set_message_fields(msg, values)
+    except Exception as error:
+        raise CliError(f'Failed to populate field: {error}') from None
+    times = 1 if args.once else args.times
+    wait_for = args.wait_matching_subscriptions
+    if wait_for is None:
+        wait_for = 1 if times else 0
+    qos = QoSProfile(
+        depth=args.qos_depth,
+        reliability=QoSReliabilityPolicy.RELIABLE if args.qos_reliability == 'reliable'
+        else QoSReliabilityPolicy.BEST_EFFORT,
+        durability=QoSDurabilityPolicy.TRANSIENT_LOCAL
+        if args.qos_durability == 'transient_local' else QoSDurabilityPolicy.VOLATILE)
+    topic = absolute_name(args.topic_name)
+    with GraphNode() as graph:
+        publisher = graph.node.create_publisher(msg_class, topic, qos)
+        if wait_for:
+            print(f'Waiting for at least {wait_for} matching subscription(s)...', flush=True)
+            timeout = args.max_wait_time_secs
+            if not graph.wait_for(lambda: publisher.get_subscription_count() >= wait_for,
+                                  float('inf') if timeout is None else timeout):
+                raise CliError(f'Timed out waiting for subscribers: {wait_for} expected, '
+                               f'{publisher.get_subscription_count()} found')
+        print('publisher: beginning loop', flush=True)
+        count, period = 0, 1.0 / args.rate
+        next_publish = time.monotonic()
+        while times == 0 or count < times:
+            graph.pause(max(0.0, next_publish - time.monotonic()))
+            next_publish += period
+            count += 1
+            if args.print and count % args.print == 0:
+                print(f'publishing #{count}: {msg!r}\n', flush=True)
+            publisher.publish(msg)
+        # Give the last message time to reach the wire before the node goes.
+        graph.pause(args.keep_alive)
     return 0
 
 

@@ -15,6 +15,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -29,6 +30,7 @@ PICK_PLACE_SRV = REPO / "interfaces" / "pr2_perception_interfaces" / "srv" / "Pi
 TALKER = "ros2cli_test_talker"
 CHATTER = "/ros2cli_test/chatter"
 OBJECTS = "/ros2cli_test/objects"
+HEARD = "/ros2cli_test/heard"
 CLOUD_POINTS = 20_000  # 320 kB of cloud data: far too long to print
 RATE_HZ = 5.0
 COMMAND_TIMEOUT = 30
@@ -65,6 +67,7 @@ class Talker:
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import PointCloud2, PointField
         from std_msgs.msg import String
+        from std_srvs.srv import Trigger
 
         from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
 
@@ -73,7 +76,10 @@ class Talker:
         self.node = rclpy.create_node(TALKER, context=self.context)
         self.listener = rclpy.create_node("ros2cli_test_listener", context=self.context)
         node = self.node
-        node.declare_parameter("leaf_size", 0.01)
+        from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+        node.declare_parameter("leaf_size", 0.01, ParameterDescriptor(
+            description="voxel edge (m)",
+            floating_point_range=[FloatingPointRange(from_value=0.001, to_value=0.1)]))
         node.declare_parameter("max_points", 5)
         node.declare_parameter("frame", "world")
 
@@ -90,6 +96,11 @@ class Talker:
         reliable = QoSProfile(depth=2, reliability=ReliabilityPolicy.RELIABLE)
         self.objects = node.create_publisher(DetectedObjectArray, OBJECTS, reliable)
         self.listener.create_subscription(String, CHATTER, lambda msg: None, 10)
+        # What `ros2 topic pub` sends, and `ros2 service call` calls
+        self.heard = []
+        self.listener.create_subscription(String, HEARD, self.heard.append, 10)
+        self.runs = 0
+        node.create_service(Trigger, "~/run", self._run)
 
         cloud = PointCloud2(
             height=1, width=CLOUD_POINTS, point_step=16, row_step=16 * CLOUD_POINTS,
@@ -117,6 +128,11 @@ class Talker:
                 self.executor.spin_once(timeout_sec=0.05)
         except ExternalShutdownException:
             pass
+
+    def _run(self, request, response):
+        self.runs += 1
+        response.success, response.message = True, f"run {self.runs}"
+        return response
 
     def _publish(self):
         from std_msgs.msg import String
@@ -153,14 +169,14 @@ def test_help_says_it_is_a_subset_and_lists_the_commands():
     assert result.returncode == 0, result.stderr
     assert "pr2_perception subset of ros2cli" in result.stdout
     assert "takes precedence" in result.stdout
-    for command in ("interface", "node", "param", "run", "topic"):
+    for command in ("bag", "interface", "node", "param", "run", "service", "topic"):
         assert re.search(rf"^  {command} +\S", result.stdout, re.M), command
 
 
 def test_command_help_lists_its_verbs():
     result = ros2("topic", "--help")
     assert result.returncode == 0
-    for verb in ("echo", "hz", "info", "list"):
+    for verb in ("bw", "echo", "hz", "info", "list", "pub"):
         assert re.search(rf"^  {verb} +\S", result.stdout, re.M), verb
     assert "--once" in ros2("topic", "echo", "--help").stdout
 
@@ -473,3 +489,180 @@ def test_yaml_summaries_follow_the_field_types():
         "<sequence type: rcl_interfaces/msg/FloatingPointRange[1], length: 1>")
     long_text = yaml.safe_load(message_to_yaml(ParameterDescriptor(description="x" * 300)))
     assert long_text["description"] == "x" * 128 + "..."
+
+
+# -- the verbs issue 14 added ------------------------------------------------------
+@dds
+def test_service_list_and_type(talker):
+    result = ros2("service", "list", "-t")
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert f"/{TALKER}/run [std_srvs/srv/Trigger]" in lines
+    assert f"/{TALKER}/get_parameters [rcl_interfaces/srv/GetParameters]" in lines
+    assert lines == sorted(lines)
+    assert f"/{TALKER}/run" in ros2("service", "list").stdout.splitlines()
+    result = ros2("service", "type", f"/{TALKER}/run")
+    assert (result.returncode, result.stdout) == (0, "std_srvs/srv/Trigger\n"), result.stderr
+    unknown = ros2("service", "type", "--spin-time", "1", "/ros2cli_test/none")
+    assert unknown.returncode == 1 and "Unknown service" in unknown.stderr
+
+
+@dds
+def test_service_call_prints_request_and_response(talker):
+    before = talker.runs
+    result = ros2("service", "call", f"/{TALKER}/run", "std_srvs/srv/Trigger")
+    assert result.returncode == 0, result.stderr
+    assert talker.runs == before + 1
+    assert "requester: making request: std_srvs.srv.Trigger_Request()\n\n" in result.stdout
+    assert result.stdout.endswith(
+        f"response:\nstd_srvs.srv.Trigger_Response(success=True, message='run {before + 1}')\n\n")
+
+    result = ros2("service", "call", f"/{TALKER}/get_parameters",
+                  "rcl_interfaces/srv/GetParameters", "{names: [frame, max_points]}")
+    assert result.returncode == 0, result.stderr
+    assert "names=['frame', 'max_points']" in result.stdout
+    assert "string_value='world'" in result.stdout
+
+    bad = ros2("service", "call", f"/{TALKER}/run", "std_srvs/srv/Trigger", "{nope: 1}")
+    assert bad.returncode == 1 and "Failed to populate field" in bad.stderr
+
+
+@dds
+def test_topic_pub_once_and_times(talker):
+    talker.heard.clear()
+    result = ros2("topic", "pub", "--once", HEARD, "std_msgs/msg/String", "{data: hi there}")
+    assert result.returncode == 0, result.stderr
+    assert "publisher: beginning loop\n" in result.stdout
+    assert "publishing #1: std_msgs.msg.String(data='hi there')\n" in result.stdout
+    deadline = time.monotonic() + 5
+    while not talker.heard and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert [m.data for m in talker.heard] == ["hi there"]
+
+    talker.heard.clear()
+    result = ros2("topic", "pub", "-t", "3", "-r", "10", HEARD, "std_msgs/String", "data: x")
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.count("publishing #") == 3
+    deadline = time.monotonic() + 5
+    while len(talker.heard) < 3 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert [m.data for m in talker.heard] == ["x"] * 3
+
+
+@dds
+def test_topic_bw_reports_the_cloud_bandwidth(talker):
+    result = ros2("topic", "bw", "-n", "2", OBJECTS)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith(f"Subscribed to [{OBJECTS}]\n")
+    reports = re.findall(r"^([\d.]+) MB/s from (\d+) messages\n\tMessage size mean: ([\d.]+) MB "
+                         r"min: ([\d.]+) MB max: ([\d.]+) MB$", result.stdout, re.M)
+    assert len(reports) == 2, result.stdout
+    rate, _, mean, smallest, largest = map(float, reports[-1])
+    assert smallest == largest == mean == 0.32  # 320 kB of cloud data + the rest, 2 decimals
+    assert 0.8 < rate < 2.5  # 5 Hz of it
+
+
+@dds
+def test_param_dump_loads_back_with_params_file(talker, tmp_path):
+    import rclpy
+
+    talker.node.set_parameters([rclpy.parameter.Parameter("frame", value="table")])
+    result = ros2("param", "dump", TALKER)
+    assert result.returncode == 0, result.stderr
+    dumped = yaml.safe_load(result.stdout)
+    assert list(dumped) == [f"/{TALKER}"]
+    values = dumped[f"/{TALKER}"]["ros__parameters"]
+    assert values["frame"] == "table"
+    assert values["leaf_size"] == pytest.approx(talker.node.get_parameter("leaf_size").value)
+    assert isinstance(values["max_points"], int) and values["use_sim_time"] is False
+
+    params_file = tmp_path / "dumped.yaml"
+    params_file.write_text(result.stdout)
+    # A node of the same name, in a context of its own (another domain: no DDS clash)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=(DOMAIN_ID + 117) % 230,
+               args=["--ros-args", "--params-file", str(params_file)])
+    try:
+        node = rclpy.create_node(TALKER, context=context,
+                                 automatically_declare_parameters_from_overrides=True)
+        loaded = {name: node.get_parameter(name).value for name in values}
+        node.destroy_node()
+    finally:
+        context.try_shutdown()
+    assert loaded == values
+    talker.node.set_parameters([rclpy.parameter.Parameter("frame", value="world")])
+
+
+@dds
+def test_param_describe(talker):
+    result = ros2("param", "describe", TALKER, "leaf_size", "frame")
+    assert result.returncode == 0, result.stderr
+    assert result.stdout == (
+        "Parameter name: leaf_size\n  Type: double\n  Description: voxel edge (m)\n"
+        "  Constraints:\n    Min value: 0.001\n    Max value: 0.1\n"
+        "Parameter name: frame\n  Type: string\n  Constraints:\n")
+
+
+@dds
+def test_node_info_lists_the_nodes_endpoints(talker):
+    result = ros2("node", "info", f"/{TALKER}")
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0] == f"/{TALKER}"
+    titles = [line for line in lines if re.match(r"^  \S.*:$", line)]
+    assert titles == ["  Subscribers:", "  Publishers:", "  Service Servers:",
+                      "  Service Clients:", "  Action Servers:", "  Action Clients:"]
+    publishers = lines[lines.index("  Publishers:") + 1:lines.index("  Service Servers:")]
+    assert f"    {CHATTER}: std_msgs/msg/String" in publishers
+    assert f"    {OBJECTS}: pr2_perception_interfaces/msg/DetectedObjectArray" in publishers
+    servers = lines[lines.index("  Service Servers:") + 1:lines.index("  Service Clients:")]
+    assert f"    /{TALKER}/run: std_srvs/srv/Trigger" in servers
+    missing = ros2("node", "info", "--spin-time", "1", "/no_such_node")
+    assert missing.returncode == 1 and "Unable to find node '/no_such_node'" in missing.stderr
+
+
+@dds
+def test_echo_full_length_prints_every_element(talker):
+    result = ros2("topic", "echo", "--once", "--full-length", "--field", "objects", OBJECTS,
+                  timeout=120)
+    assert result.returncode == 0, result.stderr
+    (obj,) = document(result.stdout)
+    assert obj["label"] == "biscuits"
+    expected = (np.arange(16 * CLOUD_POINTS, dtype=np.uint32) % 256).tolist()
+    assert obj["cloud"]["data"] == expected
+
+
+def test_echo_field_of_a_nested_field_without_dds():
+    from std_msgs.msg import Header
+
+    from ros2_subset.topic import _format_echo
+
+    class Args:
+        field, full_length, truncate_length, no_arr, no_str = "stamp.sec", False, 128, False, False
+
+    header = Header(frame_id="world")
+    header.stamp.sec = 42
+    assert _format_echo(header, Args) == "42\n"
+
+
+@dds
+def test_service_call_runs_a_real_mover(tmp_path):
+    """`ros2 service call /mover_node/run std_srvs/srv/Trigger`, against a mover process."""
+    mover = subprocess.Popen([sys.executable, "-m", "pr2_perception.nodes.mover_node",
+                              "--ros-args", "--params-file", str(REPO / "config" / "pick_list_1.yaml"),
+                              "--params-file", str(REPO / "config" / "dropbox.yaml"),
+                              "-p", f"output_dir:={tmp_path}"], env=cli_env(),
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        result = ros2("service", "call", "--timeout", "20", "/mover_node/run",
+                      "std_srvs/srv/Trigger")
+    finally:
+        mover.send_signal(signal.SIGINT)
+        try:
+            mover.communicate(timeout=COMMAND_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            mover.kill()
+            mover.communicate()
+    assert result.returncode == 0, result.stderr
+    assert ("std_srvs.srv.Trigger_Response(success=True, "
+            "message='waiting for stable detections')") in result.stdout
