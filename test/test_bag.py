@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import yaml
 
-from test_ros2cli import COMMAND_TIMEOUT, _wait_for_output, cli_env, ros2, ros2_command
+from cliutil import COMMAND_TIMEOUT, cli_env, ros2, ros2_command, wait_for_output
 
 pytestmark = pytest.mark.dds
 CHATTER = "/bag_test/chatter"
@@ -53,7 +53,7 @@ def start_recording(ros, topics, output, extra=()):
     while not all(f"Subscribed to topic '{t}'" in text for t in topics):
         assert time.monotonic() < deadline and process.poll() is None, text
         ros.spin_for(0.1)  # the publishers live in this process: keep them serving
-        text += _wait_for_output(process, "Subscribed", timeout=0.1)
+        text += wait_for_output(process, "Subscribed", timeout=0.1)
     return process
 
 

@@ -7,7 +7,6 @@ subprocess and reads its output.
 """
 import os
 import re
-import selectors
 import signal
 import subprocess
 import sys
@@ -19,11 +18,9 @@ import numpy as np
 import pytest
 import yaml
 
-# Isolate DDS even without the suite's conftest (which sets these first).
-if not os.environ.get("ROS_DOMAIN_ID"):
-    os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-DOMAIN_ID = int(os.environ["ROS_DOMAIN_ID"])
+from cliutil import COMMAND_TIMEOUT, cli_env, ros2, ros2_command, wait_for_output
+from pr2_perception.ros.process import claim_domain_id
+
 
 REPO = Path(__file__).resolve().parents[1]
 PICK_PLACE_SRV = REPO / "interfaces" / "pr2_perception_interfaces" / "srv" / "PickPlace.srv"
@@ -33,26 +30,8 @@ OBJECTS = "/ros2cli_test/objects"
 HEARD = "/ros2cli_test/heard"
 CLOUD_POINTS = 20_000  # 320 kB of cloud data: far too long to print
 RATE_HZ = 5.0
-COMMAND_TIMEOUT = 30
 
 dds = pytest.mark.dds
-
-
-def cli_env(**extra):
-    env = dict(os.environ)
-    env.update(ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               PR2_PERCEPTION_ROS2CLI_SUBSET="1", PYTHONUNBUFFERED="1")
-    env.update(extra)
-    return env
-
-
-def ros2_command(*args):
-    return [sys.executable, "-m", "ros2_subset", *args]
-
-
-def ros2(*args, env=None, timeout=COMMAND_TIMEOUT):
-    return subprocess.run(ros2_command(*args), capture_output=True, text=True,
-                          env=env or cli_env(), timeout=timeout)
 
 
 # -- the live graph -------------------------------------------------------------
@@ -72,7 +51,7 @@ class Talker:
         from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
 
         self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=DOMAIN_ID)
+        rclpy.init(context=self.context)
         self.node = rclpy.create_node(TALKER, context=self.context)
         self.listener = rclpy.create_node("ros2cli_test_listener", context=self.context)
         node = self.node
@@ -288,28 +267,13 @@ def test_topic_info_of_an_unknown_topic(talker):
     assert "Unknown topic '/ros2cli_test/nothing'" in result.stderr
 
 
-def _wait_for_output(process, pattern, timeout):
-    """Read `process`'s stdout until `pattern` appears; the text read so far."""
-    selector = selectors.DefaultSelector()
-    selector.register(process.stdout, selectors.EVENT_READ)
-    text, deadline = "", time.monotonic() + timeout
-    while pattern not in text and time.monotonic() < deadline:
-        if selector.select(timeout=0.2):
-            chunk = os.read(process.stdout.fileno(), 65536).decode()
-            if not chunk:
-                break
-            text += chunk
-    selector.close()
-    return text
-
-
 @dds
 @pytest.mark.parametrize("verb, expected", [("echo", "---\n"), ("hz", "average rate")])
 def test_ctrl_c_stops_streaming_verbs_without_a_traceback(talker, verb, expected):
     process = subprocess.Popen(ros2_command("topic", verb, CHATTER), env=cli_env(),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
-        text = _wait_for_output(process, expected, timeout=COMMAND_TIMEOUT)
+        text = wait_for_output(process, expected, timeout=COMMAND_TIMEOUT)
         assert expected in text
         process.send_signal(signal.SIGINT)
         _, stderr = process.communicate(timeout=COMMAND_TIMEOUT)
@@ -578,9 +542,9 @@ def test_param_dump_loads_back_with_params_file(talker, tmp_path):
 
     params_file = tmp_path / "dumped.yaml"
     params_file.write_text(result.stdout)
-    # A node of the same name, in a context of its own (another domain: no DDS clash)
+    # A node of the same name, in a context of its own on a second private domain (no DDS clash)
     context = rclpy.Context()
-    rclpy.init(context=context, domain_id=(DOMAIN_ID + 117) % 230,
+    rclpy.init(context=context, domain_id=claim_domain_id(),
                args=["--ros-args", "--params-file", str(params_file)])
     try:
         node = rclpy.create_node(TALKER, context=context,
