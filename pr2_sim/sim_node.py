@@ -1,11 +1,17 @@
 """tabletop_sim: the simulated PR2 and its scene, as a ROS node.
 
-Publishes /pr2/world/points (the noisy camera cloud, in the world frame or, with
-``cloud_frame:=camera``, in the camera's optical frame), /camera/rgb/image_raw
-(sensor_msgs/Image, rgb8) and /pr2/sim/ground_truth (DetectedObjectArray: each object on
+Publishes pr2/world/points (the noisy camera cloud, in the world frame or, with
+``cloud_frame:=camera``, in the camera's optical frame), camera/rgb/image_raw
+(sensor_msgs/Image, rgb8) and pr2/sim/ground_truth (DetectedObjectArray: each object on
 the table, label = its name, centroid of its visible points, latched),
-/camera/rgb/camera_info and /camera/pose (the optical frame's pose in the world, latched),
-the camera's transforms on /tf and /tf_static, and serves /pick_place_routine (PickPlace).
+camera/rgb/camera_info and camera/pose (the optical frame's pose in the world, latched),
+the camera's transforms on tf and tf_static, and serves pick_place_routine (PickPlace).
+Every name is relative, so ``--ros-args -r __ns:=/robot1`` puts a whole simulated robot
+under /robot1 (at the root they are the course's /pr2/world/points, /pick_place_routine, ...).
+tf too: tf2_ros's /tf and /tf_static at the root, /robot1/tf in a namespace, as multi-robot
+setups remap them, because two simulators' identical frame names on one /tf would
+overwrite each other's head pose. Its status (frame rate, render and publish times,
+pick-place requests) goes to /diagnostics.
 
 Transforms, as a robot's state publisher sends them: the camera is fixed to the head pan
 link, so head_pan_link -> camera_rgb_optical_frame goes once on /tf_static (latched); the
@@ -16,8 +22,12 @@ cloud up at its own stamp and finds an exact sample rather than a stale or a fut
 The camera runs in its own thread so frames keep coming while a pick-place
 (which blocks the service callback until the object is in a bin) runs.
 
-The head pans at run time (``ros2 param set /tabletop_sim head_pan 1.57`` looks at the
-challenge table's left wing); the camera pose and the world-frame cloud follow it. Your own
+The whole robot turns as the course's does: a std_msgs/Float64 (rad, + turns left) on
+pr2/world_joint_controller/command turns the base's world joint there at
+robot.WORLD_JOINT_SPEED, and joint_states (sensor_msgs/JointState, every robot joint) shows
+it on the way, once a frame; the frame's camera, camera/pose and world -> head_pan_link
+follow. The head also pans at run time (``ros2 param set /tabletop_sim head_pan 1.57``);
+the camera pose and the world-frame cloud follow it. Your own
 objects: ``-p objects_dirs:=[/home/me/my_objects]`` adds catalogue folders for scenes
 (``scene:=random`` draws from the combined catalogue).
 """
@@ -28,17 +38,19 @@ import threading
 import time
 
 import numpy as np
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 from geometry_msgs.msg import PoseStamped, TransformStamped
 from scipy.spatial.transform import Rotation
-from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2
+from std_msgs.msg import Float64
 from tf2_msgs.msg import TFMessage
 
 from pr2_perception.frames import transform_cloud
 from pr2_perception.ros import qos
-from pr2_perception.ros.diagnostics import ThrottledWarning
+from pr2_perception.ros.diagnostics import NodeDiagnostics, StageClock, ThrottledWarning
 from pr2_perception.ros.params import Param, declare_all, on_set
 from pr2_perception.ros.process import spin_node
 from pr2_perception.ros.pointcloud2 import cloud_to_msg
@@ -115,25 +127,40 @@ class TabletopSimNode(Node):
         # Types and ranges are the descriptors' to check; the head's joint range is the simulator's.
         on_set(self, PARAMETERS, check_settings, self.apply_settings)
 
-        self.warn = ThrottledWarning(self)
-        self.cloud_pub = self.create_publisher(PointCloud2, "/pr2/world/points", qos.CLOUD)
-        self.image_pub = self.create_publisher(Image, "/camera/rgb/image_raw", qos.CLOUD)
-        self.truth_pub = self.create_publisher(DetectedObjectArray, "/pr2/sim/ground_truth", qos.LATCHED)
-        self.info_pub = self.create_publisher(CameraInfo, "/camera/rgb/camera_info", qos.LATCHED)
-        self.pose_pub = self.create_publisher(PoseStamped, "/camera/pose", qos.LATCHED)
-        self.tf_pub = self.create_publisher(TFMessage, "/tf", qos.TF)
-        self.tf_static_pub = self.create_publisher(TFMessage, "/tf_static", qos.TF_STATIC_BROADCASTER)
+        # The camera is its input: a frame is one it rendered and published.
+        self.pick_counts = {"requested": 0, "succeeded": 0, "refused or failed": 0}
+        self.diagnostics = NodeDiagnostics(
+            self, "simulated camera and arms", input_topic="pr2/world/points",
+            hardware_id=f"simulated PR2 ({settings['scene']})",
+            values=lambda: [(f"pick-place requests {kind}", n) for kind, n in self.pick_counts.items()])
+        self.warn = ThrottledWarning(self, report=self.diagnostics.problem)
+        self.cloud_pub = self.create_publisher(PointCloud2, "pr2/world/points", qos.CLOUD)
+        self.image_pub = self.create_publisher(Image, "camera/rgb/image_raw", qos.CLOUD)
+        self.truth_pub = self.create_publisher(DetectedObjectArray, "pr2/sim/ground_truth", qos.LATCHED)
+        self.info_pub = self.create_publisher(CameraInfo, "camera/rgb/camera_info", qos.LATCHED)
+        self.pose_pub = self.create_publisher(PoseStamped, "camera/pose", qos.LATCHED)
+        self.tf_pub = self.create_publisher(TFMessage, "tf", qos.TF)
+        self.tf_static_pub = self.create_publisher(TFMessage, "tf_static", qos.TF_STATIC_BROADCASTER)
         self.pan_link, self.optical_in_pan = self.camera_mount()
         self.tf_static_pub.publish(TFMessage(transforms=[transform_msg(
             self.pan_link, OPTICAL_FRAME, self.optical_in_pan, self.get_clock().now().to_msg())]))
+        # The course's body turn: its world_joint_controller's command topic, and the joints'
+        # state as ros2_control's joint_state_broadcaster sends it (default QoS, depth 10).
+        self.joint_pub = self.create_publisher(JointState, "joint_states", 10)
+        self.create_subscription(Float64, "pr2/world_joint_controller/command", self.on_world_joint, 10)
+        self._turned_at = time.monotonic()
         # Requests run on a worker (RequestQueue) while the executor keeps taking new ones, so
         # each one's wait is known and a stale one refused; the worker's answer wakes the
         # executor through `answered`, to resume on_pick_place.
         from pr2_sim.pick_place import RequestQueue  # with the simulator: MuJoCo loads lazily
 
         self.picks = RequestQueue(self.sim)
-        self.answered = self.create_guard_condition(lambda: None)
-        self.create_service(PickPlace, "/pick_place_routine", self.on_pick_place)
+        # Its own callback group: the executor leaves a busy group's guard conditions out of
+        # its wait set, and the service's group stays busy until on_pick_place returns, so in
+        # the service's group the trigger would never wake a spin that has no timeout.
+        self.answered = self.create_guard_condition(lambda: None,
+                                                    callback_group=MutuallyExclusiveCallbackGroup())
+        self.create_service(PickPlace, "pick_place_routine", self.on_pick_place)
         self.frames = 0
         self.latest_truth: DetectedObjectArray | None = None
         self._stop = threading.Event()
@@ -173,13 +200,32 @@ class TabletopSimNode(Node):
                 self.warn("frame", f"camera frame failed: {error}")
             self._stop.wait(max(0.0, 1.0 / settings["rate"] - (time.monotonic() - started)))
 
+    def on_world_joint(self, msg: Float64) -> None:
+        try:
+            self.sim.command_world_joint(msg.data)
+        except ValueError as error:  # out of range: refused, the robot keeps its course
+            self.warn("world joint", str(error), dropped=True)
+
     def publish_frame(self, settings: dict) -> None:
-        frame = self.sim.capture(noise=settings["noise"])
+        # The base turns between frames at the servo's speed; the frame shows where it got.
+        now = time.monotonic()
+        self.sim.advance_world_joint(now - self._turned_at)
+        self._turned_at = now
+        clock = StageClock()
+        with clock("render"):
+            frame = self.sim.capture(noise=settings["noise"])
+        with clock("publish"):
+            self.publish_messages(frame, settings)
+        self.frames += 1
+        self.diagnostics.frame(clock)
+
+    def publish_messages(self, frame, settings: dict) -> None:
         stamp = self.get_clock().now().to_msg()
         world_from_optical = rigid(frame.pose.rotation, frame.pose.position)
         world_from_pan = world_from_optical @ invert(self.optical_in_pan)
         self.tf_pub.publish(TFMessage(transforms=[transform_msg(FRAME_ID, self.pan_link, world_from_pan,
                                                                 stamp)]))
+        self.joint_pub.publish(joint_state_msg(*self.sim.joint_state(), stamp))
         cloud_frame = CLOUD_FRAMES[settings["cloud_frame"]]
         cloud = frame.cloud if cloud_frame == FRAME_ID else \
             transform_cloud(frame.cloud, invert(world_from_optical))
@@ -190,7 +236,6 @@ class TabletopSimNode(Node):
         self.pose_pub.publish(camera_pose_msg(frame.pose, stamp))
         self.latest_truth = self.ground_truth_msg(frame, stamp)
         self.truth_pub.publish(self.latest_truth)
-        self.frames += 1
 
     def ground_truth_msg(self, frame, stamp) -> DetectedObjectArray:
         truth = DetectedObjectArray()
@@ -214,6 +259,7 @@ class TabletopSimNode(Node):
         pick = request.pick_pose.position
         place = request.place_pose.position
         self.get_logger().info(f"pick-place request: {name} with the {arm} arm")
+        self.pick_counts["requested"] += 1
         answer = Future()
 
         def done(result):
@@ -225,6 +271,7 @@ class TabletopSimNode(Node):
                           real_time_factor=self.settings["pick_real_time_factor"] or None)
         success, reason = await answer
         response.success = bool(success)
+        self.pick_counts["succeeded" if success else "refused or failed"] += 1
         if success:
             self.get_logger().info(f"pick-place of {name}: {reason}")
         else:
@@ -254,6 +301,13 @@ def transform_msg(parent: str, child: str, matrix: np.ndarray, stamp) -> Transfo
     t, q = msg.transform.translation, msg.transform.rotation
     t.x, t.y, t.z = (float(v) for v in translation)
     q.x, q.y, q.z, q.w = (float(v) for v in quaternion)
+    return msg
+
+
+def joint_state_msg(names, positions, velocities, stamp) -> JointState:
+    msg = JointState(name=list(names), position=[float(v) for v in positions],
+                     velocity=[float(v) for v in velocities])
+    msg.header.stamp = stamp
     return msg
 
 

@@ -1,7 +1,7 @@
 """bringup: start one scene's whole graph and keep it running (our stand-in for a launch file).
 
     bringup scene:=test2 [seed:=0] [rate:=15.0] [noise:=true] [execute_picks:=true]
-            [width:=1024] [height:=576] [output_dir:=outputs] [composed:=true]
+            [width:=1024] [height:=576] [output_dir:=outputs] [composed:=true] [ns:=robot1]
     bringup sim:=false cloud_topic:=/camera/depth/points [working_frame:=base_link]
             [pick_list:=my_pick_list.yaml] [execute_picks:=false]
 
@@ -14,28 +14,41 @@ tf; the mover runs with pick_list (default: the scene's) and calls the robot's
 /pick_place_routine unless execute_picks:=false.
 Ctrl-C stops them all. Then, in another terminal: `ros2 topic list`,
 `ros2 topic echo /pr2/detected_objects --once`, `ros2 param set /filter_node ...`.
+
+ns:=robot1 runs the whole graph under the namespace /robot1 (`-r __ns:=/robot1` for every
+process): /robot1/pr2/world/points, /robot1/pick_place_routine, /robot1/tf, /robot1/filter_node
+..., so a second robot's graph shares the domain without crossing the first one's.
+cloud_topic, when relative, resolves under the namespace too.
 """
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import yaml
+
 from pr2_perception.paths import config_dir
 from pr2_perception.ros.process import isolate_graph
-from .defaults import OUTPUT_DIR, SEED, TEST_SCENE_NUMBERS, TEST_SCENES
+from .defaults import OUTPUT_DIR, SCENE_CONFIG, SCENE_NUMBERS, SEED, TEST_SCENES
 
-PICK_LISTS = dict(zip(TEST_SCENES, TEST_SCENE_NUMBERS))
-"""Scenes with a pick list (config/pick_list_N.yaml), hence a mover: the test scenes."""
+PICK_LISTS = SCENE_NUMBERS
+"""Scenes with a pick list (config/pick_list_N.yaml), hence a mover: the test scenes and the
+challenge (scene 4)."""
 DEFAULTS = {"scene": TEST_SCENES[0], "seed": str(SEED), "rate": "15.0", "noise": "true",
             "execute_picks": "true", "width": "1024", "height": "576", "output_dir": OUTPUT_DIR,
-            "composed": "true", "sim": "true", "cloud_topic": "/pr2/world/points",
-            "working_frame": "world", "pick_list": ""}
+            "composed": "true", "sim": "true", "cloud_topic": "pr2/world/points",
+            "working_frame": "world", "pick_list": "", "ns": ""}
+FILTER_INPUT = "pr2/world/points"
+"""The filter's input topic, relative (filter_node.INPUT_TOPIC; not imported: it would load the node)."""
+NAMESPACE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*")
 
 
 def parse_launch_args(argv) -> dict:
@@ -81,18 +94,68 @@ def true(settings: dict, name: str) -> bool:
     return value == "true"
 
 
-def graph_commands(settings: dict) -> list[list[str]]:
-    """The command line of each process of the graph."""
+def namespace(settings: dict) -> str:
+    """The graph's namespace without slashes ('' = the root); ValueError for an invalid one."""
+    ns = settings["ns"].strip("/")
+    if ns and not NAMESPACE.fullmatch(ns):
+        raise ValueError(f"ns must be a ROS namespace like robot1 or fleet/robot1, got '{settings['ns']}'")
+    return ns
+
+
+class ParamsFiles:
+    """Params files as the processes of a graph under ``ns`` take them.
+
+    rcl matches a file's ``filter_node:`` only to /filter_node (and ``-p filter_node:name:=``
+    likewise), never to /robot1/filter_node; so under a namespace each file is copied into
+    ``folder`` with its nodes nested under the namespace key (what nav2's
+    ``RewrittenYaml(root_key=namespace)`` does), which rcl reads as /robot1/filter_node.
+    At the root the files are used as they are.
+    """
+
+    def __init__(self, ns: str, folder: Path | None):
+        self.ns, self.folder = ns, folder
+        if ns and folder is None:
+            raise ValueError("a graph under a namespace needs a folder for its params files")
+
+    def file(self, path) -> list[str]:
+        if not self.ns:
+            return ["--params-file", str(path)]
+        return self._write(Path(path).name, yaml.safe_load(Path(path).read_text()) or {})
+
+    def node_values(self, node: str, values: dict) -> list[str]:
+        """Parameters for one node of a process (the others neither get nor warn about them)."""
+        if not self.ns:
+            return [arg for name, value in values.items() for arg in ("-p", f"{node}:{name}:={value}")]
+        return self._write(f"{node}_overrides.yaml", {node: {"ros__parameters": values}})
+
+    def _write(self, name: str, content: dict) -> list[str]:
+        nested = content
+        for part in reversed(self.ns.split("/")):
+            nested = {part: nested}
+        path = self.folder / name
+        path.write_text(yaml.safe_dump(nested, sort_keys=False))
+        return ["--params-file", str(path)]
+
+
+def graph_commands(settings: dict, params_dir: Path | None = None) -> list[list[str]]:
+    """The command line of each process of the graph; under a namespace (ns) the params files
+    it rewrites go to ``params_dir``, which must live as long as the graph runs."""
     simulated = true(settings, "sim")
     if simulated or not settings["pick_list"]:
         check_scene(settings["scene"])
+    ns = namespace(settings)
+    files = ParamsFiles(ns, params_dir)
     config = config_dir()
     # The filter's own arguments, prefixed with its name so that, in the container, the
     # other nodes neither get the parameter (they would warn about it) nor the remapping.
-    perception_params = ["--ros-args", "--params-file", str(config / "perception.yaml"),
-                         "-p", f"filter_node:working_frame:={settings['working_frame']}"]
-    if settings["cloud_topic"] != DEFAULTS["cloud_topic"]:
-        perception_params += ["-r", f"filter_node:{DEFAULTS['cloud_topic']}:={settings['cloud_topic']}"]
+    scene_config = SCENE_CONFIG.get(settings["scene"], {}) if simulated else {}
+    perception_params = ["--ros-args", *files.file(config / "perception.yaml"),
+                         *(files.file(config / scene_config["perception"]) if "perception" in scene_config else []),
+                         *files.node_values("filter_node", {"working_frame": settings["working_frame"]})]
+    filter_input = f"/{ns}/{FILTER_INPUT}" if ns else f"/{FILTER_INPUT}"
+    if settings["cloud_topic"] not in (FILTER_INPUT, filter_input):
+        # The rule names the input as it resolves (remap rules match fully qualified names).
+        perception_params += ["-r", f"filter_node:{filter_input}:={settings['cloud_topic']}"]
     if true(settings, "composed"):
         perception = [[executable("perception_container")] + perception_params]
     else:
@@ -110,11 +173,13 @@ def graph_commands(settings: dict) -> list[list[str]]:
             raise ValueError(f"pick list not found: {pick_list}")
         commands.append([
             executable("mover_node"), "--ros-args",
-            "--params-file", pick_list,
-            "--params-file", str(config / "dropbox.yaml"),
+            *files.file(pick_list),
+            *files.file(config / scene_config.get("dropboxes", "dropbox.yaml")),
             "-p", f"output_dir:={settings['output_dir']}",
             "-p", f"execute_picks:={settings['execute_picks']}",
         ])
+    if ns:  # every command has its --ros-args section already: the rule joins it
+        commands = [command + ["-r", f"__ns:=/{ns}"] for command in commands]
     return commands
 
 
@@ -123,10 +188,6 @@ class Graph:
     """The running processes of a scene's graph."""
 
     processes: list = field(default_factory=list)
-
-    @classmethod
-    def start(cls, settings: dict, **popen_kwargs) -> "Graph":
-        return cls.start_commands(graph_commands(settings), **popen_kwargs)
 
     @classmethod
     def start_commands(cls, commands, **popen_kwargs) -> "Graph":
@@ -195,19 +256,27 @@ def main(argv=None) -> int:
     if any(arg in ("-h", "--help") for arg in argv):
         print(__doc__)
         return 0
-    try:
-        settings = parse_launch_args(argv)
-        commands = graph_commands(settings)
-    except ValueError as error:
-        print(f"bringup: {error}", file=sys.stderr)
-        return 2
+    # The namespaced copies of the params files live as long as the graph.
+    with tempfile.TemporaryDirectory(prefix="bringup_") as params_dir:
+        try:
+            settings = parse_launch_args(argv)
+            commands = graph_commands(settings, Path(params_dir))
+        except ValueError as error:
+            print(f"bringup: {error}", file=sys.stderr)
+            return 2
+        return run(settings, commands)
+
+
+def run(settings: dict, commands) -> int:
+    """Start the graph's processes, wait until one exits or a stop signal comes, stop them all."""
     previous_handlers = _handle_stop_signals()
     graph = None
     try:
-        graph = Graph.start(settings)
+        graph = Graph.start_commands(commands)
         what = f"scene {settings['scene']}" if settings["sim"].lower() == "true" else \
             f"perception on {settings['cloud_topic']} (frame {settings['working_frame']}), no simulator"
-        print(f"bringup: {what} running ({len(commands)} processes); Ctrl-C stops", file=sys.stderr)
+        where = f" in namespace /{namespace(settings)}" if namespace(settings) else ""
+        print(f"bringup: {what} running{where} ({len(commands)} processes); Ctrl-C stops", file=sys.stderr)
         while (failed := graph.poll_failed()) is None:
             time.sleep(0.5)
         print(f"bringup: '{os.path.basename(failed.args[0])}' exited with code {failed.returncode}; "

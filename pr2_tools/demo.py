@@ -1,4 +1,5 @@
-"""demo: the whole task on test scenes 1, 2 and 3, end to end, with a scorecard.
+"""demo: the whole task on test scenes 1, 2 and 3 (and the challenge world, 4), end to end,
+with a scorecard.
 
 For each scene it starts the graph (simulator, perception, mover; see bringup),
 waits for the mover to write outputs/output_N.yaml and finish its picks, and
@@ -7,13 +8,19 @@ recognised / total (a pick-list object counts when its pick pose lies within
 RECOGNISED_WITHIN of that object's true centroid), pass/fail against the
 course bar, centroid error, picks that ended in the right bin, and the
 perception time per frame. Pictures go to outputs/scene_N_labels.png and
-outputs/scene_N_clusters.png.
+outputs/scene_N_clusters.png. On a terminal one status line shows how the running scene is
+getting on (kept out of logs and pipes).
 
-    demo [--scenes 1,2,3] [--output-dir outputs] [--timeout 240]
+Scene 4 is the course's challenge world: the robot turns to each wing and back before it
+plans (config/pick_list_4.yaml), so the ground truth of an object is taken from the frame
+that showed most of it before the output was written; the bar is all eight recognised.
+
+    demo [--scenes 1,2,3,4] [--output-dir outputs] [--timeout 240]
 """
 from __future__ import annotations
 
 import argparse
+import shutil
 import subprocess
 import sys
 import time
@@ -26,9 +33,10 @@ import yaml
 from pr2_perception.machine import describe as describe_machine
 from pr2_perception.ros.process import isolate_graph
 from .bringup import DEFAULTS, Graph, graph_commands
-from .defaults import OUTPUT_DIR, TEST_SCENE_NUMBERS, test_scene
+from .defaults import CHALLENGE_SCENE_NUMBER, OUTPUT_DIR, TEST_SCENE_NUMBERS, scene_name
 
-COURSE_BAR = {1: 3, 2: 4, 3: 6}
+# The course's passing bars; its challenge world's goal is every object recognised.
+COURSE_BAR = {1: 3, 2: 4, 3: 6, CHALLENGE_SCENE_NUMBER: 8}
 RECOGNISED_WITHIN = 0.05  # m; a mislabel puts the pick pose on another object, further away
 
 
@@ -80,23 +88,28 @@ class Observer:
         self.node = Node("demo_observer", context=context)
         self.reset()
         sub = self.node.create_subscription
-        sub(DetectedObjectArray, "/pr2/sim/ground_truth", self.on_truth, qos.LATCHED)
-        sub(DetectedObjectArray, "/pr2/detected_objects", self.on_detections, qos.CLOUD)
-        sub(PointCloud2, "/pr2/clusters/points", lambda m: self.keep("clusters", m), qos.CLOUD)
-        sub(Image, "/camera/rgb/image_raw", lambda m: self.keep("image", m), qos.CLOUD)
-        sub(CameraInfo, "/camera/rgb/camera_info", lambda m: setattr(self, "camera_info", m), qos.LATCHED)
-        sub(PoseStamped, "/camera/pose", lambda m: setattr(self, "camera_pose", m), qos.LATCHED)
-        sub(String, "/pr2/mover/report", lambda m: setattr(self, "report", yaml.safe_load(m.data)), qos.LATCHED)
+        # Relative, as the graph's names: the demo's graph runs at the root namespace.
+        sub(DetectedObjectArray, "pr2/sim/ground_truth", self.on_truth, qos.LATCHED)
+        sub(DetectedObjectArray, "pr2/detected_objects", self.on_detections, qos.CLOUD)
+        sub(PointCloud2, "pr2/clusters/points", lambda m: self.keep("clusters", m), qos.CLOUD)
+        sub(Image, "camera/rgb/image_raw", lambda m: self.keep("image", m), qos.CLOUD)
+        sub(CameraInfo, "camera/rgb/camera_info", lambda m: setattr(self, "camera_info", m), qos.LATCHED)
+        sub(PoseStamped, "camera/pose", lambda m: setattr(self, "camera_pose", m), qos.LATCHED)
+        sub(String, "pr2/mover/report", lambda m: setattr(self, "report", yaml.safe_load(m.data)), qos.LATCHED)
         for name in ("filter", "cluster", "classifier"):
-            sub(StageTimes, f"/pr2/{name}/timing", self.on_timing, qos.DETECTIONS)
+            sub(StageTimes, f"pr2/{name}/timing", self.on_timing, qos.DETECTIONS)
 
     def reset(self):
-        self.truth = None
+        self.truth: dict = {}
+        """Per label, the ground-truth object of the frame that showed most of it, until frozen."""
+        self.truth_seen = False
+        self.truth_frozen = False
         self.detections = []
         self.by_stamp = {"image": {}, "clusters": {}}
         self.camera_info = self.camera_pose = self.report = None
         self.timing: dict[str, list[float]] = {}
         self.latency_ms: list[float] = []
+        self.frames_detected = 0
 
     @staticmethod
     def stamp_key(header):
@@ -109,21 +122,40 @@ class Observer:
             store.pop(next(iter(store)))
 
     def on_truth(self, msg):
-        if self.truth is None:  # the scene before any pick
-            self.truth = msg
+        # The scene before any pick (frozen once the output is written); a robot turning to
+        # look sees each object in several frames, and the fullest view is the truth. A
+        # scene that does not move sends the same counts every frame: the first is kept.
+        if self.truth_frozen:
+            return
+        self.truth_seen = True
+        for obj in msg.objects:
+            kept = self.truth.get(obj.label)
+            if kept is None or obj.cloud.width * obj.cloud.height > kept.cloud.width * kept.cloud.height:
+                self.truth[obj.label] = obj
 
     def on_detections(self, msg):
         now = self.node.get_clock().now().nanoseconds
         self.latency_ms.append((now - (msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)) / 1e6)
         self.detections.append((time.time(), msg))
         del self.detections[:-20]
+        self.frames_detected += 1
+
+    def progress(self) -> str:
+        """How the scene is getting on, for the status line."""
+        if self.report and self.report.get("state") in ("done", "error"):
+            return f"mover {self.report['state']}"
+        if not self.detections:
+            return "starting the graph" if not self.truth_seen else "waiting for the first detections"
+        labels = sorted(o.label for o in self.detections[-1][1].objects)
+        return f"{self.frames_detected} frames detected, latest: {', '.join(labels) or 'nothing'}"
+
 
     def on_timing(self, msg):
         self.timing.setdefault(msg.node, []).append(msg.total_milliseconds)
 
     def ready(self) -> bool:
         """Everything the scorecard and the pictures need has started to arrive."""
-        return (self.truth is not None and self.detections and self.by_stamp["image"]
+        return (self.truth_seen and self.detections and self.by_stamp["image"]
                 and self.camera_info is not None and self.camera_pose is not None)
 
     def snapshot_before(self, wall_time: float):
@@ -144,42 +176,78 @@ class Observer:
         return store[max(earlier)] if earlier else None
 
 
+class StatusLine:
+    """One line on a terminal rewritten in place (at most ``period_s`` apart); nothing when
+    the stream is not a terminal, so logs and CI output stay clean."""
+
+    def __init__(self, stream=sys.stderr, period_s: float = 0.25):
+        self.stream, self.period_s = stream, period_s
+        self.enabled = stream.isatty()
+        self.last = 0.0
+
+    def show(self, text: str) -> None:
+        now = time.monotonic()
+        if not self.enabled or now - self.last < self.period_s:
+            return
+        self.last = now
+        width = shutil.get_terminal_size().columns - 1
+        self.stream.write("\r" + text[:width].ljust(width))  # ljust: wipe a longer previous line
+        self.stream.flush()
+
+    def clear(self) -> None:
+        if self.enabled:
+            self.stream.write("\r" + " " * (shutil.get_terminal_size().columns - 1) + "\r")
+            self.stream.flush()
+
+
 def run_scene(number: int, context, executor, observer: Observer, output_dir: Path, timeout_s: float,
-              log_dir: Path) -> SceneScore:
+              log_dir: Path, status: StatusLine | None = None) -> SceneScore:
     observer.reset()
     output = output_dir / f"output_{number}.yaml"
     output.unlink(missing_ok=True)
-    settings = dict(DEFAULTS, scene=test_scene(number), output_dir=str(output_dir))
+    settings = dict(DEFAULTS, scene=scene_name(number), output_dir=str(output_dir))
     *perception, mover = graph_commands(settings)
     log_path = log_dir / f"scene_{number}.log"
     started = time.monotonic()
     deadline = started + timeout_s
+    status = status or StatusLine()
+
+    def show(what: str) -> None:
+        status.show(f"demo: scene {number}: {time.monotonic() - started:.0f} s, {what}"
+                    + (", output written" if written_at is not None else ""))
+
+    written_at = None
     with open(log_path, "w") as log:
         graph = Graph.start_commands(perception, stdout=log, stderr=subprocess.STDOUT)
-        written_at = None
         try:
             # The mover starts once this process sees the whole graph (DDS discovery
             # takes seconds here), so the pictures show the frame the mover used.
             while not observer.ready() and time.monotonic() < deadline and graph.poll_failed() is None:
                 executor.spin_once(timeout_sec=0.05)
+                show(observer.progress())
             graph.add(mover, stdout=log, stderr=subprocess.STDOUT)
             while time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=0.05)
+                show(observer.progress())
                 if written_at is None and output.exists():
                     written_at = time.time()
+                    observer.truth_frozen = True
                 if observer.report and observer.report.get("state") in ("done", "error"):
                     break
                 if graph.poll_failed() is not None:
                     break
         finally:
+            status.clear()
             graph.stop()
-    score = SceneScore(number, total=len(observer.truth.objects) if observer.truth else 0)
+    from pr2_sim.scenes import load_scene
+
+    score = SceneScore(number, total=len(load_scene(settings["scene"]).objects))
     score.wall_s = time.monotonic() - started
     report = observer.report or {}
     if not output.exists():
         score.problem = report.get("error") or f"no {output} within {timeout_s:.0f} s (log: {log_path})"
         return score
-    truth = {o.label: np.array([o.centroid.x, o.centroid.y, o.centroid.z]) for o in observer.truth.objects}
+    truth = {label: np.array([o.centroid.x, o.centroid.y, o.centroid.z]) for label, o in observer.truth.items()}
     score.recognised, score.errors_cm = score_output(yaml.safe_load(output.read_text()) or {}, truth)
     picks = report.get("picks", [])
     score.picks, score.picks_ok = len(picks), sum(1 for p in picks if p.get("success"))
@@ -232,7 +300,7 @@ def main(argv=None) -> int:
     isolate_graph()  # localhost-only, off domain 0, unless the user chose
     parser = argparse.ArgumentParser(prog="demo", description=__doc__.split("\n")[0])
     parser.add_argument("--scenes", default=",".join(map(str, TEST_SCENE_NUMBERS)),
-                        help="comma-separated test scene numbers")
+                        help="comma-separated test scene numbers (4: the challenge world)")
     parser.add_argument("--output-dir", default=OUTPUT_DIR, type=Path)
     parser.add_argument("--timeout", default=240.0, type=float, help="seconds allowed per scene")
     options = parser.parse_args(argv)
@@ -241,7 +309,7 @@ def main(argv=None) -> int:
     except ValueError:
         parser.error(f"--scenes takes numbers like 1,2,3, got {options.scenes!r}")
     if bad := [n for n in numbers if n not in COURSE_BAR]:
-        parser.error(f"no test scene {bad}; the test scenes are 1, 2 and 3")
+        parser.error(f"no test scene {bad}; the test scenes are 1, 2 and 3, the challenge world 4")
 
     import rclpy
     from rclpy.executors import SingleThreadedExecutor

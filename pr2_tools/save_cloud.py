@@ -16,7 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
-DEFAULT_TOPIC = "/pr2/world/points"
+DEFAULT_TOPIC = "pr2/world/points"  # relative: `--ros-args -r __ns:=/robot1` reads that robot's
 
 
 def parse_args(argv):

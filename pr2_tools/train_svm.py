@@ -67,6 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--models-dir", action="append", metavar="DIR",
                         help="with --check-scenes: object model folder(s), as for "
                              "capture_features (default: the simulator's catalogue)")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress bar (there is none when stderr is not a terminal)")
     return parser
 
 
@@ -82,15 +84,19 @@ def _gamma(value: str):
     return gamma
 
 
-def cross_validate(features, labels, feature_config, folds: int, seed: int, **svc):
+def cross_validate(features, labels, feature_config, folds: int, seed: int, quiet: bool = False, **svc):
     """Out-of-fold predictions ``(predicted, fold_accuracies)`` of stratified k-fold CV,
-    each fold trained exactly as the shipped model is (``fit_classifier``)."""
+    each fold trained exactly as the shipped model is (``fit_classifier``); a progress bar
+    of the folds on a terminal unless ``quiet``."""
     from sklearn.model_selection import StratifiedKFold
+    from tqdm import tqdm
 
     splitter = StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed)
     predicted = np.empty(len(labels), dtype=labels.dtype)
     accuracies = []
-    for train, test in splitter.split(features, labels):
+    # disable=None: tqdm shows the bar on a terminal only, so logs and CI stay clean.
+    for train, test in tqdm(splitter.split(features, labels), total=folds, desc="cross-validation",
+                            unit="fold", file=sys.stderr, leave=False, disable=True if quiet else None):
         model = fit_classifier(features[train], labels[train], feature_config, **svc)
         fold_labels, _ = predict(model, features[test])
         predicted[test] = fold_labels
@@ -146,11 +152,12 @@ class TrainingResult:
 def train(dataset_path=None, params=None, *, model_path=None, report_dir=None,
           folds: int = DEFAULT_FOLDS, seed: int = defaults.SEED, kernel: str = DEFAULT_KERNEL,
           C: float = DEFAULT_C, gamma=DEFAULT_GAMMA, clip: float = DEFAULT_CLIP,
-          log=print) -> TrainingResult:
+          log=print, quiet: bool = False) -> TrainingResult:
     """Cross-validate, write the confusion matrices, fit on all rows and save the model.
 
     Every argument defaults as the command's option does (``params``: those of
-    config/perception.yaml). Progress and the report go to ``log`` line by line. Raises
+    config/perception.yaml). The report goes to ``log`` line by line, and a progress bar to
+    a terminal's stderr unless ``quiet``. Raises
     ValueError (DatasetError included) for an unusable request before anything is written,
     OSError when writing.
     """
@@ -180,7 +187,7 @@ def train(dataset_path=None, params=None, *, model_path=None, report_dir=None,
     log(f"train_svm: {len(labels)} rows, {len(names)} objects, {runtime.length} features "
         f"({dataset_path})")
     start = time.monotonic()
-    predicted, fold_accuracies = cross_validate(features, labels, runtime, folds, seed, **svc)
+    predicted, fold_accuracies = cross_validate(features, labels, runtime, folds, seed, quiet=quiet, **svc)
     cv_time = time.monotonic() - start
     accuracy = float(np.mean(predicted == labels))
     matrix = confusion_matrix(labels, predicted, labels=names)
@@ -257,7 +264,8 @@ def main(argv=None) -> int:
     return train_and_check(args.dataset, params, scenes=args.check_scenes,
                            models_dir=args.models_dir, model_path=args.model,
                            report_dir=args.report_dir, folds=args.folds, seed=args.seed,
-                           kernel=args.kernel, C=args.C, gamma=gamma, clip=args.clip)
+                           kernel=args.kernel, C=args.C, gamma=gamma, clip=args.clip,
+                           quiet=args.quiet)
 
 
 if __name__ == "__main__":

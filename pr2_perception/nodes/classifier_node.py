@@ -1,9 +1,11 @@
 """classifier_node: clusters -> labelled objects.
 
-/pr2/clusters -> colour + surface-normal histograms -> SVM ->
-  /pr2/detected_objects (DetectedObjectArray: label, confidence, centroid, cloud),
-  /pr2/object_markers (MarkerArray: a text label above each object),
-  /pr2/classifier/timing (StageTimes)
+pr2/clusters -> colour + surface-normal histograms -> SVM ->
+  pr2/detected_objects (DetectedObjectArray: label, confidence, centroid, cloud),
+  pr2/object_markers (MarkerArray: a text label above each object),
+  pr2/classifier/timing (StageTimes)
+Names are relative (they resolve under the node's namespace); status on /diagnostics
+(ERROR while there is no usable model).
 
 Without a usable model (none trained yet, a damaged file, features that do
 not match) every object is published as 'unknown' with confidence 0, with a
@@ -17,7 +19,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from pr2_perception.ros import qos
 from pr2_perception.classifier import UNKNOWN_LABEL, ModelError, ModelNotFoundError, load_model
-from pr2_perception.ros.diagnostics import StageClock, ThrottledWarning, guarded
+from pr2_perception.ros.diagnostics import ERROR, NodeDiagnostics, StageClock, ThrottledWarning, guarded
 from pr2_perception.ros.params import core_parameters, declare_all, on_set
 from pr2_perception.ros.process import spin_node
 from pr2_perception.paths import resolve_data_path
@@ -26,7 +28,7 @@ from pr2_perception.ros.pointcloud2 import has_colour, msg_to_cloud
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray, StageTimes
 
 LABEL_HEIGHT = 0.15  # m above the centroid, clear of the tallest object's top
-INPUT_TOPIC = "/pr2/clusters"
+INPUT_TOPIC = "pr2/clusters"
 
 
 class ClassifierNode(Node):
@@ -36,14 +38,20 @@ class ClassifierNode(Node):
         params = declare_all(self, specs, build)
         on_set(self, specs, build, self.set_params)
         warm_up()
-        self.warn = ThrottledWarning(self)
+        # Without a model the node runs but recognises nothing: that is an ERROR, not bad input.
+        self.diagnostics = NodeDiagnostics(
+            self, "recognition", input_topic=INPUT_TOPIC,
+            state=lambda: (ERROR, self.model_problem) if self.model is None else None)
+        self.warn = ThrottledWarning(self, report=self.diagnostics.problem)
         self.model = None
         self.model_problem = ""
         self.set_params(params)
-        self.objects_pub = self.create_publisher(DetectedObjectArray, "/pr2/detected_objects", qos.CLOUD)
-        self.markers_pub = self.create_publisher(MarkerArray, "/pr2/object_markers", qos.DETECTIONS)
-        self.timing_pub = self.create_publisher(StageTimes, "/pr2/classifier/timing", qos.DETECTIONS)
-        self.create_subscription(DetectedObjectArray, INPUT_TOPIC, self.on_clusters, qos.CLOUD)
+        self.objects_pub = self.create_publisher(DetectedObjectArray, "pr2/detected_objects", qos.CLOUD)
+        self.markers_pub = self.create_publisher(MarkerArray, "pr2/object_markers", qos.DETECTIONS)
+        self.timing_pub = self.create_publisher(StageTimes, "pr2/classifier/timing", qos.DETECTIONS)
+        # Messages name topics as resolved (under the namespace, after remapping).
+        self.input_topic = self.create_subscription(DetectedObjectArray, INPUT_TOPIC, self.on_clusters,
+                                                    qos.CLOUD).topic_name
 
     def set_params(self, params) -> None:
         """Install new settings; (re)load the model when its path or the features changed."""
@@ -73,14 +81,14 @@ class ClassifierNode(Node):
         with clock("decode"):
             for index, obj in enumerate(msg.objects):
                 if not has_colour(obj.cloud):
-                    self.warn("colour", f"leaving out object {index} of a frame on {INPUT_TOPIC}: "
-                                        f"its cloud has no colour, which recognition needs")
+                    self.warn("colour", f"leaving out object {index} of a frame on {self.input_topic}: "
+                                        f"its cloud has no colour, which recognition needs", dropped=True)
                     continue
                 try:
                     cluster = msg_to_cloud(obj.cloud)
                 except ValueError as error:
                     self.warn("malformed", f"leaving out object {index} of a frame on "
-                                           f"{INPUT_TOPIC}: {error}")
+                                           f"{self.input_topic}: {error}", dropped=True)
                     continue
                 if len(cluster):
                     clusters.append(cluster)
@@ -98,6 +106,7 @@ class ClassifierNode(Node):
             self.objects_pub.publish(out)
             self.markers_pub.publish(label_markers(out))
         self.timing_pub.publish(clock.message(msg.header, self.get_name(), len(msg.objects), len(out.objects)))
+        self.diagnostics.frame(clock)
         self.get_logger().debug(f"{', '.join(labels) or 'nothing'} in {clock.summary()}")
 
 

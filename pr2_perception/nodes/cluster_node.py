@@ -1,11 +1,12 @@
 """cluster_node: object points -> one cluster per object (no labels yet).
 
-/pr2/objects/points -> Euclidean clustering ->
-  /pr2/clusters (DetectedObjectArray, empty labels), /pr2/clusters/points (one colour
-  per cluster, for viewing), /pr2/cluster/timing (StageTimes)
+pr2/objects/points -> Euclidean clustering ->
+  pr2/clusters (DetectedObjectArray, empty labels), pr2/clusters/points (one colour
+  per cluster, for viewing), pr2/cluster/timing (StageTimes)
+Names are relative (they resolve under the node's namespace); status on /diagnostics.
 
 A malformed or colourless input cloud is dropped with a warning; no clusters
-(an empty table) give a warning and an empty /pr2/clusters, so the
+(an empty table) give a warning and an empty pr2/clusters, so the
 classifier and the mover see that the table is empty.
 """
 from __future__ import annotations
@@ -16,7 +17,7 @@ from sensor_msgs.msg import PointCloud2
 
 from pr2_perception.ros import qos
 from pr2_perception.cloud import Cloud
-from pr2_perception.ros.diagnostics import StageClock, ThrottledWarning, guarded
+from pr2_perception.ros.diagnostics import NodeDiagnostics, StageClock, ThrottledWarning, guarded
 from pr2_perception.ros.params import core_parameters, declare_all, on_set
 from pr2_perception.ros.process import spin_node
 from pr2_perception.pipeline import cluster_objects
@@ -28,7 +29,7 @@ CLUSTER_COLOURS = np.array([
     (230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48),
     (145, 30, 180), (70, 240, 240), (240, 50, 230), (210, 245, 60), (250, 190, 212),
 ], np.uint8)
-INPUT_TOPIC = "/pr2/objects/points"
+INPUT_TOPIC = "pr2/objects/points"
 
 
 def colour_by_cluster(clusters) -> Cloud:
@@ -46,11 +47,14 @@ class ClusterNode(Node):
         specs, build = core_parameters("cluster_node")
         self.params = declare_all(self, specs, build)
         on_set(self, specs, build, self.set_params)
-        self.warn = ThrottledWarning(self)
-        self.clusters_pub = self.create_publisher(DetectedObjectArray, "/pr2/clusters", qos.CLOUD)
-        self.points_pub = self.create_publisher(PointCloud2, "/pr2/clusters/points", qos.CLOUD)
-        self.timing_pub = self.create_publisher(StageTimes, "/pr2/cluster/timing", qos.DETECTIONS)
-        self.create_subscription(PointCloud2, INPUT_TOPIC, self.on_cloud, qos.CLOUD)
+        self.diagnostics = NodeDiagnostics(self, "clustering", input_topic=INPUT_TOPIC)
+        self.warn = ThrottledWarning(self, report=self.diagnostics.problem)
+        self.clusters_pub = self.create_publisher(DetectedObjectArray, "pr2/clusters", qos.CLOUD)
+        self.points_pub = self.create_publisher(PointCloud2, "pr2/clusters/points", qos.CLOUD)
+        self.timing_pub = self.create_publisher(StageTimes, "pr2/cluster/timing", qos.DETECTIONS)
+        # Messages name topics as resolved (under the namespace, after remapping).
+        self.input_topic = self.create_subscription(PointCloud2, INPUT_TOPIC, self.on_cloud,
+                                                    qos.CLOUD).topic_name
 
     def set_params(self, params) -> None:
         self.params = params
@@ -60,21 +64,24 @@ class ClusterNode(Node):
         params = self.params
         clock = StageClock()
         if not has_colour(msg):
-            self.warn("colour", f"dropping a cloud without colour on {INPUT_TOPIC}: objects are "
-                                f"recognised by colour")
+            self.warn("colour", f"dropping a cloud without colour on {self.input_topic}: objects are "
+                                f"recognised by colour", dropped=True)
+            self.diagnostics.frame()
             return
         try:
             with clock("decode"):
                 cloud = msg_to_cloud(msg)
         except ValueError as error:
-            self.warn("malformed", f"dropping a malformed cloud on {INPUT_TOPIC}: {error}")
+            self.warn("malformed", f"dropping a malformed cloud on {self.input_topic}: {error}",
+                      dropped=True)
+            self.diagnostics.frame()
             return
         clusters, core_times = cluster_objects(cloud, params)
         clock.add({name: seconds * 1000.0 for name, seconds in core_times.items()})
         if not clusters:
             self.warn("none", f"no clusters of {params.cluster_min_size}..{params.cluster_max_size} "
                               f"points in {len(cloud)} object points (is anything on the table?); "
-                              f"publishing an empty /pr2/clusters")
+                              f"publishing an empty {self.clusters_pub.topic_name}")
         header = msg.header
         with clock("encode"):
             array = DetectedObjectArray(header=header)
@@ -94,6 +101,7 @@ class ClusterNode(Node):
             if points is not None:
                 self.points_pub.publish(points)
         self.timing_pub.publish(clock.message(header, self.get_name(), len(cloud), len(clusters)))
+        self.diagnostics.frame(clock)
         self.get_logger().debug(f"{len(clusters)} clusters in {clock.summary()}")
 
 

@@ -1,12 +1,14 @@
 """filter_node: a raw scene cloud in any frame -> the objects standing on support surfaces, and the surfaces.
 
-/pr2/world/points (PointCloud2, any frame; reliable or best-effort publishers)
+pr2/world/points (PointCloud2, any frame; reliable or best-effort publishers)
   -> into the working frame (`working_frame`, gravity-aligned, z up) -> optional workspace crop
   -> voxel grid -> outlier removal -> support surfaces -> points above them
-  -> /pr2/objects/points, /pr2/table/points (both in the working frame), /pr2/filter/timing
+  -> pr2/objects/points, pr2/table/points (both in the working frame), pr2/filter/timing
+Names are relative: they resolve under the node's namespace (/pr2/world/points at the root).
+Its status goes to /diagnostics about once a second.
 
 The transform from the cloud's frame_id into the working frame comes from, in order:
-tf (/tf and /tf_static, looked up at the cloud's stamp); the latched /camera/pose
+tf (tf and tf_static, looked up at the cloud's stamp); the latched camera/pose
 (the camera's pose in the working frame, as the simulator publishes it); the
 `camera_pose` parameter; else, with `auto_level` on, the core takes "up" from the
 dominant plane. A cloud already in the working frame needs none of them. The node
@@ -33,7 +35,7 @@ from pr2_perception.cloud import Cloud
 from pr2_perception.frames import IDENTITY
 from pr2_perception.pipeline import FilterParams, filter_scene, warm_up
 from pr2_perception.ros import qos
-from pr2_perception.ros.diagnostics import StageClock, ThrottledWarning, guarded
+from pr2_perception.ros.diagnostics import NodeDiagnostics, StageClock, ThrottledWarning, guarded
 from pr2_perception.ros.params import Param, core_parameters, declare_all, on_set
 from pr2_perception.ros.pointcloud2 import cloud_to_msg, has_colour, msg_to_cloud
 from pr2_perception.ros.process import spin_node
@@ -41,8 +43,8 @@ from pr2_perception.ros.tf_listener import TransformListener, frame_name, stamp_
 from pr2_perception.transforms import TransformBuffer, TransformError, matrix_from_quaternion, pose_matrix
 from pr2_perception_interfaces.msg import StageTimes
 
-INPUT_TOPIC = "/pr2/world/points"
-CAMERA_POSE_TOPIC = "/camera/pose"
+INPUT_TOPIC = "pr2/world/points"
+CAMERA_POSE_TOPIC = "camera/pose"
 
 # The node's own parameters: where its clouds come from and go to. The pipeline's are
 # FilterParams' fields (pipeline.py).
@@ -75,16 +77,20 @@ class FilterNode(Node):
         self.set_settings(declare_all(self, specs, build))
         on_set(self, specs, build, self.set_settings)
         warm_up()
-        self.warn = ThrottledWarning(self)
+        self.diagnostics = NodeDiagnostics(self, "cloud filter", input_topic=INPUT_TOPIC)
+        self.warn = ThrottledWarning(self, report=self.diagnostics.problem)
         self.transforms = TransformBuffer()
         self.tf_listener = TransformListener(self, self.transforms, self.warn)
         self.camera_pose: PoseStamped | None = None
-        self.create_subscription(PoseStamped, CAMERA_POSE_TOPIC, self.on_camera_pose, qos.LATCHED)
+        # Messages name topics as resolved (under the namespace, after remapping).
+        self.camera_pose_topic = self.create_subscription(PoseStamped, CAMERA_POSE_TOPIC, self.on_camera_pose,
+                                                          qos.LATCHED).topic_name
         self.frame_source: str | None = None  # what the last frame's transform came from
-        self.objects_pub = self.create_publisher(PointCloud2, "/pr2/objects/points", qos.CLOUD)
-        self.table_pub = self.create_publisher(PointCloud2, "/pr2/table/points", qos.CLOUD)
-        self.timing_pub = self.create_publisher(StageTimes, "/pr2/filter/timing", qos.DETECTIONS)
+        self.objects_pub = self.create_publisher(PointCloud2, "pr2/objects/points", qos.CLOUD)
+        self.table_pub = self.create_publisher(PointCloud2, "pr2/table/points", qos.CLOUD)
+        self.timing_pub = self.create_publisher(StageTimes, "pr2/filter/timing", qos.DETECTIONS)
         self.cloud_sub = qos.AnyReliabilitySubscription(self, PointCloud2, INPUT_TOPIC, self.on_cloud)
+        self.input_topic = self.cloud_sub.subscription.topic_name
 
     def destroy_node(self):
         self.tf_listener.close()
@@ -116,8 +122,8 @@ class FilterNode(Node):
         pose = self.camera_pose
         if pose is not None and frame_name(pose.header.frame_id) == working:
             p, q = pose.pose.position, pose.pose.orientation
-            return matrix_from_quaternion((p.x, p.y, p.z), (q.x, q.y, q.z, q.w)), CAMERA_POSE_TOPIC
-        tried.append(f"{CAMERA_POSE_TOPIC}: " + ("none received" if pose is None else
+            return matrix_from_quaternion((p.x, p.y, p.z), (q.x, q.y, q.z, q.w)), self.camera_pose_topic
+        tried.append(f"{self.camera_pose_topic}: " + ("none received" if pose is None else
                                                f"in frame '{pose.header.frame_id}', not '{working}'"))
         if settings.camera_pose is not None:
             return settings.camera_pose, "the camera_pose parameter"
@@ -134,10 +140,12 @@ class FilterNode(Node):
         settings = self.settings  # one frame, one set of parameters, even if they change meanwhile
         params = settings.core
         clock = StageClock()
+        topic = self.input_topic
         if not has_colour(msg):
-            self.warn("colour", f"dropping a cloud without colour on {INPUT_TOPIC} (fields "
+            self.warn("colour", f"dropping a cloud without colour on {topic} (fields "
                                 f"{[f.name for f in msg.fields]}): objects are recognised by colour; "
-                                f"publish XYZRGB (an 'rgb' or 'rgba' field)")
+                                f"publish XYZRGB (an 'rgb' or 'rgba' field)", dropped=True)
+            self.diagnostics.frame()
             return
         header = msg.header
         input_points = msg.width * msg.height
@@ -158,18 +166,19 @@ class FilterNode(Node):
             with clock("decode_crop" if crop_on_decode else "decode"):
                 cloud = msg_to_cloud(msg, box=params.crop_limits if crop_on_decode else None)
         except ValueError as error:
-            self.warn("malformed", f"dropping a malformed cloud on {INPUT_TOPIC}: {error}")
+            self.warn("malformed", f"dropping a malformed cloud on {topic}: {error}", dropped=True)
+            self.diagnostics.frame()
             return
         if len(cloud) == 0:
             where = " and inside the workspace hint (crop_x, crop_y, crop_z)" if crop_on_decode else ""
             key, reason = ("empty", "it is empty") if input_points == 0 else \
                 ("outside", f"none of its {input_points} points is finite{where}")
-            self.warn(key, f"nothing to filter in the cloud on {INPUT_TOPIC}: {reason}; "
+            self.warn(key, f"nothing to filter in the cloud on {topic}: {reason}; "
                            f"publishing empty objects and table")
         result = filter_scene(cloud, params, to_working=to_working, crop=not crop_on_decode)
         if result.problem is not None and len(cloud):
             key = "surface" if result.points["workspace"] else "workspace"
-            self.warn(key, f"no objects in the cloud on {INPUT_TOPIC}: {result.problem}")
+            self.warn(key, f"no objects in the cloud on {topic}: {result.problem}")
         clock.add({name: seconds * 1000.0 for name, seconds in result.times.items()})
         self.publish_outputs(result.objects, result.surfaces, header, settings, clock, input_points)
 
@@ -184,6 +193,7 @@ class FilterNode(Node):
             self.objects_pub.publish(objects_msg)
             self.table_pub.publish(table_msg)
         self.timing_pub.publish(clock.message(header, self.get_name(), input_points, len(objects)))
+        self.diagnostics.frame(clock)
         self.get_logger().debug(f"{input_points} -> {len(objects)} object points in {clock.summary()}")
 
 

@@ -1,15 +1,26 @@
 """mover_node: detections + pick list -> output_N.yaml and one pick-place request per object.
 
-Subscribes /pr2/detected_objects. Once the label set has been the same for
+Subscribes pr2/detected_objects. Once the label set has been the same for
 `stable_frames` frames it matches detections to the pick list, writes
-output_<scene>.yaml (atomically), then calls /pick_place_routine for each
+output_<scene>.yaml (atomically), then calls pick_place_routine for each
 object in pick-list order, one at a time. `~/run` (std_srvs/Trigger) runs the
-whole sequence again, afresh.
+whole sequence again, afresh. Names are relative: they resolve under the node's
+namespace (/pr2/detected_objects, /pick_place_routine at the root). Its state
+(ERROR with the reason when it cannot go on) and the picks go to /diagnostics.
 
 Detections are checked before they are trusted: a frame in another frame_id than
 `frame_id` is refused (warned about once per frame id), a detection with a non-finite
 centroid or one outside the workspace box is dropped (throttled warning), and a frame
 with nothing in it never counts towards "stable".
+
+With `turn_to_look` (a list of yaws, rad; the course's challenge turns [1.57, -1.57, 0.0])
+the mover first turns the robot, as the course's does, to see the side tables: for each yaw
+it publishes pr2/world_joint_controller/command (std_msgs/Float64), waits until
+joint_states shows the world joint there, takes the detections of frames captured after
+that until they are stable (or `look_frames` frames showed nothing stable: a view of an
+empty table), and once back it merges every view's detections in the world frame (one
+object seen twice within `merge_distance` is one; see pr2_perception.look_around) and
+plans from them.
 
 Each pick's answer is journaled (output_N.picks.yaml beside output_N.yaml, written
 atomically): a mover killed mid-run and started again resumes, neither asking again for
@@ -25,14 +36,16 @@ from pathlib import Path
 import yaml
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from std_msgs.msg import String
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
 from pr2_perception._checks import check_interval
 from pr2_perception.ros import qos
-from pr2_perception.ros.diagnostics import ThrottledWarning
+from pr2_perception.ros.diagnostics import ERROR, OK, NodeDiagnostics, ThrottledWarning
 from pr2_perception.ros.params import Param, declare_all, on_set, parameter_values
 from pr2_perception.ros.process import spin_node
+from pr2_perception.look_around import LookAround
 from pr2_perception.pick_plan import (
     Detection, PickJournal, StableLabels, check_pick_list, implausible, make_dropboxes, make_pick_list,
     merge_requests, plan_picks, read_output, write_output,
@@ -41,13 +54,14 @@ from pr2_perception_interfaces.msg import DetectedObjectArray
 from pr2_perception_interfaces.srv import PickPlace
 
 STRINGS, NUMBERS = Parameter.Type.STRING_ARRAY, Parameter.Type.DOUBLE_ARRAY
+WORLD_JOINT = "world_joint"  # the course's name of the joint that turns the whole robot
 PARAMETERS = [
     Param("stable_frames", 3, "consecutive frames with the same label set before acting", 1, 100),
     # Read-only: `~/run` must not write wherever a peer on the network sets it to.
     Param("output_dir", "outputs", "folder for output_<test_scene_num>.yaml (relative: to the "
                                    "working directory); fixed at start", read_only=True),
-    Param("execute_picks", True, "call /pick_place_routine after writing the file (false: only write it)"),
-    Param("service_wait", 10.0, "seconds to wait for /pick_place_routine to appear", 0.0, 600.0),
+    Param("execute_picks", True, "call pick_place_routine after writing the file (false: only write it)"),
+    Param("service_wait", 10.0, "seconds to wait for pick_place_routine to appear", 0.0, 600.0),
     Param("pick_timeout", 120.0, "seconds to wait for each pick-place answer", 0.1, 3600.0),
     Param("frame_id", "world", "frame the detections must be in (their header.frame_id); "
                                "frames in another are refused"),
@@ -55,6 +69,13 @@ PARAMETERS = [
                                       "(others are dropped)", -100.0, 100.0),
     Param("workspace_y", [-2.0, 2.0], "[min, max] y of a plausible detection centroid, m", -100.0, 100.0),
     Param("workspace_z", [0.0, 2.0], "[min, max] z of a plausible detection centroid, m", -100.0, 100.0),
+    Param("turn_to_look", [], "yaws (rad, + turns left) to turn the robot to and look from before "
+                              "planning, in order, e.g. [1.57, -1.57, 0.0]; [] looks without turning",
+          -3.1416, 3.1416, type=NUMBERS),
+    Param("look_frames", 15, "frames after arriving at a yaw after which its view counts as empty "
+                             "(no stable label set)", 1, 1000),
+    Param("merge_distance", 0.05, "detections of two views whose centroids are this close are one "
+                                  "object, m", 0.0, 1.0),
     Param("model", "default", "classifier model whose labels the pick list must use ('default': "
                               "the shipped model, '' skips the check)"),
     # The task's data, not settings: they come from params files, so the code's values are
@@ -90,12 +111,20 @@ class MoverNode(Node):
         declare_all(self, PARAMETERS, check_settings)
         # configure() reads the values again on every ~/run: a change needs checking only.
         on_set(self, PARAMETERS, check_settings, lambda values: None)
-        self.warn = ThrottledWarning(self)
+        self.diagnostics = NodeDiagnostics(self, "pick and place", input_topic="pr2/detected_objects",
+                                           state=self.diagnostic_state, values=self.diagnostic_values)
+        self.warn = ThrottledWarning(self, report=self.diagnostics.problem)
         self.refused_frames: set[str] = set()
 
-        self.client = self.create_client(PickPlace, "/pick_place_routine")
-        self.report_pub = self.create_publisher(String, "/pr2/mover/report", qos.LATCHED)
-        self.create_subscription(DetectedObjectArray, "/pr2/detected_objects", self.on_detections, qos.DETECTIONS)
+        self.client = self.create_client(PickPlace, "pick_place_routine")
+        self.service_name = self.resolve_service_name("pick_place_routine")  # as messages name it
+        self.report_pub = self.create_publisher(String, "pr2/mover/report", qos.LATCHED)
+        self.create_subscription(DetectedObjectArray, "pr2/detected_objects", self.on_detections, qos.DETECTIONS)
+        # The course's world_joint_controller and joint_state_broadcaster (default QoS).
+        self.turn_pub = self.create_publisher(Float64, "pr2/world_joint_controller/command", 10)
+        self.create_subscription(JointState, "joint_states", self.on_joint_states, 10)
+        self.look: LookAround | None = None
+        self.turned_at = 0.0
         self.create_service(Trigger, "~/run", self.on_run)
         self.create_timer(0.1, self.tick)
 
@@ -127,6 +156,8 @@ class MoverNode(Node):
                                             values["dropbox.positions"])
             check_pick_list(self.pick_list, self.dropboxes, known_labels(values["model"]))
             self.stability = StableLabels(values["stable_frames"])
+            self.look = (LookAround(values["turn_to_look"], values["stable_frames"], values["look_frames"],
+                                    values["merge_distance"]) if values["turn_to_look"] else None)
             self.workspace = tuple(values[f"workspace_{axis}"] for axis in "xyz")
             self.path = Path(values["output_dir"]) / f"output_{self.scene}.yaml"
             self.journal = PickJournal.for_output(self.path, self.scene)
@@ -143,7 +174,10 @@ class MoverNode(Node):
         self.state = "waiting"
         self.get_logger().info(
             f"scene {self.scene}: waiting for {values['stable_frames']} stable frames to pick "
-            + ", ".join(item.name for item in self.pick_list))
+            + ", ".join(item.name for item in self.pick_list)
+            + (f", turning to look at yaws {list(values['turn_to_look'])} first" if self.look else ""))
+        if self.look is not None:
+            self.turn()
 
     def fail(self, reason: str) -> None:
         self.error = reason
@@ -160,16 +194,19 @@ class MoverNode(Node):
 
     # --- detections ----------------------------------------------------------
     def on_detections(self, msg: DetectedObjectArray) -> None:
+        self.diagnostics.frame()
         if self.state != "waiting":
             return
         frame = msg.header.frame_id
         if frame != self.settings["frame_id"]:
-            if frame not in self.refused_frames:  # once per frame id: it will not change by itself
+            refusal = (f"refusing detections in frame '{frame}': poses in it are not in the "
+                       f"'{self.settings['frame_id']}' frame the pick-place service takes (set "
+                       f"frame_id if that is intended)")
+            # Logged once per frame id (it will not change by itself); on /diagnostics every time.
+            self.diagnostics.problem("frame", refusal, dropped=True)
+            if frame not in self.refused_frames:
                 self.refused_frames.add(frame)
-                self.get_logger().warning(
-                    f"refusing detections in frame '{frame}': poses in it are not in the "
-                    f"'{self.settings['frame_id']}' frame the pick-place service takes (set "
-                    f"frame_id if that is intended); this is not repeated for '{frame}'")
+                self.get_logger().warning(f"{refusal}; this is not repeated for '{frame}'")
             return
         detections = []
         for o in msg.objects:
@@ -178,10 +215,19 @@ class MoverNode(Node):
             detection = Detection(o.label, o.confidence, (o.centroid.x, o.centroid.y, o.centroid.z))
             problem = implausible(detection, self.workspace)
             if problem:
-                self.warn("implausible", f"dropping an implausible detection: {problem}")
+                self.warn("implausible", f"dropping an implausible detection: {problem}", dropped=True)
             else:
                 detections.append(detection)
-        if not self.stability.update(d.label for d in detections):
+        if self.look is not None:
+            if self.look.frame(detections, stamp_ns(msg.header.stamp)):
+                view = self.look.views[-1]
+                self.get_logger().info(f"looked at yaw {view.yaw:g}: "
+                                       f"{', '.join(sorted(d.label for d in view.detections)) or 'nothing'}")
+                self.turn()
+            if not self.look.done:
+                return
+            detections = self.look.merged()
+        elif not self.stability.update(d.label for d in detections):
             return
         requests, _ = plan_picks(self.scene, self.pick_list, self.dropboxes, detections)
         path, placed = self.path, self.journal.placed()
@@ -206,8 +252,23 @@ class MoverNode(Node):
         self.current = None
         self.wait_started = time.monotonic()
 
+    # --- turning to look -----------------------------------------------------
+    def turn(self) -> None:
+        """Command the world joint to the view's yaw (nothing once every view is taken)."""
+        if self.look is not None and not self.look.done:
+            self.turn_pub.publish(Float64(data=float(self.look.yaw)))
+            self.turned_at = time.monotonic()
+
+    def on_joint_states(self, msg: JointState) -> None:
+        if self.state != "waiting" or self.look is None or WORLD_JOINT not in msg.name:
+            return
+        self.look.joint_state(msg.position[list(msg.name).index(WORLD_JOINT)], stamp_ns(msg.header.stamp))
+
     # --- pick-place requests, one at a time ---------------------------------
     def tick(self) -> None:
+        if self.state == "waiting" and self.look is not None and not self.look.arrived \
+                and time.monotonic() - self.turned_at > 1.0:
+            self.turn()  # again: a command sent before the controller subscribed is lost
         if self.state != "picking":
             return
         if self.current is None:
@@ -218,7 +279,7 @@ class MoverNode(Node):
                 if time.monotonic() - self.wait_started > self.settings["service_wait"]:
                     for request in self.queue:
                         self.results.append((request.object_name, request.arm_name, None))
-                    self.fail("service /pick_place_routine is not available (is tabletop_sim running?); "
+                    self.fail(f"service {self.service_name} is not available (is tabletop_sim running?); "
                               f"{len(self.queue)} picks not sent, {self.output_path} was written")
                 return
             request = self.queue.popleft()
@@ -266,6 +327,22 @@ class MoverNode(Node):
         self.get_logger().info(summary)
         self.report_pub.publish(String(data=self.report_yaml()))
 
+    def diagnostic_state(self):
+        """(level, message) of the run for /diagnostics: ERROR with the reason it stopped."""
+        if self.state == "error":
+            return ERROR, self.error
+        if self.state == "picking":
+            return OK, f"picking: {len(self.results)} answered, {len(self.queue) + 1} to go"
+        if self.state == "waiting" and self.look is not None and not self.look.done:
+            return OK, (f"turned to yaw {self.look.yaw:g} to look ({len(self.look.views)} of "
+                        f"{len(self.look.yaws)} views taken)")
+        return OK, {"waiting": "waiting for stable detections"}.get(self.state, self.state)
+
+    def diagnostic_values(self):
+        done = sum(1 for *_, ok in self.results if ok)
+        return [("state", self.state), ("test_scene_num", getattr(self, "scene", 0)),
+                ("picks succeeded", done), ("picks answered", len(self.results))]
+
     def report_yaml(self) -> str:
         """The outcome as YAML on /pr2/mover/report, for people and for the demo's scorecard."""
         return yaml.safe_dump({
@@ -286,6 +363,10 @@ def check_settings(values: dict) -> dict:
             raise ValueError(f"{name} must be [min, max], got {list(values[name])}")
         check_interval(*values[name], name)
     return values
+
+
+def stamp_ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def to_service_request(request) -> PickPlace.Request:

@@ -1,4 +1,8 @@
-"""Fill a TransformBuffer from /tf and /tf_static (our tf2_ros.TransformListener).
+"""Fill a TransformBuffer from tf and tf_static (our tf2_ros.TransformListener).
+
+The names are relative: /tf and /tf_static at the root namespace, as tf2_ros; a robot
+under a namespace has its own tree (/robot1/tf), as multi-robot setups remap tf, so two
+simulators' identical frame names do not overwrite each other (``-r tf:=/tf`` shares one).
 
 The wire type is the real robots' ``tf2_msgs/msg/TFMessage``, with tf2_ros's QoS (see
 qos.py), so the transforms of any ROS 2 robot arrive here.
@@ -43,8 +47,8 @@ class TransformListener:
         self.buffer, self.warn = buffer, warn
         self.node = Node(f"{node.get_name()}_transform_listener", namespace=node.get_namespace(),
                          context=node.context, start_parameter_services=False)
-        self.node.create_subscription(TFMessage, "/tf", lambda msg: self.add(msg, static=False), qos.TF)
-        self.node.create_subscription(TFMessage, "/tf_static", lambda msg: self.add(msg, static=True),
+        self.node.create_subscription(TFMessage, "tf", lambda msg: self.add(msg, static=False), qos.TF)
+        self.node.create_subscription(TFMessage, "tf_static", lambda msg: self.add(msg, static=True),
                                       qos.TF_STATIC_LISTENER)
         self._executor = SingleThreadedExecutor(context=node.context)
         self._executor.add_node(self.node)
