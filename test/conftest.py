@@ -22,3 +22,11 @@ def ros():
     harness = RosHarness()
     yield harness
     harness.close()
+
+
+@pytest.fixture(scope="module")
+def model_path(tmp_path_factory):
+    """A tiny model of scene 1's objects (perception_fixtures.write_tiny_model), per module."""
+    from perception_fixtures import write_tiny_model
+
+    return write_tiny_model(tmp_path_factory.mktemp("model") / "model.skops")

@@ -6,10 +6,8 @@ user ends it; the tests read that bag back with the `mcap` library on its own
 and play it into subscribers. The last test records a scene's clouds while the
 perception nodes run on them, then replays the clouds into the same nodes.
 """
-import os
 import signal
 import subprocess
-import sys
 import time
 
 import numpy as np
@@ -303,8 +301,8 @@ def test_record_refuses_an_existing_output_and_needs_topics(tmp_path):
 
 # ---------------------------------------------------------------- a scene, into perception
 
-# The perception test's scene and tiny model (module fixtures, shared rather than copied).
-from test_perception_nodes import WIDTH, HEIGHT, model_path, pipeline, result  # noqa: E402,F401
+# The perception tests' pipeline and tiny model (perception_fixtures.py, the model_path fixture).
+from perception_fixtures import HEIGHT, WIDTH, pipeline, result  # noqa: E402
 
 
 def test_a_recorded_scene_replayed_into_perception_gives_the_live_detections(

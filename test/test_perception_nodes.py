@@ -10,35 +10,28 @@ import os
 import signal
 import subprocess
 import sys
-from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Log, Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import PointCloud2
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import Marker
 
-from pr2_perception.ros import qos
-from pr2_perception.classifier import fit_classifier, save_model
 from pr2_perception.cloud import Cloud
-from pr2_perception.filters import voxel_downsample
 from pr2_perception.nodes.classifier_node import ClassifierNode
 from pr2_perception.nodes.cluster_node import ClusterNode
 from pr2_perception.nodes.filter_node import FilterNode
-from pr2_perception.pipeline import (PerceptionParams, cluster_objects, featurise, filter_scene,
+from pr2_perception.pipeline import (FilterParams, PerceptionParams, cluster_objects, filter_scene,
                                      recognise)
 from pr2_perception.ros.pointcloud2 import arrays_to_msg, cloud_to_msg
 from pr2_perception.synthetic import plane_grid
-from pr2_sim.analytic import object_box, render, tabletop_scene
-from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray, StageTimes
+from pr2_sim.analytic import tabletop_scene
+from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
+from perception_fixtures import HEIGHT, WIDTH, Probe, pipeline, result
 from rosutil import overrides
 
 pytestmark = pytest.mark.dds
-WIDTH, HEIGHT = 512, 288
 CONTAINER = Path(sys.executable).parent / "perception_container"
 
 
@@ -47,23 +40,6 @@ CONTAINER = Path(sys.executable).parent / "perception_container"
 @pytest.fixture(scope="module")
 def scene():
     return tabletop_scene(1, width=WIDTH, height=HEIGHT, seed=0)
-
-
-@pytest.fixture(scope="module")
-def model_path(tmp_path_factory):
-    """A tiny model of scene 1's objects: single renders at six yaws, features as the pipeline."""
-    params = PerceptionParams()
-    features, labels = [], []
-    for i, name in enumerate(("biscuits", "soap", "soap2")):
-        for yaw in np.linspace(0, 2 * np.pi, 6, endpoint=False):
-            cloud, _ = render([object_box(name, (0.55, 0.0, 0.61, yaw), 0)], WIDTH, HEIGHT,
-                              floor=False, seed=i)
-            cloud = voxel_downsample(cloud.select(cloud.xyz[:, 2] > 0.62), params.filter.voxel_leaf)
-            features.append(featurise(cloud, params.classifier.feature_config))
-            labels.append(name)
-    path = tmp_path_factory.mktemp("model") / "model.skops"
-    save_model(path, fit_classifier(features, labels, params.classifier.feature_config))
-    return path
 
 
 @pytest.fixture(scope="module")
@@ -84,73 +60,6 @@ def truth_centroids(scene):
     xyz, index = scene.cloud.xyz, scene.object_index
     return {name: xyz[(index == i) & (xyz[:, 2] > 0.615)].mean(axis=0)
             for i, name in enumerate(scene.names)}
-
-
-def stamped(msg, second: int):
-    msg.header.frame_id = "world"
-    msg.header.stamp.sec, msg.header.stamp.nanosec = second, 0
-    return msg
-
-
-class Probe:
-    """A test node: publishes clouds (or clusters) and records every output and log line."""
-
-    OUTPUTS = {"/pr2/objects/points": PointCloud2, "/pr2/clusters": DetectedObjectArray,
-               "/pr2/detected_objects": DetectedObjectArray, "/pr2/object_markers": MarkerArray,
-               "/pr2/filter/timing": StageTimes, "/pr2/cluster/timing": StageTimes,
-               "/pr2/classifier/timing": StageTimes}
-
-    def __init__(self, ros):
-        self.ros = ros
-        self.node = ros.add(Node("probe", context=ros.context))
-        self.cloud_pub = self.node.create_publisher(PointCloud2, "/pr2/world/points", qos.CLOUD)
-        self.objects_pub = self.node.create_publisher(PointCloud2, "/pr2/objects/points", qos.CLOUD)
-        self.clusters_pub = self.node.create_publisher(DetectedObjectArray, "/pr2/clusters", qos.CLOUD)
-        self.got = defaultdict(list)
-        for topic, kind in self.OUTPUTS.items():
-            profile = qos.DETECTIONS if kind in (StageTimes, MarkerArray) else qos.CLOUD
-            self.node.create_subscription(kind, topic, lambda m, t=topic: self.got[t].append(m),
-                                          QoSProfile(depth=50, reliability=profile.reliability))
-        self.logs = []
-        # Transient local, as /rosout is published: lines logged before the probe existed
-        # (a node's start-up) arrive too.
-        self.node.create_subscription(Log, "/rosout", self.logs.append, QoSProfile(
-            depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL))
-
-    def frames(self, topic, second):
-        def stamp(m):  # a MarkerArray has no header; its markers have
-            return (m.markers[0] if isinstance(m, MarkerArray) else m).header.stamp.sec
-        return [m for m in self.got[topic] if stamp(m) == second]
-
-    def warnings(self, node_name, text=""):
-        return [log.msg for log in self.logs
-                if log.name == node_name and log.level >= Log.WARN and text in log.msg]
-
-    def wait_for_subscribers(self, *publishers, timeout_s=15.0):
-        assert self.ros.spin_until(
-            lambda: all(p.get_subscription_count() > 0 for p in publishers), timeout_s)
-
-    def send(self, publisher, msg, second, until, timeout_s=10.0):
-        """Publish `msg` stamped `second` and spin until `until()`."""
-        publisher.publish(stamped(msg, second))
-        return self.ros.spin_until(until, timeout_s)
-
-
-def pipeline(ros, **classifier_params):
-    nodes = (ros.add(FilterNode(context=ros.context)), ros.add(ClusterNode(context=ros.context)),
-             ros.add(ClassifierNode(context=ros.context,
-                                    parameter_overrides=overrides(**classifier_params))))
-    probe = Probe(ros)
-    filter_node, cluster_node, classifier = nodes
-    probe.wait_for_subscribers(probe.cloud_pub, filter_node.objects_pub, cluster_node.clusters_pub,
-                               classifier.objects_pub)
-    return probe, nodes
-
-
-def result(detections):
-    return [(obj.label, np.array([obj.centroid.x, obj.centroid.y, obj.centroid.z]))
-            for obj in detections.objects]
 
 
 def assert_same(found, expected):
@@ -306,9 +215,10 @@ def test_bad_input_gives_one_warning_and_the_nodes_go_on(ros, scene):
 def test_core_stages_accept_empty_input():
     objects, table, times = filter_scene(Cloud.empty())
     assert len(objects) == len(table) == 0 and set(times) == {"crop", "voxel", "outliers", "plane"}
-    assert filter_scene(Cloud.empty(), crop=False)[0].xyz.shape == (0, 3)
+    assert filter_scene(Cloud.empty(), crop=False).objects.xyz.shape == (0, 3)
     nan = Cloud(np.full((50, 3), np.nan, np.float32), np.zeros((50, 3), np.uint8))
-    assert len(filter_scene(nan)[0]) == 0
+    result = filter_scene(nan)
+    assert len(result.objects) == 0 and "no points with a finite position" in result.problem
     assert cluster_objects(Cloud.empty())[0] == []
     labels, confidences, _ = recognise([], None)
     assert labels == [] and len(confidences) == 0
@@ -355,7 +265,7 @@ def test_parameters_change_at_run_time_when_valid(ros, scene, model_path):
     assert not ok and "voxel_leaf" in reason
     ok, reason = set_parameter(ros, probe, "classifier_node", "feature_colour_space", "lab")
     assert not ok and "colour_space" in reason
-    assert filter_node.get_parameter("crop_z").value == pytest.approx([0.605, 0.91])
+    assert filter_node.get_parameter("crop_z").value == pytest.approx(FilterParams().crop_z)
     assert cluster_node.params.cluster_max_size == 20000
     assert len(frame(2)) == 3  # the rejected values changed nothing
 
