@@ -103,3 +103,15 @@ def test_the_graph_is_read_from_real_imports():
     assert "pr2_perception.cloud" in GRAPH["pr2_perception.filters"]
     assert "pr2_perception.ros.params" in GRAPH["pr2_perception.nodes.filter_node"]
     assert any(under(t, "pr2_sim") for t in GRAPH["pr2_tools.capture_features"])
+
+
+def test_no_test_module_imports_another():
+    """Shared test code lives in helper modules (conftest, rosutil, cliutil, ...), so running one
+    test file never runs, or depends on, another's module-level set-up."""
+    wrong = []
+    for path in sorted((ROOT / "test").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            names = ([alias.name for alias in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            wrong += [f"{path.name} imports {name}" for name in names if name.startswith("test_")]
+    assert not wrong, "\n".join(wrong)
