@@ -19,6 +19,14 @@ mover_node:
     workspace_x: [-1.0, 2.0]
     workspace_y: [-2.0, 2.0]
     workspace_z: [0.0, 2.0]
+    # Turn the robot to each of these yaws (rad, + turns left) and look before planning,
+    # merging what it saw (config/pick_list_4.yaml turns to both wings of the challenge
+    # world and back: [1.57, -1.57, 0.0]); [] looks without turning.
+    turn_to_look: []
+    # Frames after arriving at a yaw with no stable label set, after which that view is empty.
+    look_frames: 15
+    # Detections of two views within this distance (m) are one object.
+    merge_distance: 0.05
     # Classifier model whose labels the pick list is checked against ('' skips the check;
     # 'default' is the shipped model).
     model: default

@@ -10,10 +10,13 @@ filter_node:
   ros__parameters:
     # The world frame is z up.
     auto_level: false
-    # The whole twin table (1.75 * 2.5 m, turned round at x = 0.6): its centre block and
-    # both stepped wings, from 5 mm below the lowest step (z = 0.55) to 30 cm above the
-    # highest (z = 0.825). The steps are found as separate surfaces (0.55/0.556 and
-    # 0.825); the risers between them stand on the lower steps' edges and are no objects.
-    crop_x: [-0.65, 1.1]
+    # The twin table's two stepped wings (world x -0.65..0.35, |y| 0.5..1.25, turned round at
+    # x = 0.6), where the course's objects stand, from 5 mm below the lower steps (z = 0.55)
+    # to 30 cm above the upper ones (z = 0.825). The steps are found as separate surfaces;
+    # the risers between them stand on the lower steps' edges and are no objects. The centre
+    # block (x > 0.35) carries the project's two bins (pr2_sim.furniture.TWIN_TABLE), which
+    # the camera turned to a wing sees at its edge: it is left out, as the test scenes' crop
+    # leaves out the dropboxes.
+    crop_x: [-0.65, 0.35]
     crop_y: [-1.25, 1.25]
     crop_z: [0.545, 1.125]

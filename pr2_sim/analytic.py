@@ -81,9 +81,9 @@ def furniture_boxes(layout: furniture.Layout) -> list[Box]:
     boxes = []
     for table in layout.tables:
         rotation = yaw_rotation(table.yaw)
-        for x0, x1, y0, y1 in table.tops:
-            centre = rotation @ np.array([(x0 + x1) / 2, (y0 + y1) / 2, table.height / 2])
-            boxes.append(Box(tuple(centre + (table.x, table.y, 0.0)), (x1 - x0, y1 - y0, table.height),
+        for (x0, x1, y0, y1), height in zip(table.tops, table.heights):
+            centre = rotation @ np.array([(x0 + x1) / 2, (y0 + y1) / 2, height / 2])
+            boxes.append(Box(tuple(centre + (table.x, table.y, 0.0)), (x1 - x0, y1 - y0, height),
                              rotation, _rgb(table.rgba)))
     for bin_ in layout.dropboxes:
         rotation = yaw_rotation(bin_.yaw)

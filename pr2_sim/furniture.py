@@ -1,8 +1,9 @@
 """The furniture of the task: tables and the two dropboxes (bins), with the reference numbers.
 
 A layout is the furniture a scene stands on: ``tabletop`` (front table, two side tables
-with a dropbox each, the three test scenes) and ``twin_table`` (the challenge's big
-U-shaped table, objects on its three sides).
+with a dropbox each, the three test scenes) and ``twin_table`` (the course's challenge
+world: one big stepped table around the robot, objects on its two wings at two heights,
+and three robot bases on the floor far away as clutter).
 
 A bin describes its walls as boxes in its own frame (``Bin.boxes``), so the MuJoCo world
 (pr2_sim.world) and the analytic renderer (pr2_sim.analytic) build the same bins.
@@ -23,9 +24,14 @@ FurnitureBox = tuple[str, tuple[float, float, float], tuple[float, float, float]
 
 @dataclass(frozen=True)
 class Table:
-    """A table: one or more rectangular tops at ``height``, placed at (x, y, yaw) on the floor.
+    """A table: one or more rectangular tops, placed at (x, y, yaw) on the floor.
 
-    ``tops`` are (x_min, x_max, y_min, y_max) rectangles in the table's own frame.
+    ``tops`` are (x_min, x_max, y_min, y_max) rectangles in the table's own frame, all at
+    ``height`` unless ``top_heights`` gives each its own (a stepped table; ``height`` is
+    then the highest). Tops may overlap: where they do, the highest is the surface (a step
+    is a lower block reaching under a higher one). A ``solid`` table is its tops extruded
+    to the floor (blocks, as the challenge's twin table is); otherwise a top stands on
+    four legs.
     """
 
     name: str
@@ -35,6 +41,19 @@ class Table:
     y: float
     yaw: float
     rgba: tuple[float, float, float, float] = TABLE_GREY
+    top_heights: tuple[float, ...] | None = None
+    solid: bool = False
+
+    def __post_init__(self):
+        if self.top_heights is not None and (len(self.top_heights) != len(self.tops)
+                                             or max(self.top_heights) != self.height):
+            raise ValueError(f"table {self.name!r}: top_heights needs one height per top, "
+                             f"the highest equal to height {self.height}")
+
+    @property
+    def heights(self) -> tuple[float, ...]:
+        """The height of each top, in the order of ``tops``."""
+        return self.top_heights if self.top_heights is not None else (self.height,) * len(self.tops)
 
     @staticmethod
     def rectangle(name: str, size: tuple[float, float, float], x: float, y: float,
@@ -47,14 +66,23 @@ class Table:
         shifted = np.atleast_2d(points_xy) - np.array([self.x, self.y])
         return shifted @ np.array([[c, -s], [s, c]])
 
+    def _inside_tops(self, points_xy: np.ndarray, margin: float) -> np.ndarray:
+        """(N, tops) whether each (x, y) world point lies over each top (shrunk by ``margin``)."""
+        local = self.to_local(points_xy)[:, :, None]
+        x0, x1, y0, y1 = np.asarray(self.tops, dtype=float).T
+        return ((local[:, 0] >= x0 + margin) & (local[:, 0] <= x1 - margin)
+                & (local[:, 1] >= y0 + margin) & (local[:, 1] <= y1 - margin))
+
     def covers(self, points_xy: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """Whether each (x, y) world point lies over one of the tops (shrunk by ``margin``)."""
-        local = self.to_local(points_xy)
-        inside = np.zeros(len(local), dtype=bool)
-        for x0, x1, y0, y1 in self.tops:
-            inside |= ((local[:, 0] >= x0 + margin) & (local[:, 0] <= x1 - margin)
-                       & (local[:, 1] >= y0 + margin) & (local[:, 1] <= y1 - margin))
-        return inside
+        return self._inside_tops(points_xy, margin).any(axis=1)
+
+    def height_at(self, points_xy: np.ndarray) -> np.ndarray:
+        """The surface height under each (x, y) world point: the highest top over it
+        (NaN where there is none)."""
+        heights = np.where(self._inside_tops(points_xy, 0.0), np.asarray(self.heights), -np.inf)
+        highest = heights.max(axis=1)
+        return np.where(np.isfinite(highest), highest, np.nan)
 
 
 @dataclass(frozen=True)
@@ -98,12 +126,26 @@ class Bin:
 
 
 @dataclass(frozen=True)
+class FloorClutter:
+    """A cylinder standing on the floor (a robot base, a bin): something the camera may see
+    that is not on a table and must not be taken for an object."""
+
+    name: str
+    x: float
+    y: float
+    radius: float
+    height: float
+    rgba: tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
 class Layout:
     name: str
     tables: tuple[Table, ...]
     dropboxes: tuple[Bin, ...]
     work_table: str
     """The table random scenes are generated on."""
+    clutter: tuple[FloorClutter, ...] = ()
 
     def table(self, name: str) -> Table:
         return next(t for t in self.tables if t.name == name)
@@ -132,24 +174,48 @@ TABLETOP = Layout(
     work_table="front_table",
 )
 
-# The challenge's twin table: 1.75 x 2.5 x 0.825 m, bounds x -0.5..1.25, y -1.25..1.25 in its
-# own frame, turned round (yaw pi) at (0.6, 0). It is U-shaped so the robot stands in the
-# opening: a front top across the full width and two wings along the robot's sides.
+# The course's challenge world (its challenge.world): one twin table at (0.6, 0, yaw 3.14),
+# solid blocks with six horizontal surfaces at three heights. The tops are the facts'
+# surfaces, written in the table's frame (turned round: local x = 0.6 - world x, local y =
+# -world y); lower steps reach under the upper ones, as the facts measure them. World extents:
+#   centre block upper  z 0.825  x  0.60 .. 1.10  y -0.50 .. 0.50
+#   centre front step   z 0.556  x  0.35 .. 0.85  y -0.50 .. 0.50
+#   left wing lower     z 0.55   x -0.65 .. 0.35  y  0.50 .. 1.00
+#   left wing upper     z 0.825  x -0.65 .. 0.35  y  0.75 .. 1.25
+#   right wing lower    z 0.55   x -0.65 .. 0.35  y -1.00 .. -0.50
+#   right wing upper    z 0.825  x -0.65 .. 0.35  y -1.25 .. -0.75
 TWIN_TABLE_HEIGHT = 0.825
+TWIN_TABLE_SURFACES = {
+    "centre_upper": ((-0.5, 0.0, -0.5, 0.5), 0.825),
+    "centre_front_step": ((-0.25, 0.25, -0.5, 0.5), 0.556),
+    "left_lower": ((0.25, 1.25, -1.0, -0.5), 0.55),
+    "left_upper": ((0.25, 1.25, -1.25, -0.75), 0.825),
+    "right_lower": ((0.25, 1.25, 0.5, 1.0), 0.55),
+    "right_upper": ((0.25, 1.25, 0.75, 1.25), 0.825),
+}
+# The iRobot Create bases of the course's world: 0.33 m across, 7 cm high, dark grey.
+CREATE_RADIUS, CREATE_HEIGHT = 0.165, 0.07
+CREATE_GREY = (0.25, 0.25, 0.25, 1.0)
+# The course's world has no bins; the project's pick-place variant puts two on the centre
+# block's front step (x 0.35 .. 0.60, z 0.556), either side of the centre line against the
+# upper block's riser: the one surface in front of the robot, in both arms' easy reach, and
+# outside config/perception_challenge.yaml's crop (the camera turned to a wing sees their
+# edge). On the centre top the 0.27 m higher carry put every pick out of reach.
+CHALLENGE_BIN_SIZE = (0.22, 0.42, 0.15)
 TWIN_TABLE = Layout(
     name="twin_table",
     tables=(
-        Table("twin_table",
-              ((-0.5, 0.15, -1.25, 1.25),      # front top (world x 0.45..1.1)
-               (0.15, 1.25, 0.75, 1.25),       # wing on the robot's right (world y < 0)
-               (0.15, 1.25, -1.25, -0.75)),    # wing on the robot's left (world y > 0)
-              TWIN_TABLE_HEIGHT, 0.6, 0.0, 3.14),
+        Table("twin_table", tuple(top for top, _ in TWIN_TABLE_SURFACES.values()),
+              TWIN_TABLE_HEIGHT, 0.6, 0.0, 3.14,
+              top_heights=tuple(height for _, height in TWIN_TABLE_SURFACES.values()), solid=True),
     ),
     dropboxes=(
-        Bin("left", "red", "left", DROPBOX_SIZE, (-0.2, 1.0, TWIN_TABLE_HEIGHT), DROPBOX_YAW, RED),
-        Bin("right", "green", "right", DROPBOX_SIZE, (-0.2, -1.0, TWIN_TABLE_HEIGHT), DROPBOX_YAW, TEAL),
+        Bin("left", "red", "left", CHALLENGE_BIN_SIZE, (0.475, 0.25, 0.556), 0.0, RED),
+        Bin("right", "green", "right", CHALLENGE_BIN_SIZE, (0.475, -0.25, 0.556), 0.0, TEAL),
     ),
     work_table="twin_table",
+    clutter=tuple(FloorClutter(f"create_{i}", x, y, CREATE_RADIUS, CREATE_HEIGHT, CREATE_GREY)
+                  for i, (x, y) in enumerate(((1.52, 3.26), (-1.42, 2.22), (3.03, -3.44)))),
 )
 
 LAYOUTS = {layout.name: layout for layout in (TABLETOP, TWIN_TABLE)}

@@ -20,6 +20,13 @@ GRIPPER_CLOSED = 0.0
 HEAD_PAN_JOINT = "head_pan_joint"
 HEAD_PAN_ACTUATOR = "head_pan"
 
+# The course's world joint: the base's yaw about the world's vertical, commanded in radians.
+# The PR2's base turns at up to about 1 rad/s; the servo is rate-limited below that so a
+# quarter turn to a wing takes about two seconds, as the course's robot does.
+WORLD_JOINT = "world_joint"
+WORLD_JOINT_ACTUATOR = "world_joint_controller"
+WORLD_JOINT_SPEED = 0.8  # rad/s
+
 # The reference camera mount (the facts): the head camera's optical centre in the world and
 # its pitch below the horizontal, looking along +x. HOME puts the robot's camera there (the
 # camera tests check the model against these numbers); robot-less worlds (the capture
@@ -30,6 +37,7 @@ CAMERA_MOUNT_PITCH = 0.75
 # Torso up 0.2 m and the head tilted down by the mount's pitch: the camera at the mount.
 # Arms folded up beside the shoulders, out of the camera's view and above the tables.
 HOME = {
+    "world_joint": 0.0,
     "torso_lift_joint": 0.2,
     "head_pan_joint": 0.0,
     "head_tilt_joint": CAMERA_MOUNT_PITCH,

@@ -194,10 +194,14 @@ def random_scene(n: int, seed: int, catalogue: dict[str, ObjectModel] | None = N
             footprint = model.footprint(x, y, yaw)
             if not table.covers(footprint, margin=edge_margin).all():
                 continue
+            # On one surface: a footprint across a step's riser would stand in it.
+            heights = table.height_at(footprint)
+            if np.ptp(heights) > 0:
+                continue
             if any(footprints_overlap(footprint, other, gap) for other in footprints):
                 continue
             placed.append(PlacedObject(name, float(x), float(y),
-                                       float(table.height - model.bottom_z), float(yaw)))
+                                       float(heights[0] - model.bottom_z), float(yaw)))
             footprints.append(footprint)
             break
         else:

@@ -25,6 +25,25 @@ def test_scene(number: int) -> str:
 
 TEST_SCENES = tuple(test_scene(n) for n in TEST_SCENE_NUMBERS)
 
+CHALLENGE_SCENE_NUMBER = 4
+"""The course's challenge world (config/scenes/challenge.yaml) runs as scene 4: its pick
+list is config/pick_list_4.yaml, its output output_4.yaml."""
+SCENE_NUMBERS = {**dict(zip(TEST_SCENES, TEST_SCENE_NUMBERS)), "challenge": CHALLENGE_SCENE_NUMBER}
+"""Scenes with a pick list (config/pick_list_N.yaml), by simulator scene name."""
+
+
+def scene_name(number: int) -> str:
+    """The simulator's scene of scene number ``number`` (ValueError for one without)."""
+    for name, n in SCENE_NUMBERS.items():
+        if n == number:
+            return name
+    raise ValueError(f"no scene {number}; the scenes are {sorted(SCENE_NUMBERS.values())}")
+
+
+SCENE_CONFIG = {"challenge": {"perception": "perception_challenge.yaml", "dropboxes": "dropbox_challenge.yaml"}}
+"""Per scene, the config files that differ from the test scenes' (config/perception.yaml,
+then this file over it; config/dropbox.yaml replaced): the challenge's stepped table and bins."""
+
 OUTPUT_DIR = "outputs"
 """Where the mover's output_N.yaml files (and the demo's pictures and scorecard) go."""
 

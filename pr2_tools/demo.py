@@ -116,6 +116,8 @@ class Observer:
         return (header.stamp.sec, header.stamp.nanosec)
 
     def keep(self, kind, msg):
+        if self.truth_frozen:  # the output is written: keep the frames the pictures show
+            return
         store = self.by_stamp[kind]
         store[self.stamp_key(msg.header)] = msg
         while len(store) > 20:
@@ -136,9 +138,10 @@ class Observer:
     def on_detections(self, msg):
         now = self.node.get_clock().now().nanoseconds
         self.latency_ms.append((now - (msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)) / 1e6)
-        self.detections.append((time.time(), msg))
-        del self.detections[:-20]
         self.frames_detected += 1
+        if not self.truth_frozen:  # as `keep`: the frames up to the output are the pictures'
+            self.detections.append((time.time(), msg))
+            del self.detections[:-20]
 
     def progress(self) -> str:
         """How the scene is getting on, for the status line."""

@@ -39,3 +39,14 @@ class RosHarness:
 def overrides(**values):
     """parameter_overrides for a node constructor; dots in names written as __."""
     return [Parameter(name.replace("__", "."), value=value) for name, value in values.items()]
+
+
+def shipped(name):
+    """parameter_overrides holding what `--params-file config/<name>` gives a node (read by
+    rclpy's own params-file parser)."""
+    from rclpy.parameter import parameter_dict_from_yaml_file
+
+    from pr2_perception.paths import config_dir
+
+    return [Parameter.from_parameter_msg(msg)
+            for msg in parameter_dict_from_yaml_file(str(config_dir() / name)).values()]

@@ -2,16 +2,15 @@
 import pytest
 import yaml
 from rclpy.node import Node
-from rclpy.parameter import Parameter, parameter_dict_from_yaml_file
+from rclpy.parameter import Parameter
 
-from pr2_perception.paths import config_dir
 from pr2_perception.ros import qos
 from pr2_perception.nodes.mover_node import MoverNode
 from pr2_perception.ros.params import ParameterError
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
 from pr2_perception_interfaces.srv import PickPlace
 from std_srvs.srv import Trigger
-from rosutil import overrides
+from rosutil import overrides, shipped
 
 pytestmark = pytest.mark.dds
 
@@ -24,12 +23,6 @@ def detections(*objects, frame_id="world"):
         obj.centroid.x, obj.centroid.y, obj.centroid.z = x, y, z
         msg.objects.append(obj)
     return msg
-
-
-def shipped(name):
-    """parameter_overrides holding what `--params-file config/<name>` gives the mover."""
-    return [Parameter.from_parameter_msg(msg)
-            for msg in parameter_dict_from_yaml_file(str(config_dir() / name)).values()]
 
 
 SCENE_1 = dict(test_scene_num=1, pick_list__objects=["biscuits", "soap", "soap2"],

@@ -57,8 +57,9 @@ def problems(ros, path) -> list[str]:
 
 def test_the_config_folder_has_the_expected_files():
     assert [path.name for path in SHIPPED] == [
-        "dropbox.yaml", "mover.yaml", "perception.yaml", "perception_challenge.yaml",
-        "pick_list_1.yaml", "pick_list_2.yaml", "pick_list_3.yaml"]
+        "dropbox.yaml", "dropbox_challenge.yaml", "mover.yaml", "perception.yaml",
+        "perception_challenge.yaml", "pick_list_1.yaml", "pick_list_2.yaml", "pick_list_3.yaml",
+        "pick_list_4.yaml"]
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda path: path.name)

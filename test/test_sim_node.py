@@ -98,7 +98,7 @@ def test_head_pan_parameter_turns_the_published_camera(ros):
 
     assert ros.spin_until(lambda: poses and clouds and truths, timeout_s=20)
     assert optical_axis_yaw(poses[-1]) == pytest.approx(0.0, abs=1e-3)
-    assert {o.label for o in truths[-1].objects} == {"biscuits", "soap", "soda_can", "book"}
+    assert {o.label for o in truths[-1].objects} == set()  # every object is beside the robot
 
     # What `ros2 param set /tabletop_sim head_pan 1.57` does.
     client = AsyncParameterClient(probe, "tabletop_sim")
@@ -120,11 +120,12 @@ def test_head_pan_parameter_turns_the_published_camera(ros):
 
     assert ros.spin_until(lambda: same_frame(clouds) and same_frame(truths), timeout_s=20)
     assert pose.pose.position.y == pytest.approx(0.082, abs=0.005)  # the camera swings round the pan axis
-    # The world-frame cloud now holds the left wing's top (world y 0.75..1.25 at z 0.825).
+    # The world-frame cloud now holds the left wing's upper step (world y 0.75..1.25 at z 0.825).
     cloud = msg_to_cloud(same_frame(clouds)[0])
     wing = (cloud.xyz[:, 1] > 0.8) & (np.abs(cloud.xyz[:, 2] - 0.825) < 0.005)
     assert wing.sum() > 500
-    assert {"sticky_notes", "eraser", "glue"} <= {o.label for o in same_frame(truths)[0].objects}
+    labels = {o.label for o in same_frame(truths)[0].objects}
+    assert {"biscuits", "eraser", "glue"} <= labels <= {"biscuits", "book", "eraser", "glue"}
 
     future = client.set_parameters([Parameter("head_pan", value=3.5)])  # beyond the joint
     assert ros.spin_until(future.done, timeout_s=10)

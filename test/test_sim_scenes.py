@@ -74,11 +74,12 @@ def test_challenge_scene_uses_the_twin_table():
     scene = load_scene("challenge")
     table = scene.furniture.table("twin_table")
     assert table.height == 0.825 and (table.x, table.yaw) == (0.6, 3.14)
-    sides = {"front": 0, "left": 0, "right": 0}
+    assert scene.number == 4
+    sides = {"left": 0, "right": 0}
     for placed in scene.objects:
         assert table.covers(np.array([[placed.x, placed.y]]))[0], placed.name
-        sides["left" if placed.y > 0.7 else "right" if placed.y < -0.7 else "front"] += 1
-    assert all(count >= 2 for count in sides.values())
+        sides["left" if placed.y > 0.5 else "right" if placed.y < -0.5 else "centre"] += 1
+    assert sides == {"left": 4, "right": 4}  # the course's: none in front of the robot
 
 
 def test_random_scene_is_reproducible_and_has_no_overlaps():

@@ -1,20 +1,24 @@
-# Challenge scene: the U-shaped twin table (top at 0.825 m) around the robot, objects on
-# its front top and on both wings. The camera sees the wings after panning the head:
-#   ros2 param set /tabletop_sim head_pan 1.2     (left wing; -1.2 for the right wing)
+# The course's challenge world (its challenge.world, reference/tabletop-facts.md): the twin
+# table's two stepped wings beside the robot, four objects on each, on the lower steps
+# (z 0.55) and the upper ones (z 0.825); no front table, no dropboxes; three robot bases on
+# the floor far away. Every object is beside or behind the shoulders: the head camera sees
+# them once the robot turns its body with the world joint,
+#   ros2 topic pub --once pr2/world_joint_controller/command std_msgs/msg/Float64 "{data: 1.57}"
+# (left wing; -1.57 the right wing, 0 back).
 name: challenge
 number: 4
 layout: twin_table
-objects:
-  # front top (world x 0.45..1.1)
-  - {name: biscuits, pose: [0.75, -0.35, 0.825, 0.3]}
-  - {name: soap, pose: [0.68, 0.02, 0.825, 1.0]}
-  - {name: soda_can, pose: [0.8, 0.38, 0.825, 0.0]}
-  - {name: book, pose: [0.92, -0.05, 0.825, 1.57]}
-  # left wing (world y 0.75..1.25)
-  - {name: sticky_notes, pose: [0.3, 0.9, 0.825, 0.5]}
-  - {name: eraser, pose: [0.25, 1.08, 0.83, 0.2]}
-  - {name: glue, pose: [0.4, 1.05, 0.8245, 0.0]}
-  # right wing (world y -1.25..-0.75); soap2 stands where the panned head sees it, not
-  # behind the tall snacks box
-  - {name: snacks, pose: [0.3, -0.95, 0.8255, 1.2]}
-  - {name: soap2, pose: [0.2, -0.82, 0.8275, 0.4]}
+objects:  # origin pose [x, y, z, yaw], roll and pitch where the course tilts an object
+  # left wing (y > 0). Two deviations from the course: its biscuits (y 0.7790) and book
+  # (y 0.7093) stand on the lower step (z 0.55) but their collision boxes would reach 13.5
+  # and 1.4 cm into the upper step's riser at y 0.75, and physics shoots the biscuits off the
+  # table; both are moved towards the robot (y only) until their boxes clear the riser by 5 mm.
+  - {name: biscuits, pose: [-0.3545, 0.6405, 0.550, 0.0]}
+  - {name: book, pose: [-0.0317, 0.6899, 0.550, -0.0001]}
+  - {name: eraser, pose: [-0.2115, 0.5583, 0.555, 0.0]}
+  - {name: glue, pose: [-0.2863, 0.8758, 0.8245, 0.0]}
+  # right wing (y < 0)
+  - {name: snacks, pose: [-0.0958, -0.6658, 0.5485, -0.0179], roll: 0.0702, pitch: -0.1193}
+  - {name: soap, pose: [0.1084, -0.9482, 0.825, 0.0]}
+  - {name: soap2, pose: [-0.2932, -0.6278, 0.5525, -0.0008]}
+  - {name: sticky_notes, pose: [-0.2216, -0.9734, 0.825, 0.0]}

@@ -69,7 +69,9 @@
     <body name="base_footprint" childclass="pr2" gravcomp="1">
       <joint name="base_x_joint" class="base_joint" type="slide" axis="1 0 0"/>
       <joint name="base_y_joint" class="base_joint" type="slide" axis="0 1 0"/>
-      <joint name="base_theta_joint" class="base_joint" type="hinge" axis="0 0 1"/>
+      <!-- the course's world joint: the whole robot turns about the vertical through the base
+           centre (its world_joint_controller; the simulator rate-limits the turn, pr2_sim/robot.py) -->
+      <joint name="world_joint" class="base_joint" type="hinge" axis="0 0 1" range="-3.1416 3.1416"/>
       <body name="base_link" pos="0 0 0.051" gravcomp="1">
         <!-- 0.65 m square base with bumpers, four casters -->
         <geom name="base_body" type="box" size="0.325 0.325 0.13" pos="0 0 0.13" material="pr2_grey"/>
@@ -194,7 +196,7 @@
   <actuator>
     <position name="base_x" class="base_joint" joint="base_x_joint"/>
     <position name="base_y" class="base_joint" joint="base_y_joint"/>
-    <position name="base_theta" class="base_joint" joint="base_theta_joint"/>
+    <position name="world_joint_controller" class="base_joint" joint="world_joint" ctrlrange="-3.1416 3.1416"/>
     <position name="torso_lift" class="torso" joint="torso_lift_joint"/>
     <position name="head_pan" class="head" joint="head_pan_joint" ctrlrange="-3.007 3.007"/>
     <position name="head_tilt" class="head" joint="head_tilt_joint" ctrlrange="-0.471 1.396"/>
