@@ -45,8 +45,8 @@ class CaptureStation:
                        for n in self.names}
         self._parking = {n: self.data.mocap_pos[i].copy() for n, i in self._mocap.items()}
         self.geom_to_object = np.full(self.model.ngeom, -1, dtype=np.int32)
-        for index, name in enumerate(self.names):
-            self.geom_to_object[self.model.geom(world.body_name(name)).id] = index
+        for index, name in enumerate(self.names):  # every geom of the body: visual too
+            self.geom_to_object[self.model.geom_bodyid == self.model.body(world.body_name(name)).id] = index
         self.camera = RGBDCamera(self.model, world.CAMERA_NAME, width, height, shadows=shadows)
         mujoco.mj_forward(self.model, self.data)
 

@@ -47,7 +47,9 @@ def _header(name: str, width: int, height: int) -> list[str]:
         "  <visual>",
         f'    <global offwidth="{max(width, 1)}" offheight="{max(height, 1)}"/>',
         f'    <map znear="{ZNEAR / MODEL_EXTENT}" zfar="{ZFAR / MODEL_EXTENT}" shadowclip="3"/>',
-        '    <quality shadowsize="4096"/>',
+        # A 2048 shadow map against 4096: 0.4 % of scene-3 pixels change (shadow edges only) and
+        # the render takes about half the time, so a moving scene is re-rendered faster.
+        '    <quality shadowsize="2048"/>',
         # The sun's ambient term would vanish in its own shadows, so the scene's 0.4 ambient
         # comes from the (non-shadowing) headlight, which adds no diffuse or specular light.
         '    <headlight active="1" ambient="0.4 0.4 0.4" diffuse="0 0 0" specular="0 0 0"/>',
@@ -70,8 +72,12 @@ def _assets(models: list[ObjectModel], layout: furniture.Layout | None) -> list[
         if model.shape == "mesh":
             lines.append(f'    <mesh name="mesh_{model.name}" file={quoteattr(str(model.mesh_file))} '
                          f'scale="{_f([model.mesh_scale] * 3)}"/>')
-            if obj_has_texcoords(model.mesh_file):
-                texture_type = "2d"
+        drawn = model.visual_mesh if model.visual_mesh is not None else model.mesh_file
+        if model.visual_mesh is not None:
+            lines.append(f'    <mesh name="visual_{model.name}" file={quoteattr(str(model.visual_mesh))} '
+                         f'scale="{_f([model.visual_scale] * 3)}"/>')
+        if drawn is not None and obj_has_texcoords(drawn):
+            texture_type = "2d"
         if model.texture is not None:
             lines.append(f'    <texture name="tex_{model.name}" type="{texture_type}" '
                          f'file={quoteattr(str(model.texture))}/>')
@@ -92,11 +98,15 @@ def _light() -> str:
 def _table(table: furniture.Table) -> list[str]:
     top, leg = 0.04, 0.025
     lines = [f'    <body name="{table.name}" pos="{_f([table.x, table.y, 0])}" euler="0 0 {table.yaw:.6g}">']
-    for i, (x0, x1, y0, y1) in enumerate(table.tops):
+    for i, ((x0, x1, y0, y1), height) in enumerate(zip(table.tops, table.heights)):
         cx, cy, hx, hy = (x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 2, (y1 - y0) / 2
+        if table.solid:  # a block from the floor up; overlapping blocks make the steps
+            lines.append(f'      <geom name="{table.name}_top{i}" type="box" size="{_f([hx, hy, height / 2])}" '
+                         f'pos="{_f([cx, cy, height / 2])}" material="{table.name}" {WORLD_COLLISION}/>')
+            continue
         lines.append(f'      <geom name="{table.name}_top{i}" type="box" size="{_f([hx, hy, top / 2])}" '
-                     f'pos="{_f([cx, cy, table.height - top / 2])}" material="{table.name}" {WORLD_COLLISION}/>')
-        leg_h = (table.height - top) / 2
+                     f'pos="{_f([cx, cy, height - top / 2])}" material="{table.name}" {WORLD_COLLISION}/>')
+        leg_h = (height - top) / 2
         for sx in (-1, 1):
             for sy in (-1, 1):
                 lx, ly = cx + sx * (hx - 0.04), cy + sy * (hy - 0.04)
@@ -115,23 +125,41 @@ def _dropbox(box: furniture.Bin) -> list[str]:
     return lines
 
 
-def object_geom(model: ObjectModel) -> str:
-    """The object's geom (visual and collision at once), in the object's body frame."""
-    common = (f'name="{body_name(model.name)}" material="mat_{model.name}" mass="{model.mass:.6g}" '
+# Geom group the camera does not draw (MjvOption shows groups 0-2 by default): a collision
+# shape hidden under its visual mesh.
+HIDDEN_GROUP = 3
+
+
+def object_geoms(model: ObjectModel) -> list[str]:
+    """The object's geoms in its body frame: the collision shape, named like the body (the
+    simulator's contact checks look it up), then the visual mesh if there is one.
+
+    The visual mesh neither collides nor weighs (contype/conaffinity 0, density 0), and with
+    it the collision shape is hidden from the camera; the camera's segmentation maps every
+    geom of the body to the object."""
+    visual = model.visual_mesh is not None
+    look = f'group="{HIDDEN_GROUP}" rgba="0 0 0 0"' if visual else f'material="mat_{model.name}"'
+    common = (f'name="{body_name(model.name)}" {look} mass="{model.mass:.6g}" '
               f'friction="1 0.01 0.001" {WORLD_COLLISION}')
     pose = f'pos="{_f(model.offset)}" euler="0 0 {model.yaw:.6g}"'
     if model.shape == "box":
-        return f'<geom type="box" size="{_f(np.asarray(model.size) / 2)}" {pose} {common}/>'
-    if model.shape == "cylinder":
-        return f'<geom type="cylinder" size="{_f([model.radius, model.height / 2])}" {pose} {common}/>'
-    return f'<geom type="mesh" mesh="mesh_{model.name}" {pose} {common}/>'
+        geoms = [f'<geom type="box" size="{_f(np.asarray(model.size) / 2)}" {pose} {common}/>']
+    elif model.shape == "cylinder":
+        geoms = [f'<geom type="cylinder" size="{_f([model.radius, model.height / 2])}" {pose} {common}/>']
+    else:
+        geoms = [f'<geom type="mesh" mesh="mesh_{model.name}" {pose} {common}/>']
+    if visual:
+        geoms.append(f'<geom name="{body_name(model.name)}_visual" type="mesh" mesh="visual_{model.name}" '
+                     f'pos="{_f(model.visual_offset)}" euler="0 0 {model.visual_yaw:.6g}" '
+                     f'material="mat_{model.name}" density="0" contype="0" conaffinity="0"/>')
+    return geoms
 
 
 def _object_body(model: ObjectModel, position, quaternion, free: bool = True) -> list[str]:
     lines = [f'    <body name="{body_name(model.name)}" pos="{_f(position)}" quat="{_f(quaternion)}">']
     if free:
         lines.append(f'      <freejoint name="{body_name(model.name)}_free"/>')
-    lines.append("      " + object_geom(model))
+    lines += ["      " + geom for geom in object_geoms(model)]
     lines.append("    </body>")
     return lines
 
@@ -149,6 +177,9 @@ def scene_xml(scene: Scene, catalogue: dict[str, ObjectModel], width: int, heigh
         lines += _table(table)
     for box in layout.dropboxes:
         lines += _dropbox(box)
+    for item in layout.clutter:
+        lines.append(f'    <geom name="{item.name}" type="cylinder" size="{_f([item.radius, item.height / 2])}" '
+                     f'pos="{_f([item.x, item.y, item.height / 2])}" rgba="{_f(item.rgba)}" {WORLD_COLLISION}/>')
     for placed in scene.objects:
         lines += _object_body(catalogue[placed.name], placed.position, placed.quaternion)
     lines.append("  </worldbody>")
@@ -200,5 +231,5 @@ def capture_station_xml(catalogue: dict[str, ObjectModel], width: int, height: i
 
 def _mocap_body(model: ObjectModel, position) -> list[str]:
     return [f'    <body name="{body_name(model.name)}" mocap="true" pos="{_f(position)}">',
-            "      " + object_geom(model),
+            *("      " + geom for geom in object_geoms(model)),
             "    </body>"]

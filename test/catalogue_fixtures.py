@@ -40,6 +40,6 @@ def make_mesh_catalogue(root):
     (folder / "dice.obj").write_text(CUBE_OBJ)
     Image.fromarray(np.full((16, 16, 3), (200, 30, 30), np.uint8)).save(folder / "dice.png")
     (folder / "object.yaml").write_text(
-        "mass: 0.05\nshape:\n  type: mesh\n  file: dice.obj\n  scale: 1.5\n"
-        "appearance:\n  texture: dice.png\n")
+        "mass: 0.05\nvisual:\n  mesh: dice.obj\n  scale: 1.5\n  texture: dice.png\n"
+        "collision:\n  type: mesh\n  file: dice.obj\n  scale: 1.5\n")
     return load_catalogue(root)

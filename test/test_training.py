@@ -206,6 +206,8 @@ def test_dataset_metadata_is_json(dataset_path):
 
 
 def test_table_captures_rest_on_the_front_table_inside_the_crop():
+    from scipy.spatial.transform import Rotation
+
     from pr2_sim.capture import TableCaptureStation
     from pr2_sim.objects import load_catalogue
 
@@ -220,8 +222,13 @@ def test_table_captures_rest_on_the_front_table_inside_the_crop():
             assert np.array_equal(a.cloud.xyz, b.cloud.xyz)  # pose and noise are seeded
             points = a.object_cloud.xyz
             assert len(points) > 100 and len(a.cloud) > 10 * len(points)  # table + haze too
-            # Resting on the table top (z = 0.61) within the runtime crop box.
-            assert points[:, 2].min() == pytest.approx(0.61, abs=0.01)
+            # Resting on the table top (z = 0.61) within the runtime crop box: the collision box
+            # stands on the top, and the scan (rounded lower edges, partly hidden edge-on) is
+            # seen from within 2 cm of it.
+            w, x, y, z = a.quaternion
+            corners = Rotation.from_quat([x, y, z, w]).apply(catalogue[name].box_corners())
+            assert (corners[:, 2] + a.position[2]).min() == pytest.approx(0.61, abs=1e-6)
+            assert 0.61 - 0.01 <= points[:, 2].min() <= 0.61 + 0.02
             for axis, column in zip("xyz", points.T):
                 low, high = crop[axis]
                 assert low <= column.min() and column.max() <= high, (name, pose, axis)

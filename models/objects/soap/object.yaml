@@ -1,17 +1,19 @@
-# Soap box. Reference: white 57 %, red 23 %, blue 15 % (confused with soap2).
-# Remaining texels are filled with a plausible extra colour so the shares add up to 1.
+# Soap box: the course's scanned item (models/objects/README.md, MIT: ../LICENSE).
 name: soap
 mass: 0.08
-shape:
+visual:                 # what the camera sees
+  mesh: soap.obj
+  texture: texture.png
+collision:              # what the physics, the grasp and the placement use
   type: box
   size: [0.14, 0.065, 0.1]
   offset: [0.02, 0.002, 0.05]
   yaw: -1.05
-appearance:
-  texture: texture.png
-  rgba: [0.878, 0.878, 0.878, 1.0]
-  colours:
-    - {name: white, rgb: [224, 224, 224], share: 0.57, pattern: background}
-    - {name: red, rgb: [160, 32, 32], share: 0.23, pattern: band}
-    - {name: blue, rgb: [32, 32, 160], share: 0.15, pattern: disc}
-    - {name: light grey, rgb: [160, 160, 160], share: 0.05, pattern: text}
+rgba: [0.878, 0.878, 0.878, 1.0]
+# Colour shares of the texture (facts table; the last one fills the shares to 1):
+# what the analytic renderer (pr2_sim.analytic) paints its boxes with.
+colours:
+  - {name: white, rgb: [224, 224, 224], share: 0.57}
+  - {name: red, rgb: [160, 32, 32], share: 0.23}
+  - {name: blue, rgb: [32, 32, 160], share: 0.15}
+  - {name: light grey, rgb: [160, 160, 160], share: 0.05}
