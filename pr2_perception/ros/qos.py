@@ -21,59 +21,31 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-CLOUD = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+
+def keep_last(depth: int, *, reliability=ReliabilityPolicy.RELIABLE,
+              durability=DurabilityPolicy.VOLATILE) -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability,
+                      durability=durability)
+
+
+CLOUD = keep_last(1)
 
 # What cloud subscriptions ask for: whatever the publishers offer (see the module docstring).
-CLOUD_INPUT = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.BEST_AVAILABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+CLOUD_INPUT = keep_last(1, reliability=ReliabilityPolicy.BEST_AVAILABLE)
 
 # Detections and markers are small; a little history smooths bursts.
-DETECTIONS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=5,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+DETECTIONS = keep_last(5)
 
 # Latched: a late subscriber (a user's `ros2 topic echo`) gets the last value.
-LATCHED = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+LATCHED = keep_last(1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 # tf2_ros's profiles, so that we talk to real robots' tf publishers and listeners:
 # /tf is reliable and volatile with room for bursts from many broadcasters; /tf_static
 # is latched (each static broadcaster keeps its last message for late joiners), and a
 # listener keeps many so that it gets the message of every broadcaster.
-TF = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=100,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
-TF_STATIC_LISTENER = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=100,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-TF_STATIC_BROADCASTER = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+TF = keep_last(100)
+TF_STATIC_LISTENER = keep_last(100, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+TF_STATIC_BROADCASTER = keep_last(1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class AnyReliabilitySubscription:
