@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import io
 import json
+import socket
 import threading
 from http import HTTPStatus
 from pathlib import Path
@@ -171,6 +172,7 @@ class WebServer:
         from websockets.sync.server import serve
 
         self.frames = frames
+        self.connections: set = set()  # the browsers being served, to cut off on close
         # No per-message compression: deflating 0.6 MB of floats per frame costs more CPU
         # on two cores than the loopback saves.
         try:
@@ -203,16 +205,26 @@ class WebServer:
         from websockets.exceptions import ConnectionClosed
 
         seen = 0
+        self.connections.add(connection)
         try:
             while not self.frames.closed:
                 seen, ready = self.frames.newer_than(seen, timeout=1.0)
                 for frame in ready:
                     connection.send(frame)
-        except ConnectionClosed:
-            pass  # the tab was closed or reloaded
+        except (ConnectionClosed, OSError):
+            pass  # the tab was closed or reloaded, or close() cut it off
+        finally:
+            self.connections.discard(connection)
 
     def close(self) -> None:
         self.frames.close()
+        # A send to a slow browser blocks until its socket drains, and the server's handler
+        # threads are joined at exit: cut every connection off so that Ctrl-C never waits.
+        for connection in list(self.connections):
+            try:
+                connection.socket.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
         self.server.shutdown()
         self.thread.join(timeout=5.0)
 
