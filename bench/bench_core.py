@@ -13,10 +13,17 @@ objects.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
-import numpy as np
-from pr2_perception.machine import describe as describe_machine
+# One OpenMP and one BLAS thread, as the nodes run (ros/process.py configure_process): on
+# the shared 2-core machine, BLAS threads waiting for a busy core made the RANSAC's matrix
+# product ~4x slower in median, so stage times without this do not describe the nodes.
+for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
+
+import numpy as np  # noqa: E402 -- after the thread limits, which numpy reads on import
+from pr2_perception.machine import describe as describe_machine  # noqa: E402
 
 
 def timed(function, repeats: int):
@@ -71,14 +78,15 @@ def main(argv=None) -> None:
     from pr2_perception.filters import (crop_box, remove_statistical_outliers, remove_voxel_outliers,
                                         voxel_downsample)
     from pr2_perception.paths import config_dir
-    from pr2_perception.pipeline import cluster_objects, filter_scene, load_params
+    from pr2_perception.pipeline import PerceptionParams, cluster_objects, filter_scene, load_params
     from pr2_perception.ros.pointcloud2 import cloud_to_msg, msg_to_cloud
     from pr2_perception.segmentation import euclidean_clusters, fit_plane
     from pr2_perception.support import find_surfaces, points_above
     from pr2_sim.analytic import tabletop_scene
 
     print(describe_machine())
-    print(f"numpy {np.__version__}, open3d {o3d.__version__}")
+    print(f"numpy {np.__version__}, open3d {o3d.__version__}; OMP_NUM_THREADS "
+          f"{os.environ['OMP_NUM_THREADS']}, OPENBLAS_NUM_THREADS {os.environ['OPENBLAS_NUM_THREADS']}")
     start = time.perf_counter()
     scene = tabletop_scene(args.scene)
     cloud = scene.cloud
@@ -136,6 +144,21 @@ def main(argv=None) -> None:
     print(f"  msg_to_cloud ({len(cloud)} points)   {t_in[0]:8.2f} {t_in[1]:8.2f}")
     (objects2, _, _), *t = timed(lambda: filter_scene(cloud, params, to_working=np.eye(4)), r)
     print(f"  filter_scene                  {t[0]:8.2f} {t[1]:8.2f}")
+    # filter_node's own path for a world-frame cloud: crop while decoding, then the rest.
+    box = p.crop_limits
+    result, *t = timed(lambda: filter_scene(msg_to_cloud(msg, box=box), params, crop=False), r)
+    print(f"  filter_node: msg_to_cloud(box) + filter_scene(crop=False)  {t[0]:8.2f} {t[1]:8.2f}"
+          f"   -> {result.points['objects']} object points (budget: 66 ms, one 15 Hz frame)")
+    # Without a workspace hint (the code's defaults): the whole room, and auto-levelling
+    # when no transform is given.
+    no_hint = PerceptionParams()
+    for label, to_working in (("given transform", np.eye(4)), ("auto-levelled", None)):
+        runs = [filter_scene(cloud, no_hint, to_working=to_working) for _ in range(max(3, r // 5))]
+        stages = ", ".join(f"{k} {np.median([run.times[k] for run in runs]) * 1e3:.1f}"
+                           for k in runs[0].times)
+        total = np.median([sum(run.times.values()) for run in runs]) * 1e3
+        print(f"  filter_scene, no workspace hint, {label}: {total:8.2f}   ({stages}) -> "
+              f"{runs[0].points['objects']} object points, surfaces at {runs[0].surface_heights}")
     (found, _), *t = timed(lambda: cluster_objects(objects2, params), r)
     print(f"  cluster_objects               {t[0]:8.2f} {t[1]:8.2f}   -> {len(found)} clusters")
 

@@ -3,6 +3,7 @@
     python bench/bench_latency.py [--mode separate|container|both] [--frames 150] [--rate 15]
                                   [--scene test3] [--model models/classifier/model.skops]
                                   [--transport large-data|default] [--executor single|multi]
+                                  [--params config/perception.yaml]
 
 A driver process (this one) publishes full-resolution simulator frames
 (1024 * 576 camera, ~576k points, 9 MB) on /pr2/world/points at --rate Hz,
@@ -226,8 +227,9 @@ class Driver:
         self.rclpy.try_shutdown()
 
 
-def start_nodes(mode: str, params_file: Path, log_dir: Path, executor: str | None):
-    ros_args = ["--ros-args", "--params-file", str(params_file)]
+def start_nodes(mode: str, params_files: list[Path], log_dir: Path, executor: str | None):
+    # Later files override earlier ones (rcl merges --params-file in order).
+    ros_args = ["--ros-args"] + [arg for path in params_files for arg in ("--params-file", str(path))]
     if mode == "separate":
         commands = {name: [str(BIN / name)] + ros_args for name in NODE_TOPICS}
     else:
@@ -250,8 +252,8 @@ def stop_nodes(processes) -> None:
             process.kill()
 
 
-def run_mode(mode: str, driver: Driver, args, params_file: Path, log_dir: Path) -> None:
-    processes = start_nodes(mode, params_file, log_dir, args.executor)
+def run_mode(mode: str, driver: Driver, args, params_files: list[Path], log_dir: Path) -> None:
+    processes = start_nodes(mode, params_files, log_dir, args.executor)
     try:
         driver.wait_for_graph()
         driver.publish_frames(args.warmup, record=False)
@@ -316,6 +318,9 @@ def main(argv=None) -> int:
     parser.add_argument("--executor", default=None, choices=["pipeline", "single", "multi"],
                         help="perception_container --executor (default: the container's)")
     parser.add_argument("--transport", default="large-data", choices=["large-data", "default"])
+    parser.add_argument("--params", default=str(ROOT / "config/perception.yaml"),
+                        help="the nodes' params file (default: the shipped one, whose workspace "
+                             "hint is the simulator's front table); --model overrides its model_path")
     args = parser.parse_args(argv)
     isolate_graph(private=True)
     os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
@@ -337,8 +342,10 @@ def main(argv=None) -> int:
         if not model.is_file():
             model = small_model(work / "model.skops")
             print(f"no model at {args.model}; trained a small one on synthetic renders")
-        params_file = work / "params.yaml"
-        params_file.write_text(f"classifier_node:\n  ros__parameters:\n    model_path: {model}\n")
+        model_file = work / "model_path.yaml"
+        model_file.write_text(f"classifier_node:\n  ros__parameters:\n    model_path: {model}\n")
+        params_files = [Path(args.params), model_file]
+        print(f"params: {args.params} (model_path: {model})")
         cloud, source = scene_cloud(args.scene)
         print(f"input: {source}, {len(cloud)} points "
               f"({len(cloud) * 16 / 1e6:.1f} MB as PointCloud2)")
@@ -346,7 +353,7 @@ def main(argv=None) -> int:
         try:
             modes = ["separate", "container"] if args.mode == "both" else [args.mode]
             for mode in modes:
-                run_mode(mode, driver, args, params_file, work)
+                run_mode(mode, driver, args, params_files, work)
                 time.sleep(1.0)
         finally:
             driver.close()

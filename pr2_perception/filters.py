@@ -121,7 +121,7 @@ def voxel_downsample(cloud: Cloud, leaf: float) -> Cloud:
         inverse = lookup[key]
         counts = counts[occupied]
     else:
-        _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+        _, inverse, counts = _group(key, n_cells)
     m = len(counts)
     xyz = np.empty((m, 3), np.float32)
     rgb = np.empty((m, 3), np.uint8)
@@ -138,6 +138,24 @@ def voxel_downsample(cloud: Cloud, leaf: float) -> Cloud:
         xyz[:, row] = np.bincount(inverse, weights=columns[row] * weight, minlength=m) / total
         rgb[:, row] = np.rint(np.bincount(inverse, weights=colours[row] * weight, minlength=m) / total)
     return Cloud(xyz, rgb, total.astype(np.float32))
+
+
+def _group(key: np.ndarray, key_range: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``np.unique(key, return_inverse=True, return_counts=True)`` of non-negative keys below
+    ``key_range``, about twice as fast: one argsort, of 32-bit keys when they fit (measured
+    on the 577k points of the simulator's whole room: 14 ms instead of 30 ms)."""
+    if key_range <= np.iinfo(np.int32).max:
+        key = key.astype(np.int32)
+    order = np.argsort(key)
+    ordered = key[order]
+    first = np.empty(len(key), bool)
+    first[:1] = True
+    np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
+    inverse = np.empty(len(key), np.intp)
+    inverse[order] = np.cumsum(first) - 1
+    starts = np.flatnonzero(first)
+    counts = np.diff(np.append(starts, len(key)))
+    return ordered[starts].astype(np.int64), inverse, counts
 
 
 def statistical_outlier_mask(cloud: Cloud, mean_k: int, std_dev_mul: float) -> np.ndarray:
@@ -198,19 +216,47 @@ def voxel_neighbour_counts(cloud: Cloud, leaf: float) -> np.ndarray:
             summed[tuple(low)] += total[tuple(high)]
             total = summed
         return total[cell[0], cell[1], cell[2]].astype(np.int64) - 1
-    # Spread-out cloud: look the 26 neighbours' keys up in the sorted occupied keys.
-    key = cell[0] + dims[0] * (cell[1] + dims[1] * cell[2])
-    keys = np.unique(key)
-    counts = np.zeros(n, np.int64)
-    for dx in (-1, 0, 1):
-        for dy in (-1, 0, 1):
-            for dz in (-1, 0, 1):
-                if dx == dy == dz == 0:
-                    continue
-                wanted = key + (dx + dims[0] * (dy + dims[1] * dz))
-                position = np.minimum(np.searchsorted(keys, wanted), len(keys) - 1)
-                counts += keys[position] == wanted
-    return counts
+    return _sparse_neighbour_counts(cell[0] + dims[0] * (cell[1] + dims[1] * cell[2]), int(dims[0]),
+                                    int(dims[0]) * int(dims[1]))
+
+
+def _sparse_neighbour_counts(key: np.ndarray, row: int, plane: int) -> np.ndarray:
+    """:func:`voxel_neighbour_counts` of a spread-out cloud (a dense grid would not fit), from
+    each point's voxel key ``x + row * y + plane * z`` (a free voxel on every side).
+
+    Keys sorted by (z, y, x) put a voxel's x-neighbours next to it and each neighbouring row's
+    three candidates side by side, so instead of looking up all 26 neighbours' keys
+    (26 binary searches over the occupied voxels) this does one search per neighbouring row,
+    and only for half of the eight rows: "u is in v's row +r" is "v is in u's row -r", so
+    the other half are counted from the pairs found (a bincount). Measured on the 343k voxels
+    of the simulator's whole room (no workspace hint): 73 ms against 480 ms for 26 searches.
+    """
+    # The voxel grid's output is already sorted and unique (one point per voxel, ordered by
+    # voxel index): no sort then.
+    if len(key) < 2 or bool((key[1:] > key[:-1]).all()):
+        keys, inverse = key, None
+    else:
+        keys, inverse, _ = _group(key, int(key.max()) + 1)
+    m = len(keys)
+    # Same row: a neighbour at x - 1 / x + 1 is the previous / next key.
+    step = keys[1:] - keys[:-1] == 1
+    counts = np.zeros(m, np.int64)
+    counts[1:] += step
+    counts[:-1] += step
+    # Sentinels past the end: every candidate position below can be read unguarded.
+    padded = np.concatenate([keys, np.full(3, np.iinfo(np.int64).max, np.int64)])
+    for offset in (row, plane - row, plane, plane + row):  # (dy, dz) = (1, 0), (-1, 1), (0, 1), (1, 1)
+        low = keys + (offset - 1)
+        # Keys are distinct integers, so at most the three from the first one >= low are
+        # within [low, low + 2], the neighbour row's x - 1 .. x + 1.
+        first = np.searchsorted(keys, low)
+        for k in range(3):
+            candidate = first + k
+            hit = padded[candidate] <= low + 2
+            counts += hit
+            # The same pairs seen from the other side: the rows (-dy, -dz).
+            counts += np.bincount(candidate[hit], minlength=m)
+    return counts if inverse is None else counts[inverse]
 
 
 def voxel_outlier_mask(cloud: Cloud, leaf: float, min_neighbours: int) -> np.ndarray:

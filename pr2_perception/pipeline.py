@@ -398,8 +398,11 @@ def filter_scene(cloud: Cloud, params=None, *, to_working=None, crop: bool = Tru
 
 
 def _finite(cloud: Cloud) -> Cloud:
-    finite = np.isfinite(cloud.xyz).all(axis=1)
-    return cloud if finite.all() else cloud.select(finite)
+    # One pass over the flat array first: a per-row test (axis=1 over 3 columns) is
+    # several times slower, and most clouds have no NaN.
+    if np.isfinite(cloud.xyz).all():
+        return cloud
+    return cloud.select(np.isfinite(cloud.xyz).all(axis=1))
 
 
 def _problem(p: FilterParams, points, surfaces, largest, levelling, to_working, limits) -> str | None:

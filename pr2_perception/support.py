@@ -95,13 +95,15 @@ def find_surfaces(cloud: Cloud, distance_threshold: float, iterations: int, *, m
 
 def _patches(xy: np.ndarray, cell: float) -> np.ndarray:
     """Connected-patch label (0..K-1) of each 2-D point: 8-connected occupied cells of a grid."""
-    index = np.floor(xy / cell).astype(np.int64)
-    index -= index.min(axis=0)
-    shape = tuple(int(s) for s in index.max(axis=0) + 1)
+    # Contiguous (2, N) rows: min/max down the columns of an (N, 2) array are several
+    # times slower.
+    index = np.floor(np.ascontiguousarray(xy.T) / cell).astype(np.int64)
+    index -= index.min(axis=1, keepdims=True)
+    shape = tuple(int(s) for s in index.max(axis=1) + 1)
     occupied = np.zeros(shape, bool)
-    occupied[index[:, 0], index[:, 1]] = True
+    occupied[index[0], index[1]] = True
     labels, _ = ndimage.label(occupied, structure=np.ones((3, 3), bool))
-    return labels[index[:, 0], index[:, 1]] - 1
+    return labels[index[0], index[1]] - 1
 
 
 def _surface(plane: np.ndarray, xyz: np.ndarray, min_width: float) -> Surface | None:
@@ -113,12 +115,28 @@ def _surface(plane: np.ndarray, xyz: np.ndarray, min_width: float) -> Surface | 
     if np.sqrt(max(np.linalg.eigvalsh(np.cov(xy.T))[0], 0.0)) < min_width:
         return None
     try:
-        hull = ConvexHull(xy)
+        hull = ConvexHull(_hull_candidates(xy))
     except QhullError:  # all points on a line: no polygon
         return None
     # qhull's facet equations are outward normals with offsets: inside is <= 0.
     return Surface(plane=plane, height=float(xyz[:, 2].mean()), edges=hull.equations.copy(),
                    points=len(xyz), area=float(hull.volume))
+
+
+def _hull_candidates(xy: np.ndarray) -> np.ndarray:
+    """The points of ``xy`` that can be vertices of its convex hull, a superset (Akl-Toussaint):
+    the extreme points along x, y and both diagonals span a polygon inside the hull, and no
+    point strictly inside it is a vertex. Leaves ~500 of a 15k-point table and ~900 of a
+    140k-point floor, so filter + hull take 0.8 ms instead of 1.4 ms, 6 ms instead of 12 ms,
+    for the same hull (the same facet equations, bit for bit)."""
+    directions = np.stack([xy[:, 0], xy[:, 1], xy[:, 0] + xy[:, 1], xy[:, 0] - xy[:, 1]])
+    extremes = np.unique(np.concatenate([directions.argmin(axis=1), directions.argmax(axis=1)]))
+    try:
+        inner = ConvexHull(xy[extremes]).equations
+    except QhullError:  # the extremes are collinear (a thin patch): no shortcut
+        return xy
+    # A margin well below the data's resolution: a point on the polygon's edge is kept.
+    return xy[(xy @ inner[:, :2].T + inner[:, 2] >= -1e-9).any(axis=1)]
 
 
 def points_above(cloud: Cloud, surfaces: list[Surface], *, min_height: float, max_height: float,

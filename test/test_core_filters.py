@@ -171,3 +171,52 @@ def test_voxel_weights_keep_the_centroid_of_the_camera_points():
     np.testing.assert_allclose(coarser.centroid(), true_mean, atol=1e-4)
     half = voxels.select(voxels.xyz[:, 0] >= 0.05)
     assert half.weight.sum() == pytest.approx(1000, abs=60)
+
+
+def _brute_force_neighbour_counts(cloud, leaf):
+    """Reference: for each point, the occupied voxels at Chebyshev distance 1 from its own."""
+    cell = np.floor(cloud.xyz.astype(np.float64) / leaf).astype(np.int64)
+    occupied = np.unique(cell, axis=0)
+    distance = np.abs(cell[:, None, :] - occupied[None, :, :]).max(axis=2)
+    return (distance == 1).sum(axis=1)
+
+
+@pytest.mark.parametrize("order", ["voxel grid output", "shuffled with repeats"])
+def test_spread_out_neighbour_counts_match_a_brute_force_count(order):
+    # ~40 % of a 10^3 block occupied, plus a point 1 km away: the grid would not fit, so
+    # the sorted-key path counts; the block's counts must not depend on the path.
+    rng = np.random.default_rng(4)
+    leaf = 0.01
+    cells = np.argwhere(rng.random((10, 10, 10)) < 0.4)
+    xyz = (cells + 0.5) * leaf
+    if order == "shuffled with repeats":
+        xyz = np.vstack([xyz, xyz[rng.integers(0, len(xyz), 200)] + 0.001])[rng.permutation(len(xyz) + 200)]
+    block = Cloud(xyz, np.zeros(xyz.shape, np.uint8))
+    if order == "voxel grid output":
+        block = voxel_downsample(block, leaf)
+    far = Cloud(np.vstack([block.xyz, [[1000.0, 0.0, 0.0]]]), np.zeros((len(block) + 1, 3), np.uint8))
+    expected = _brute_force_neighbour_counts(block, leaf)
+    assert expected.max() > 15 and (expected < 5).any()  # a mix of dense and sparse voxels
+    assert np.array_equal(voxel_neighbour_counts(block, leaf), expected)  # dense grid
+    sparse = voxel_neighbour_counts(far, leaf)
+    assert np.array_equal(sparse[:-1], expected) and sparse[-1] == 0
+
+
+def test_sparse_voxel_grid_groups_like_unique():
+    # The room-sized path of the voxel grid: one point per voxel, weights = counts, and
+    # the output ordered by voxel index, like the dense path's.
+    from pr2_perception.filters import _group
+    rng = np.random.default_rng(5)
+    for key_range in (50, 10**6, 2**40):
+        key = rng.integers(0, key_range, 5000)
+        expected = np.unique(key, return_inverse=True, return_counts=True)
+        for got, want in zip(_group(key, key_range), expected):
+            assert np.array_equal(got, want.reshape(-1))
+    xyz = np.vstack([rng.random((3000, 3)) * 0.05, [[90.0, -90.0, 90.0]]]).astype(np.float32)
+    cloud = Cloud(xyz, rng.integers(0, 256, xyz.shape).astype(np.uint8))
+    voxels = voxel_downsample(cloud, 0.01)
+    cell = np.floor(cloud.xyz.astype(np.float64) / 0.01).astype(np.int64)
+    unique, counts = np.unique(cell[:, ::-1], axis=0, return_counts=True)  # (z, y, x) order
+    assert len(voxels) == len(unique)
+    assert np.array_equal(voxels.weight, counts.astype(np.float32))
+    assert np.array_equal(np.floor(voxels.xyz.astype(np.float64) / 0.01).astype(np.int64), unique[:, ::-1])
