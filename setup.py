@@ -22,6 +22,7 @@ EXECUTABLES = {
     "cluster_node": "pr2_perception.nodes.cluster_node:main",
     "classifier_node": "pr2_perception.nodes.classifier_node:main",
     "mover_node": "pr2_perception.nodes.mover_node:main",
+    "collision_map_node": "pr2_perception.nodes.collision_map_node:main",
     "perception_container": "pr2_perception.nodes.container:main",
     "bringup": "pr2_tools.bringup:main",
     "detect_cloud": "pr2_tools.detect_cloud:main",
@@ -39,6 +40,7 @@ COMPOSABLE_NODES = {
     "cluster": "pr2_perception.nodes.cluster_node:ClusterNode",
     "classifier": "pr2_perception.nodes.classifier_node:ClassifierNode",
     "mover": "pr2_perception.nodes.mover_node:MoverNode",
+    "collision_map": "pr2_perception.nodes.collision_map_node:CollisionMapNode",
     "sim": "pr2_sim.sim_node:TabletopSimNode",
 }
 

@@ -27,6 +27,9 @@ mover_node:
     look_frames: 15
     # Detections of two views within this distance (m) are one object.
     merge_distance: 0.05
+    # Before each pick, wait up to this long (s) for the collision map without its target
+    # (collision_map_node); 0 does not exclude targets.
+    map_wait: 3.0
     # Classifier model whose labels the pick list is checked against ('' skips the check;
     # 'default' is the shipped model).
     model: default

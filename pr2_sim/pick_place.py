@@ -22,7 +22,10 @@ from dataclasses import dataclass
 from typing import Iterator
 
 import numpy as np
+from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation, Slerp
+
+from pr2_perception.collision_map import clear_grasp
 
 from . import furniture, robot
 
@@ -33,6 +36,21 @@ HAND_SPEED = 0.3                 # m/s along Cartesian segments
 IK_POSITION_TOLERANCE = 0.01
 IK_ROTATION_TOLERANCE = 0.08
 READY_POSITION = (0.3, 0.3, 1.05)  # tool frame, y mirrored for the right arm
+# The collision map (Simulator.collision_map, what perception saw; its publisher has taken
+# the target out), less what the grasp must come close to (pr2_perception.collision_map.
+# clear_grasp: the table under the hand, the target between the open fingers): the arm's
+# centre line keeps ARM_CLEARANCE from every voxel (the model's forearm and wrist are under 8 cm across), the
+# open hand's outline (Simulator.HAND_OUTLINE) HAND_CLEARANCE, the carried object's centre line
+# CARRIED_CLEARANCE. A transfer that would pass closer is raised by these steps over its
+# planned height; a descent or lift that would is refused.
+ARM_CLEARANCE = 0.04
+HAND_CLEARANCE = 0.015
+CARRIED_CLEARANCE = 0.03
+GRASP_SPAN = robot.GRIPPER_OPEN   # the target's voxels between the open fingers are cut
+SUPPORT_RADIUS = 0.09            # and the table under the open hand (5.5 cm to each side)
+RAISE_STEPS = (0.0, 0.05, 0.10, 0.15, 0.20, 0.30)
+SEGMENT_NAMES = ("the swing to the ready pose", "the approach over the object", "the descent to the grasp",
+                 "the lift", "the transfer to the bin")
 
 
 @dataclass(frozen=True)
@@ -59,6 +77,9 @@ class PickPlaceTask:
         self.place_position = place_position
         self.result: tuple[bool, str] | None = None
         self.phase = "waiting"
+        self.contacts: set[tuple[str, str]] = set()
+        """(arm body, other body) pairs that touched during the pick: the arm and anything but
+        the target (see Simulator.arm_contacts)."""
         self._steps: Iterator[None] = self._execute()
 
     @property
@@ -73,7 +94,7 @@ class PickPlaceTask:
             next(self._steps)
             return True
         except StopIteration as stop:
-            self.result = stop.value
+            self.result = self._with_contacts(*stop.value)
         except Exception as error:  # never raise out of a pick-place
             self.result = (False, f"pick-place failed: {error!r}")
         finally:
@@ -83,6 +104,12 @@ class PickPlaceTask:
         return False
 
     _holds_lock = False
+
+    def _with_contacts(self, success: bool, reason: str) -> tuple[bool, str]:
+        if self.phase == "waiting" or self.phase == "planning":  # refused: the arm never moved
+            return success, reason
+        touched = ", ".join(f"{a}-{b}" for a, b in sorted(self.contacts))
+        return success, f"{reason}; arm contacts: {len(self.contacts)}" + (f" ({touched})" if touched else "")
 
     def run(self, real_time_factor: float | None = None) -> tuple[bool, str]:
         chunk = CHUNK_STEPS * self.sim.timestep
@@ -181,8 +208,10 @@ class PickPlaceTask:
         return None
 
     # ------------------------------------------------------------------ planning
-    def _grasp(self) -> tuple[np.ndarray, float, float, float] | str:
-        """Grip point, finger closing direction (yaw), object drop below the grip, table height."""
+    def _grasps(self) -> list[tuple[np.ndarray, float, float, float]] | str:
+        """Grasps to try, best first: grip point, finger closing direction (yaw), object drop
+        below the grip, table height. Across the narrow side first, then across the other
+        horizontal side if the gripper spans it (a neighbour may block the first)."""
         sim, name = self.sim, self.object_name
         model = sim.catalogue[name]
         position, rotation = sim.object_pose(name)
@@ -192,29 +221,79 @@ class PickPlaceTask:
                                         [math.sin(model.yaw), math.cos(model.yaw), 0],
                                         [0, 0, 1.0]])
         up = int(np.argmax(np.abs(box_axes[2])))
-        horizontal = [i for i in range(3) if i != up]
-        narrow = min(horizontal, key=lambda i: model.size[i])
-        width = model.size[narrow]
+        horizontal = sorted((i for i in range(3) if i != up), key=lambda i: model.size[i])
+        width = model.size[horizontal[0]]
         if width > MAX_GRASP_WIDTH:
             return f"{name} is {width:.3f} m wide, wider than the gripper opens ({MAX_GRASP_WIDTH:.3f} m)"
-        axis = box_axes[:, narrow]
-        yaw = math.atan2(axis[1], axis[0])
         top, bottom = corners[:, 2].max(), corners[:, 2].min()
         table_height = bottom
         grip_z = max(top - 0.03, bottom + 0.025, table_height + 0.035)
-        return np.array([centre[0], centre[1], grip_z]), yaw, grip_z - bottom, table_height
+        grip = np.array([centre[0], centre[1], grip_z])
+        return [(grip, math.atan2(box_axes[1, i], box_axes[0, i]), grip_z - bottom, table_height)
+                for i in horizontal if model.size[i] <= MAX_GRASP_WIDTH]
 
     def _plan(self, arm: robot.Arm, box: furniture.Bin):
+        """The five segments (see SEGMENT_NAMES) clear of the collision map, or why not."""
+        grasps = self._grasps()
+        if isinstance(grasps, str):
+            return grasps
+        obstacles = self._obstacles()
+        blocked = None
+        for number, grasp in enumerate(grasps):
+            for raise_by in RAISE_STEPS:
+                plan = self._plan_at(arm, box, grasp, raise_by)
+                if isinstance(plan, str) or obstacles is None:
+                    if number == 0 or obstacles is None:
+                        return plan
+                    break  # the first grasp's blocking stands
+                blocked = self._blocked(arm, plan, obstacles, hang=grasp[2])
+                if blocked is None:
+                    return plan
+                if blocked[0] in (2, 3):  # straight down to the grasp and up: raising cannot help
+                    break
+        return f"refused: {blocked[1]}"
+
+    def _obstacles(self):
+        """A KD-tree of the collision map without the target (None without a map): the map
+        has no labels, and the pick pose is where the caller saw the target."""
+        points = self.sim.collision_map
+        if points is None:
+            return None
+        if self.pick_position is not None:
+            points = clear_grasp(points, self.pick_position, self.sim.collision_map_voxel,
+                                 object_radius=GRASP_SPAN, support_radius=SUPPORT_RADIUS)
+        return cKDTree(points) if len(points) else None
+
+    def _blocked(self, arm: robot.Arm, plan, obstacles, hang: float):
+        """(segment index, why) for the first segment that passes closer to the map than its
+        clearances; None when all are clear. The carried object (hanging ``hang`` below the
+        grip) counts from the lift on."""
+        for index, segment in enumerate(plan):
+            points = self.sim.arm_link_points(arm.name, np.stack(segment.joints))
+            clearance = np.full(points.shape[1], ARM_CLEARANCE)
+            hand = 1 + len(self.sim.HAND_OUTLINE)  # the tool frame and the hand's outline
+            clearance[-hand:] = HAND_CLEARANCE
+            if index >= 3:
+                tool = points[:, -hand:1 - hand]
+                drop = np.linspace(0.0, hang, 4)[None, :, None] * np.array([0.0, 0.0, 1.0])
+                points = np.concatenate([points, tool - drop], axis=1)
+                clearance = np.concatenate([clearance, np.full(4, CARRIED_CLEARANCE)])
+            distance, _ = obstacles.query(points.reshape(-1, 3), distance_upper_bound=ARM_CLEARANCE)
+            close = np.flatnonzero(distance < np.tile(clearance, len(points)))
+            if len(close):
+                where = np.round(points.reshape(-1, 3)[close[0]], 3).tolist()
+                return index, (f"{SEGMENT_NAMES[index]} would pass {distance[close[0]]:.3f} m from the "
+                               f"collision map at {where}")
+        return None
+
+    def _plan_at(self, arm: robot.Arm, box: furniture.Bin, grasp, raise_by: float):
         sim = self.sim
-        grasp = self._grasp()
-        if isinstance(grasp, str):
-            return grasp
         grip, yaw, hang, table_height = grasp
         place = np.asarray(self.place_position, float)
         # The request's z is the bin's floor in the task; a higher one raises the release
         # point (up to 0.25 m over the rim).
         release_z = min(max(box.rim_height, place[2]), box.rim_height + 0.25) + hang + 0.05
-        carry_z = max(release_z, grip[2] + 0.15)
+        carry_z = max(release_z, grip[2] + 0.15) + raise_by
         kin = sim.kinematics(arm.name)
         base = sim.joint_positions()
         q_home = sim.arm_joints(arm.name)
@@ -300,6 +379,7 @@ class PickPlaceTask:
     # ------------------------------------------------------------------ execution
     def _chunk(self) -> Iterator[None]:
         self.sim.step(CHUNK_STEPS * self.sim.timestep)
+        self.contacts |= self.sim.arm_contacts(self.arm, self.object_name)
         yield
 
     def _wait(self, seconds: float) -> Iterator[None]:

@@ -30,14 +30,22 @@ follow. The head also pans at run time (``ros2 param set /tabletop_sim head_pan 
 the camera pose and the world-frame cloud follow it. Your own
 objects: ``-p objects_dirs:=[/home/me/my_objects]`` adds catalogue folders for scenes
 (``scene:=random`` draws from the combined catalogue).
+
+Motion planning knows the world only from perception: the latest pr2/collision_map/points (the
+collision map, latched; collision_map_node) is what a pick-place keeps the arm, hand and
+carried object clear of (pr2_sim.pick_place); without one it checks nothing. Each pick's
+outcome goes to pr2/sim/pick_report (std_msgs/String, YAML: object, arm, success, reason,
+arm_contacts: how many (arm body, other body) pairs touched, the target aside).
 """
 from __future__ import annotations
 
 import array
+import re
 import threading
 import time
 
 import numpy as np
+import yaml
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -45,7 +53,7 @@ from rclpy.task import Future
 from geometry_msgs.msg import PoseStamped, TransformStamped
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, String
 from tf2_msgs.msg import TFMessage
 
 from pr2_perception.frames import transform_cloud
@@ -53,7 +61,7 @@ from pr2_perception.ros import qos
 from pr2_perception.ros.diagnostics import NodeDiagnostics, StageClock, ThrottledWarning
 from pr2_perception.ros.params import Param, declare_all, on_set
 from pr2_perception.ros.process import spin_node
-from pr2_perception.ros.pointcloud2 import cloud_to_msg
+from pr2_perception.ros.pointcloud2 import cloud_to_msg, msg_to_arrays
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
 from pr2_perception.transforms import invert, quaternion_from_matrix
 from pr2_perception_interfaces.srv import PickPlace
@@ -161,6 +169,8 @@ class TabletopSimNode(Node):
         self.answered = self.create_guard_condition(lambda: None,
                                                     callback_group=MutuallyExclusiveCallbackGroup())
         self.create_service(PickPlace, "pick_place_routine", self.on_pick_place)
+        self.create_subscription(PointCloud2, "pr2/collision_map/points", self.on_collision_map, qos.LATCHED)
+        self.pick_report_pub = self.create_publisher(String, "pr2/sim/pick_report", qos.DETECTIONS)
         self.frames = 0
         self.latest_truth: DetectedObjectArray | None = None
         self._stop = threading.Event()
@@ -254,11 +264,25 @@ class TabletopSimNode(Node):
         return truth
 
     # --- pick and place --------------------------------------------------------
+    def on_collision_map(self, msg: PointCloud2) -> None:
+        if msg.header.frame_id != FRAME_ID:
+            self.warn("collision map", f"ignoring a collision map in frame '{msg.header.frame_id}': "
+                                       f"picks plan in '{FRAME_ID}'", dropped=True)
+            return
+        try:
+            xyz, _ = msg_to_arrays(msg)
+        except ValueError as error:
+            self.warn("collision map", f"ignoring a malformed collision map: {error}", dropped=True)
+            return
+        self.sim.set_collision_map(xyz)
+
     async def on_pick_place(self, request, response):
         name, arm = request.object_name.data, request.arm_name.data
         pick = request.pick_pose.position
         place = request.place_pose.position
-        self.get_logger().info(f"pick-place request: {name} with the {arm} arm")
+        known = self.sim.collision_map
+        around = "no collision map" if known is None else f"a collision map of {len(known)} voxels"
+        self.get_logger().info(f"pick-place request: {name} with the {arm} arm, planning around {around}")
         self.pick_counts["requested"] += 1
         answer = Future()
 
@@ -271,6 +295,11 @@ class TabletopSimNode(Node):
                           real_time_factor=self.settings["pick_real_time_factor"] or None)
         success, reason = await answer
         response.success = bool(success)
+        # PickPlace answers a bool only: the reason and the contacts go out beside it.
+        contacts = re.search(r"arm contacts: (\d+)", reason)
+        self.pick_report_pub.publish(String(data=yaml.safe_dump({
+            "object": name, "arm": arm, "success": bool(success), "reason": reason,
+            "arm_contacts": int(contacts.group(1)) if contacts else 0}, sort_keys=False)))
         self.pick_counts["succeeded" if success else "refused or failed"] += 1
         if success:
             self.get_logger().info(f"pick-place of {name}: {reason}")

@@ -82,6 +82,19 @@ class Simulator:
         self._welds = {(arm, n): self.model.equality(world.weld_name(robot.ARMS[arm].prefix, n)).id
                        for arm in robot.ARMS for n in self.object_names}
         self._kinematics = {arm: robot.ArmKinematics(self.model, a) for arm, a in robot.ARMS.items()}
+        # The arm's own bodies (links, palm, fingers: every body named with its prefix), for
+        # its contacts and the planner's clearance checks.
+        body_names = [self.model.body(i).name for i in range(self.model.nbody)]
+        self._arm_bodies = {
+            arm: np.array([i for i, n in enumerate(body_names) if n.startswith(a.prefix + "_")])
+            for arm, a in robot.ARMS.items()}
+        self._arm_geoms = {arm: np.flatnonzero(np.isin(self.model.geom_bodyid, bodies))
+                           for arm, bodies in self._arm_bodies.items()}
+        self.collision_map: np.ndarray | None = None
+        """The perceived obstacles a pick-place plans around, (N, 3) world points (None: none
+        known, so planning checks nothing); see set_collision_map."""
+        self.collision_map_voxel: float | None = None
+        self._hand_outline = np.array(self.HAND_OUTLINE)
         self.camera = RGBDCamera(self.model, world.CAMERA_NAME, width, height, shadows=shadows)
         self._head_pan_joint = self.model.joint(robot.HEAD_PAN_JOINT)
         self._head_pan_actuator = self.model.actuator(robot.HEAD_PAN_ACTUATOR).id
@@ -401,6 +414,63 @@ class Simulator:
             self.model.eq_data[weld, 6:10] = relquat
             self.model.eq_data[weld, 10] = 1.0         # torque scale
             self.data.eq_active[weld] = 1
+
+    def arm_contacts(self, arm: str, name: str) -> set[tuple[str, str]]:
+        """(arm body, other body) pairs now in contact: ``arm``'s links, palm and fingers
+        touching anything but object ``name`` (the target) and the arm itself."""
+        with self._physics:
+            n = self.data.ncon
+            if not n:
+                return set()
+            geoms = self.data.contact.geom[:n].copy()
+        target = self.geom_to_object == self.object_names.index(name)
+        on_arm = np.isin(geoms, self._arm_geoms[arm])
+        others = ~on_arm & ~target[geoms]
+        touching = (on_arm[:, 0] & others[:, 1]) | (on_arm[:, 1] & others[:, 0])
+        pairs = geoms[touching]
+        arm_side = np.where(on_arm[touching, 0], pairs[:, 0], pairs[:, 1])
+        other_side = np.where(on_arm[touching, 0], pairs[:, 1], pairs[:, 0])
+        body = self.model.geom_bodyid
+        return {(self.model.body(int(a)).name, self.model.body(int(b)).name)
+                for a, b in zip(body[arm_side], body[other_side])}
+
+    # The open hand's outline in the tool frame (along the approach axis x, along the closing
+    # axis y), from the model's geoms: the finger pads reach 2 cm past the tool frame and
+    # 5.5 cm to each side when open, the palm 4.5 cm to each side 4.5-12.5 cm behind it.
+    HAND_OUTLINE = ((0.02, 0.055), (0.02, -0.055), (-0.045, 0.055), (-0.045, -0.055),
+                    (-0.045, 0.045), (-0.045, -0.045), (-0.125, 0.045), (-0.125, -0.045))
+
+    def arm_link_points(self, arm: str, joints: np.ndarray, per_link: int = 5) -> np.ndarray:
+        """Points along ``arm``'s chain, shoulder to tool frame, then the open hand's outline
+        (HAND_OUTLINE), for each of the (W, 7) joint vectors ``joints`` (W, P, 3): what a
+        planner keeps clear of obstacles (the last 1 + len(HAND_OUTLINE) are the tool frame
+        and the hand). Forward kinematics on the arm's scratch data, the rest of the robot as
+        it stands now."""
+        kin = self._kinematics[arm]
+        base = self.joint_positions()
+        chain = self._arm_bodies[arm][:-2]  # the finger links' origins are at the palm
+        frames, hands = [], []
+        for q in np.asarray(joints, float).reshape(-1, 7):
+            tool, rotation = kin.forward(q, base)
+            frames.append(np.vstack([kin.scratch.xpos[chain], tool]))
+            hands.append(tool + self._hand_outline @ rotation[:, :2].T)
+        frames = np.stack(frames)  # (W, links + 1, 3)
+        s = np.linspace(0.0, 1.0, per_link, endpoint=False)[None, None, :, None]
+        along = frames[:, :-1, None] + s * (frames[:, 1:, None] - frames[:, :-1, None])
+        return np.concatenate([along.reshape(len(frames), -1, 3), frames[:, -1:], np.stack(hands)],
+                              axis=1)
+
+    def set_collision_map(self, points) -> None:
+        """The perceived obstacles, voxel centres (N, 3) in the world (e.g. /pr2/collision_map/points),
+        a pick-place plans around from then on; None forgets them."""
+        if points is None:
+            self.collision_map = self.collision_map_voxel = None
+            return
+        points = np.asarray(points, float).reshape(-1, 3)
+        # The publisher's voxel size, read off the cloud: the spacing of its centres' z layers.
+        layers = np.diff(np.unique(np.round(points[:, 2], 5)))
+        self.collision_map_voxel = float(layers.min()) if len(layers) else 0.01
+        self.collision_map = points
 
     def detach(self, arm: str, name: str) -> None:
         """Release the weld: the object is free to fall."""

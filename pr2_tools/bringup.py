@@ -5,8 +5,8 @@
     bringup sim:=false cloud_topic:=/camera/depth/points [working_frame:=base_link]
             [pick_list:=my_pick_list.yaml] [execute_picks:=false]
 
-Processes: tabletop_sim, perception_container (filter, cluster and classifier
-in one process; composed:=false runs them as three processes), and for the
+Processes: tabletop_sim, perception_container (filter, cluster, classifier and the
+collision map in one process; composed:=false runs them as four processes), and for the
 test scenes the mover_node with config/pick_list_N.yaml and config/dropbox.yaml.
 On a real robot (sim:=false) there is no simulator: the filter reads the robot's
 own cloud topic (cloud_topic) and brings it into working_frame with the robot's
@@ -46,6 +46,8 @@ DEFAULTS = {"scene": TEST_SCENES[0], "seed": str(SEED), "rate": "15.0", "noise":
             "execute_picks": "true", "width": "1024", "height": "576", "output_dir": OUTPUT_DIR,
             "composed": "true", "sim": "true", "cloud_topic": "pr2/world/points",
             "working_frame": "world", "pick_list": "", "ns": ""}
+PERCEPTION_NODES = ("filter", "cluster", "classifier", "collision_map")
+"""The perception graph's nodes: composable names, and executables with ``_node`` appended."""
 FILTER_INPUT = "pr2/world/points"
 """The filter's input topic, relative (filter_node.INPUT_TOPIC; not imported: it would load the node)."""
 NAMESPACE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*")
@@ -157,10 +159,10 @@ def graph_commands(settings: dict, params_dir: Path | None = None) -> list[list[
         # The rule names the input as it resolves (remap rules match fully qualified names).
         perception_params += ["-r", f"filter_node:{filter_input}:={settings['cloud_topic']}"]
     if true(settings, "composed"):
-        perception = [[executable("perception_container")] + perception_params]
+        perception = [[executable("perception_container"), "--nodes", ",".join(PERCEPTION_NODES)]
+                      + perception_params]
     else:
-        perception = [[executable(name)] + perception_params
-                      for name in ("filter_node", "cluster_node", "classifier_node")]
+        perception = [[executable(f"{name}_node")] + perception_params for name in PERCEPTION_NODES]
     commands = perception
     if simulated:
         commands = [[executable("tabletop_sim"), "--ros-args"] + [

@@ -48,6 +48,8 @@ class SceneScore:
     errors_cm: list = field(default_factory=list)
     picks_ok: int = 0
     picks: int = 0
+    arm_contacts: int | None = None
+    """Arm contacts with anything but the targets over the scene's picks (None: not reported)."""
     perception_ms: float = float("nan")
     latency_ms: float = float("nan")
     wall_s: float = 0.0
@@ -254,6 +256,8 @@ def run_scene(number: int, context, executor, observer: Observer, output_dir: Pa
     score.recognised, score.errors_cm = score_output(yaml.safe_load(output.read_text()) or {}, truth)
     picks = report.get("picks", [])
     score.picks, score.picks_ok = len(picks), sum(1 for p in picks if p.get("success"))
+    contacts = [p["arm_contacts"] for p in picks if p.get("arm_contacts") is not None]
+    score.arm_contacts = sum(contacts) if contacts else None
     if report.get("error"):
         score.problem = report["error"]
     per_node = [np.mean(v) for v in observer.timing.values() if v]
@@ -284,14 +288,15 @@ def save_pictures(number, output_dir: Path, detections, image, clusters, info, p
 
 def scorecard(scores) -> str:
     lines = [
-        "| scene | recognised | course bar | centroid error mean / max (cm) | in the right bin | "
+        "| scene | recognised | course bar | centroid error mean / max (cm) | in the right bin | arm contacts | "
         "perception per frame (ms) | cloud->detections (ms) | wall time (s) |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for s in scores:
         errors = f"{np.mean(s.errors_cm):.2f} / {np.max(s.errors_cm):.2f}" if s.errors_cm else "-"
         bar = f"{'PASS' if s.passed else 'FAIL'} (>= {COURSE_BAR[s.scene]}/{s.total})"
         lines.append(f"| {s.scene} | {s.recognised}/{s.total} | {bar} | {errors} | {s.picks_ok}/{s.picks} | "
+                     f"{'-' if s.arm_contacts is None else s.arm_contacts} | "
                      f"{s.perception_ms:.0f} | {s.latency_ms:.0f} | {s.wall_s:.0f} |")
     for s in scores:
         if s.problem:

@@ -153,7 +153,8 @@ def test_the_graph_commands_name_executables_that_exist():
     composed = graph_commands(dict(DEFAULTS, scene="test1"))
     separate = graph_commands(dict(DEFAULTS, scene="test1", composed="false"))
     names = [Path(command[0]).name for command in separate]
-    assert names == ["tabletop_sim", "filter_node", "cluster_node", "classifier_node", "mover_node"]
+    assert names == ["tabletop_sim", "filter_node", "cluster_node", "classifier_node", "collision_map_node",
+                     "mover_node"]
     assert [Path(command[0]).name for command in composed] == [
         "tabletop_sim", "perception_container", "mover_node"]
     for command in composed + separate:

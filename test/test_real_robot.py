@@ -27,7 +27,7 @@ def test_bringup_without_the_simulator_remaps_the_filters_input_and_frame(tmp_pa
     assert "filter_node:/pr2/world/points:=/my/points" in container
     separate = graph_commands(dict(DEFAULTS, sim="false", composed="false", cloud_topic="/my/points"))
     assert [Path(c[0]).name for c in separate] == ["filter_node", "cluster_node", "classifier_node",
-                                                    "mover_node"]
+                                                    "collision_map_node", "mover_node"]
     assert all("filter_node:/pr2/world/points:=/my/points" in c for c in separate[:3])
     # The default topic needs no remapping; a pick list of one's own replaces the scene's.
     pick_list = tmp_path / "my_pick_list.yaml"

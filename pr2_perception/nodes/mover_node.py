@@ -22,6 +22,12 @@ empty table), and once back it merges every view's detections in the world frame
 object seen twice within `merge_distance` is one; see pr2_perception.look_around) and
 plans from them.
 
+Before each pick the target is taken out of the collision map (collision_map_node): the
+mover publishes the target's perceived cluster on pr2/collision_map/exclude (PointCloud2)
+and waits up to `map_wait` s for a pr2/collision_map/points stamped after it, then asks
+(with no map node listening, it asks at once). The simulator's pick reports
+(pr2/sim/pick_report, YAML, when there is one) give each pick's arm contacts for the report.
+
 Each pick's answer is journaled (output_N.picks.yaml beside output_N.yaml, written
 atomically): a mover killed mid-run and started again resumes, neither asking again for
 an object already placed nor writing an output with fewer entries. A finished run (or
@@ -36,7 +42,7 @@ from pathlib import Path
 import yaml
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
@@ -74,6 +80,8 @@ PARAMETERS = [
           -3.1416, 3.1416, type=NUMBERS),
     Param("look_frames", 15, "frames after arriving at a yaw after which its view counts as empty "
                              "(no stable label set)", 1, 1000),
+    Param("map_wait", 3.0, "seconds to wait, after excluding a pick's target from the collision map, "
+                           "for the map without it (0: do not exclude)", 0.0, 60.0),
     Param("merge_distance", 0.05, "detections of two views whose centroids are this close are one "
                                   "object, m", 0.0, 1.0),
     Param("model", "default", "classifier model whose labels the pick list must use ('default': "
@@ -125,6 +133,14 @@ class MoverNode(Node):
         self.create_subscription(JointState, "joint_states", self.on_joint_states, 10)
         self.look: LookAround | None = None
         self.turned_at = 0.0
+        # The collision map: the target's cluster out before each pick (see the docstring).
+        self.exclude_pub = self.create_publisher(PointCloud2, "pr2/collision_map/exclude", 10)
+        self.create_subscription(PointCloud2, "pr2/collision_map/points", self.on_map, qos.LATCHED)
+        self.create_subscription(String, "pr2/sim/pick_report", self.on_pick_report, qos.DETECTIONS)
+        self.map_stamp: int | None = None
+        self.clouds: dict[str, list] = {}  # label -> [(centroid, cloud msg)] of the last frame with it
+        self.excluding: tuple[int, float] | None = None  # (stamp ns, monotonic) of the exclusion sent
+        self.arm_contacts: dict[str, int] = {}
         self.create_service(Trigger, "~/run", self.on_run)
         self.create_timer(0.1, self.tick)
 
@@ -187,6 +203,7 @@ class MoverNode(Node):
 
     def on_run(self, request, response):
         self.results, self.missing, self.output_path = [], [], None
+        self.arm_contacts, self.excluding = {}, None
         self.configure(resume=False)
         response.success = self.state == "waiting"
         response.message = self.error or "waiting for stable detections"
@@ -208,7 +225,7 @@ class MoverNode(Node):
                 self.refused_frames.add(frame)
                 self.get_logger().warning(f"{refusal}; this is not repeated for '{frame}'")
             return
-        detections = []
+        detections, clouds = [], {}
         for o in msg.objects:
             if not o.label:
                 continue
@@ -218,6 +235,8 @@ class MoverNode(Node):
                 self.warn("implausible", f"dropping an implausible detection: {problem}", dropped=True)
             else:
                 detections.append(detection)
+                clouds.setdefault(o.label, []).append((detection.centroid, o.cloud))
+        self.clouds.update(clouds)
         if self.look is not None:
             if self.look.frame(detections, stamp_ns(msg.header.stamp)):
                 view = self.look.views[-1]
@@ -282,6 +301,17 @@ class MoverNode(Node):
                     self.fail(f"service {self.service_name} is not available (is tabletop_sim running?); "
                               f"{len(self.queue)} picks not sent, {self.output_path} was written")
                 return
+            if self.excluding is None and self.exclude(self.queue[0]):
+                return
+            if self.excluding is not None:
+                stamp, sent = self.excluding
+                if (self.map_stamp is None or self.map_stamp < stamp) \
+                        and time.monotonic() - sent < self.settings["map_wait"]:
+                    return
+                if self.map_stamp is None or self.map_stamp < stamp:
+                    self.get_logger().warning(f"no collision map without {self.queue[0].object_name} "
+                                              f"within map_wait {self.settings['map_wait']} s; asking anyway")
+                self.excluding = None
             request = self.queue.popleft()
             self.current = (request, self.client.call_async(to_service_request(request)), time.monotonic())
             self.get_logger().info(f"picking {request.object_name} with the {request.arm_name} arm")
@@ -303,6 +333,36 @@ class MoverNode(Node):
                                     f"{self.settings['pick_timeout']} s")
             self.current = None
             self.wait_started = time.monotonic()
+
+    # --- the collision map -------------------------------------------------
+    def on_map(self, msg: PointCloud2) -> None:
+        self.map_stamp = stamp_ns(msg.header.stamp)
+
+    def exclude(self, request) -> bool:
+        """Ask the map to drop the request's target (its cluster nearest the pick position);
+        False when there is nothing to wait for (no collision map node listening, map_wait 0,
+        no cloud). A map node that has not yet published counts: its map would have the
+        target in it."""
+        candidates = self.clouds.get(request.object_name, [])
+        if not candidates or not self.settings["map_wait"] or not self.exclude_pub.get_subscription_count():
+            return False
+        pick = request.pick_position
+        _, cloud = min(candidates, key=lambda c: sum((a - b) ** 2 for a, b in zip(c[0], pick)))
+        now = self.get_clock().now()
+        cloud.header.stamp = now.to_msg()
+        self.exclude_pub.publish(cloud)
+        self.excluding = (now.nanoseconds, time.monotonic())
+        return True
+
+    def on_pick_report(self, msg: String) -> None:
+        try:
+            report = yaml.safe_load(msg.data)
+            self.arm_contacts[str(report["object"])] = int(report["arm_contacts"])
+        except (yaml.YAMLError, KeyError, TypeError, ValueError):
+            self.warn("pick report", f"ignoring a malformed pick report: {msg.data[:80]!r}", dropped=True)
+            return
+        if self.state == "done":  # the last pick's report came after the run's: tell again
+            self.report_pub.publish(String(data=self.report_yaml()))
 
     def answered(self, request, success: bool | None) -> None:
         """Book an answer (None: none came), in the journal first: it is what a restart trusts."""
@@ -351,7 +411,8 @@ class MoverNode(Node):
             "error": self.error,
             "output": str(self.output_path) if self.output_path else None,
             "not_found": list(self.missing),
-            "picks": [{"object": name, "arm": arm, "success": ok} for name, arm, ok in self.results],
+            "picks": [{"object": name, "arm": arm, "success": ok, "arm_contacts": self.arm_contacts.get(name)}
+                      for name, arm, ok in self.results],
         }, sort_keys=False)
 
 
