@@ -73,10 +73,10 @@ def corrupt_detections(rng, good_cloud: PointCloud2) -> DetectedObjectArray:
 
 
 def test_every_node_survives_corrupted_input_and_answers_a_good_message(ros, tmp_path, capsys):
-    filter_node = ros.add(FilterNode(context=ros.context))
-    cluster_node = ros.add(ClusterNode(context=ros.context))
-    classifier = ros.add(ClassifierNode(context=ros.context,
-                                        parameter_overrides=overrides(model_path="/nonexistent.skops")))
+    ros.add(FilterNode(context=ros.context))
+    ros.add(ClusterNode(context=ros.context))
+    ros.add(ClassifierNode(context=ros.context,
+                           parameter_overrides=overrides(model_path="/nonexistent.skops")))
     mover = ros.add(MoverNode(context=ros.context, parameter_overrides=overrides(
         output_dir=str(tmp_path), model="", stable_frames=2, execute_picks=False, test_scene_num=1,
         pick_list__objects=["soap"], pick_list__groups=["red"], dropbox__arms=["left"],

@@ -1,4 +1,4 @@
-"""Issue 10: the safety net, unknown and wrong-typed parameters, stale pick requests and ~/run
+"""The safety net, unknown and wrong-typed parameters, stale pick requests and ~/run
 from another process."""
 import subprocess
 import sys
@@ -12,7 +12,6 @@ from std_srvs.srv import Trigger
 from pr2_perception.cloud import Cloud
 from pr2_perception.nodes.cluster_node import ClusterNode
 from pr2_perception.ros.pointcloud2 import cloud_to_msg
-from pr2_perception.synthetic import plane_grid
 from rosutil import overrides
 
 pytestmark = pytest.mark.dds
