@@ -25,12 +25,14 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation, Slerp
 
-from pr2_perception.collision_map import clear_grasp
+from pr2_perception.collision_map import clear_grasp, connected_object
 
 from . import furniture, robot
 
 CHUNK_STEPS = 10                 # physics steps per PickPlaceTask.step (20 ms of sim time)
-PICK_TOLERANCE = 0.10            # pick_position must be this close to the object (m)
+PICK_TOLERANCE = 0.10            # without a map, pick_position must be this close to the object (m)
+PERCEIVED_RADIUS = 0.08          # the perceived object: map voxels this close to the pick pose
+TOP_LAYER = 0.02                 # its top face: its voxels this far below its highest
 MAX_GRASP_WIDTH = 2 * robot.GRIPPER_OPEN - 0.01
 HAND_SPEED = 0.3                 # m/s along Cartesian segments
 IK_POSITION_TOLERANCE = 0.01
@@ -199,7 +201,7 @@ class PickPlaceTask:
             return f"this scene has no dropbox for the {arm} arm"
         if not sim.is_on_table(name):
             return f"{name} is not on a table (already picked?)"
-        if pick is not None:
+        if pick is not None and sim.perceived is None:  # a map: the outcome judges the pose
             distance = float(np.linalg.norm(pick - sim.object_centre(name)))
             if distance > PICK_TOLERANCE:
                 return (f"pick position {np.round(pick, 3).tolist()} is {distance:.3f} m from {name} "
@@ -211,7 +213,12 @@ class PickPlaceTask:
     def _grasps(self) -> list[tuple[np.ndarray, float, float, float]] | str:
         """Grasps to try, best first: grip point, finger closing direction (yaw), object drop
         below the grip, table height. Across the narrow side first, then across the other
-        horizontal side if the gripper spans it (a neighbour may block the first)."""
+        horizontal side if the gripper spans it (a neighbour may block the first).
+
+        From perception when the simulator has a collision map and the request a pick pose;
+        otherwise (no map) from the object's true pose."""
+        if self.sim.perceived is not None and self.pick_position is not None:
+            return self._perceived_grasps()
         sim, name = self.sim, self.object_name
         model = sim.catalogue[name]
         position, rotation = sim.object_pose(name)
@@ -231,6 +238,59 @@ class PickPlaceTask:
         grip = np.array([centre[0], centre[1], grip_z])
         return [(grip, math.atan2(box_axes[1, i], box_axes[0, i]), grip_z - bottom, table_height)
                 for i in horizontal if model.size[i] <= MAX_GRASP_WIDTH]
+
+    def _perceived_grasps(self) -> list[tuple[np.ndarray, float, float, float]] | str:
+        """Grasps at the request's pick pose for what the maps showed there: the voxels
+        connected to it within PERCEIVED_RADIUS above its support give the object's top, and
+        the principal axes of their footprint its orientation and widths."""
+        points, voxel = self.sim.perceived, self.sim.collision_map_voxel
+        pick = np.asarray(self.pick_position, float)
+        keys = np.floor(points / voxel).astype(np.int64)
+        horizontal = np.hypot(points[:, 0] - pick[0], points[:, 1] - pick[1])
+        below = (horizontal <= SUPPORT_RADIUS) & (points[:, 2] < pick[2])
+        if not below.any():
+            return f"refused: the collision map has no support under the pick position {np.round(pick, 3).tolist()}"
+        # The support is the most populated layer under the pick pose, as in clear_grasp;
+        # the layer above it holds the support's noise, not the object.
+        layers, counts = np.unique(keys[below, 2], return_counts=True)
+        support = layers[np.argmax(counts)]
+        above = np.flatnonzero(keys[:, 2] > support + 1)
+        found = connected_object(points[above], keys[above], pick, PERCEIVED_RADIUS, seed_distance=0.03)
+        if len(found) < 3:
+            return (f"refused: the collision map has no object at the pick position "
+                    f"{np.round(pick, 3).tolist()}")
+        target = points[above[found]]
+        table_height = (support + 0.5) * voxel
+        top = target[:, 2].max() + voxel / 2
+        # The footprint from the top face: the camera looks down on it whole, while the faces
+        # it sees from the side pile up along their edge and pull the axes and centre its way.
+        lid = target[target[:, 2] > top - TOP_LAYER, :2]
+        lid = lid if len(lid) >= 5 else target[:, :2]
+        mean = lid.mean(axis=0)
+        footprint = lid - mean
+        _, axes = np.linalg.eigh(footprint.T @ footprint)  # columns: minor, major axis
+        # The span of the middle 90 % of the voxels (a voxel wide at each end): the edges'
+        # smear and stray noise voxels would widen the full span by a centimetre or two.
+        low, high = np.percentile(footprint @ axes, (5, 95), axis=0)
+        widths = high - low + voxel
+        # The grip is the footprint's centre: a cluster's centroid (the usual pick pose) lies
+        # towards the camera, on the faces it saw. The pick pose must lie on what was seen of
+        # the object (all its voxels, along those axes).
+        seen = (target[:, :2] - mean) @ axes
+        offset = (pick[:2] - mean) @ axes
+        outside = np.maximum(np.maximum(seen.min(axis=0) - voxel / 2 - offset,
+                                        offset - seen.max(axis=0) - voxel / 2), 0.0)
+        if outside.max() > 0:
+            return (f"grasp failed: the pick position {np.round(pick, 3).tolist()} is "
+                    f"{np.hypot(*outside):.3f} m outside the object the collision map shows there")
+        if widths[0] > MAX_GRASP_WIDTH:
+            return (f"{self.object_name} looks {widths[0]:.3f} m wide, wider than the gripper opens "
+                    f"({MAX_GRASP_WIDTH:.3f} m)")
+        grip_z = max(top - 0.03, table_height + 0.035)
+        centre = mean + axes @ ((low + high) / 2)
+        grip = np.array([centre[0], centre[1], grip_z])
+        return [(grip, math.atan2(axes[1, i], axes[0, i]), grip_z - table_height, table_height)
+                for i in (0, 1) if widths[i] <= MAX_GRASP_WIDTH]
 
     def _plan(self, arm: robot.Arm, box: furniture.Bin):
         """The five segments (see SEGMENT_NAMES) clear of the collision map, or why not."""

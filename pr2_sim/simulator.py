@@ -94,6 +94,9 @@ class Simulator:
         """The perceived obstacles a pick-place plans around, (N, 3) world points (None: none
         known, so planning checks nothing); see set_collision_map."""
         self.collision_map_voxel: float | None = None
+        self.perceived: np.ndarray | None = None
+        """Every voxel centre any collision map has held (None: no map): the map's publisher
+        takes a pick's target out before it asks, so a grasp is planned from what was seen."""
         self._hand_outline = np.array(self.HAND_OUTLINE)
         self.camera = RGBDCamera(self.model, world.CAMERA_NAME, width, height, shadows=shadows)
         self._head_pan_joint = self.model.joint(robot.HEAD_PAN_JOINT)
@@ -464,13 +467,16 @@ class Simulator:
         """The perceived obstacles, voxel centres (N, 3) in the world (e.g. /pr2/collision_map/points),
         a pick-place plans around from then on; None forgets them."""
         if points is None:
-            self.collision_map = self.collision_map_voxel = None
+            self.collision_map = self.collision_map_voxel = self.perceived = None
             return
         points = np.asarray(points, float).reshape(-1, 3)
         # The publisher's voxel size, read off the cloud: the spacing of its centres' z layers.
         layers = np.diff(np.unique(np.round(points[:, 2], 5)))
         self.collision_map_voxel = float(layers.min()) if len(layers) else 0.01
         self.collision_map = points
+        # Voxel centres repeat exactly between maps, so rounding makes the union a set.
+        seen = points if self.perceived is None else np.concatenate([self.perceived, points])
+        self.perceived = np.unique(np.round(seen, 5), axis=0)
 
     def detach(self, arm: str, name: str) -> None:
         """Release the weld: the object is free to fall."""

@@ -140,6 +140,7 @@ def test_with_the_perceived_map_a_pick_beside_a_tall_neighbour_does_not_touch_it
     sim = tall_neighbour()
     cmap, clusters = perceived_map(sim)
     target = cluster_of(clusters, sim.object_centre("soda_can"))
+    sim.set_collision_map(cmap.points())  # as the node does: the map, then without the target
     cmap.remove_cluster(target.xyz)
     sim.set_collision_map(cmap.points())
     ok, reason = sim.pick_place("soda_can", "left", target.centroid(), LEFT_BIN)
@@ -163,16 +164,73 @@ def test_a_map_with_the_target_still_in_it_plans_the_grasp_between_its_voxels(sc
 
 
 def test_a_blocked_descent_is_refused_with_a_reason_before_the_arm_moves():
-    sim = Simulator("test1", width=64, height=36, noise=False, shadows=False)
+    sim = Simulator("test1", width=640, height=360, noise=False, shadows=False)
     try:
         soap2 = sim.object_centre("soap2")
-        # A wall of voxels right beside the object, up to well above it.
-        sim.set_collision_map(box_points(soap2 + (-0.05, 0.06, -0.05), soap2 + (0.05, 0.07, 0.4), 0.01))
+        # What the camera saw, and a wall of voxels right beside the object, up to well above it.
+        cmap, _ = perceived_map(sim)
+        wall = box_points(soap2 + (-0.05, 0.06, -0.05), soap2 + (0.05, 0.07, 0.4), 0.01)
+        cmap.add(OBJECTS, wall)
+        sim.set_collision_map(cmap.points())
         home = sim.arm_joints("left")
         ok, reason = sim.pick_place("soap2", "left", soap2, LEFT_BIN)
         assert not ok and reason.startswith("refused:") and "collision map" in reason, reason
         assert np.allclose(sim.arm_joints("left"), home)
         assert sim.is_on_table("soap2")
+    finally:
+        sim.close()
+
+
+def grasp_scene(name):
+    """A fresh scene 1 whose simulator has the perceived map, then the map without ``name``
+    (as the mover's exclusion leaves it before it asks), and ``name``'s long horizontal axis."""
+    sim = Simulator("test1", width=640, height=360, noise=True, shadows=False)
+    cmap, clusters = perceived_map(sim)
+    sim.set_collision_map(cmap.points())
+    cmap.remove_cluster(cluster_of(clusters, sim.object_centre(name)).xyz)
+    sim.set_collision_map(cmap.points())
+    model = sim.catalogue[name]
+    _, rotation = sim.object_pose(name)
+    axes = rotation @ np.array([[np.cos(model.yaw), -np.sin(model.yaw), 0],
+                                [np.sin(model.yaw), np.cos(model.yaw), 0], [0, 0, 1.0]])
+    horizontal = [i for i in range(3) if i != int(np.argmax(np.abs(axes[2])))]
+    long_axis = axes[:, max(horizontal, key=lambda i: model.size[i])]
+    long_axis[2] = 0.0
+    return sim, long_axis / np.linalg.norm(long_axis)
+
+
+@pytest.mark.parametrize("name", ["soap2", "biscuits"])
+def test_a_grasp_from_the_perceived_voxels_at_the_true_centroid_succeeds(name):
+    sim, _ = grasp_scene(name)
+    try:
+        ok, reason = sim.pick_place(name, "left", sim.object_centre(name), LEFT_BIN)
+        assert ok, reason
+        assert reason.endswith("arm contacts: 0"), reason
+    finally:
+        sim.close()
+
+
+def test_a_pick_4_cm_off_the_object_fails_honestly():
+    # The grasp is planned at the request's pose: 4 cm across the 4 cm soap (the way the
+    # fingers close) one finger comes down on its edge, and the simulator only judges that.
+    # (4 cm along its 6.5 cm length the wide pads still catch its end: a fair grasp.)
+    sim, long_axis = grasp_scene("soap2")
+    try:
+        across = np.array([-long_axis[1], long_axis[0], 0.0])
+        ok, reason = sim.pick_place("soap2", "left", sim.object_centre("soap2") + 0.04 * across, LEFT_BIN)
+        assert not ok and reason.startswith("grasp failed"), reason
+        assert sim.is_on_table("soap2")
+    finally:
+        sim.close()
+
+
+def test_a_pick_where_the_map_saw_nothing_is_refused():
+    sim, _ = grasp_scene("soap2")
+    try:
+        home = sim.arm_joints("left")
+        ok, reason = sim.pick_place("soap2", "left", sim.object_centre("soap2") + (0.0, -0.12, 0.0), LEFT_BIN)
+        assert not ok and reason.startswith("refused:") and "no object" in reason, reason
+        assert np.allclose(sim.arm_joints("left"), home)
     finally:
         sim.close()
 
