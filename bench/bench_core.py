@@ -84,9 +84,15 @@ def main(argv=None) -> None:
     from pr2_perception.support import find_surfaces, points_above
     from pr2_sim.analytic import tabletop_scene
 
+    from pr2_perception.ros.process import keep_freed_memory
+
+    # The nodes' allocator setting (ros/process.py): without it every large temporary
+    # array is mapped afresh, which costs both orders page faults.
+    reuse = keep_freed_memory()
     print(describe_machine())
     print(f"numpy {np.__version__}, open3d {o3d.__version__}; OMP_NUM_THREADS "
-          f"{os.environ['OMP_NUM_THREADS']}, OPENBLAS_NUM_THREADS {os.environ['OPENBLAS_NUM_THREADS']}")
+          f"{os.environ['OMP_NUM_THREADS']}, OPENBLAS_NUM_THREADS {os.environ['OPENBLAS_NUM_THREADS']}, "
+          f"malloc reuse of freed blocks {'on' if reuse else 'unavailable'}")
     start = time.perf_counter()
     scene = tabletop_scene(args.scene)
     cloud = scene.cloud
