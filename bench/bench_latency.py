@@ -5,24 +5,30 @@
                                   [--transport large-data|default] [--executor single|multi]
                                   [--params config/perception.yaml]
 
-A driver process (this one) publishes full-resolution simulator frames
-(1024 * 576 camera, ~576k points, 9 MB) on /pr2/world/points at --rate Hz,
-each with a fresh header stamp, and subscribes to /pr2/detected_objects and
-the nodes' StageTimes topics. The nodes run either as three processes
-(filter_node, cluster_node, classifier_node) or in one perception_container.
+The clouds come from --source:
+  simulator  (the default) the simulator node itself, tabletop_sim, on the same
+             cores, publishing scene --scene at --rate Hz as `make demo` runs it
+             (1024 * 576 camera, ~576k points, 9 MB per cloud, with the camera
+             image, tf and joint states); its frames are counted on the camera's
+             camera_info, which carries the cloud's stamp;
+  driver     this process publishes one rendered simulator frame again and again,
+             each time with a fresh stamp (the simulator's own cost left out).
+This process subscribes to /pr2/detected_objects and the nodes' StageTimes
+topics. The nodes run either as three processes (filter_node, cluster_node,
+classifier_node) or in one perception_container.
 
 Reported per mode:
   - each node's work per frame: StageTimes total (the callback, from decode
     to publish) and its stages, median / 90th percentile / max;
   - each node process's CPU time per published frame (psutil: everything the
     process did, rclpy deserialisation and DDS threads included);
-  - end-to-end latency: header stamp (set just before publication) to the
-    detections' arrival here, median / 90th percentile / max, and to the
+  - end-to-end latency: header stamp (taken just before publication; the
+    simulator encodes its cloud after taking it) to the detections' arrival here, median / 90th percentile / max, and to the
     arrival here of the filter's and the cluster node's outputs (so the
     cloud's transfer shows as stamp -> objects minus the filter's work);
   - frames published, and how many reached each node and the end.
---transport large-data (the default) gives every process, this driver
-included, config/fastdds_large_data.xml (as the nodes pick by themselves);
+--transport large-data (the default) gives every process, this one and the
+simulator included, config/fastdds_large_data.xml (as the nodes pick by themselves);
 default runs all of them on Fast DDS's built-in transports.
 The classifier uses --model if it exists, else a small model trained here on
 synthetic renders (timing depends on the feature computation, not on how
@@ -118,9 +124,10 @@ class Driver:
     """Publishes the scene cloud at a fixed rate and records what comes back."""
 
     def __init__(self, cloud, rate_hz: float):
+        """``cloud``: what to publish, or None when the simulator publishes."""
         import rclpy
         from rclpy.node import Node
-        from sensor_msgs.msg import PointCloud2
+        from sensor_msgs.msg import CameraInfo, PointCloud2
 
         from pr2_perception.ros import qos
         from pr2_perception.ros.pointcloud2 import cloud_to_msg
@@ -129,9 +136,13 @@ class Driver:
         self.rclpy = rclpy
         rclpy.init()
         self.node = Node("bench_latency_driver")
-        self.msg = cloud_to_msg(cloud, frame_id="world")
+        self.msg = None if cloud is None else cloud_to_msg(cloud, frame_id="world")
         self.period = 1.0 / rate_hz
-        self.publisher = self.node.create_publisher(PointCloud2, "/pr2/world/points", qos.CLOUD)
+        if cloud is None:  # the simulator's frames, counted by their camera_info
+            self.node.create_subscription(CameraInfo, "/camera/rgb/camera_info", self.on_frame,
+                                          qos.LATCHED)
+        else:
+            self.publisher = self.node.create_publisher(PointCloud2, "/pr2/world/points", qos.CLOUD)
         self.lock = threading.Lock()
         self.published: list[int] = []  # stamps (ns)
         self.arrived: dict[int, float] = {}  # stamp -> latency ms
@@ -140,6 +151,7 @@ class Driver:
                                                            "/pr2/clusters": {}}
         self.timing: dict[str, dict[int, object]] = {node: {} for node in NODE_TOPICS}
         self.recording = False
+        self.counting = False  # the simulator's frames are counted while set
         self.published_set: set[int] = set()
         self.node.create_subscription(DetectedObjectArray, "/pr2/detected_objects",
                                       self.on_detections, qos.CLOUD)
@@ -166,6 +178,13 @@ class Driver:
     @staticmethod
     def _ns(stamp) -> int:
         return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+    def on_frame(self, msg) -> None:
+        stamp = self._ns(msg.header.stamp)
+        with self.lock:
+            if self.counting:
+                self.published.append(stamp)
+                self.published_set.add(stamp)
 
     def on_detections(self, msg) -> None:
         now = time.time_ns()
@@ -195,17 +214,25 @@ class Driver:
         while time.monotonic() < deadline:
             if all(self.node.count_subscribers(t) > 0 for t in chain) and \
                     self.node.count_publishers("/pr2/detected_objects") > 0 and \
-                    self.publisher.get_subscription_count() > 0:
+                    self.node.count_publishers("/pr2/world/points") > 0:
                 return
             time.sleep(0.1)
         raise RuntimeError("the perception nodes did not come up (see their logs)")
 
     def publish_frames(self, n: int, record: bool) -> None:
-        self.published_set = set()
+        """Publish n frames (or, from the simulator, wait for n frames' time), recording
+        what comes back when ``record``."""
         with self.lock:
+            self.published_set = set()
             self.recording = record
+        if self.msg is None:
+            with self.lock:
+                self.counting = record
+            time.sleep(n * self.period)
+            with self.lock:  # later frames are not counted, nor answers to them recorded
+                self.counting = False
         start = time.monotonic()
-        for i in range(n):
+        for i in range(n if self.msg is not None else 0):
             target = start + i * self.period
             delay = target - time.monotonic()
             if delay > 0:
@@ -252,8 +279,19 @@ def stop_nodes(processes) -> None:
             process.kill()
 
 
-def run_mode(mode: str, driver: Driver, args, params_files: list[Path], log_dir: Path) -> None:
+def start_simulator(args, log_dir: Path) -> subprocess.Popen:
+    """tabletop_sim publishing --scene at --rate Hz, as bringup starts it."""
+    log = open(log_dir / "tabletop_sim.log", "w")
+    return subprocess.Popen([str(BIN / "tabletop_sim"), "--ros-args", "-p", f"scene:={args.scene}",
+                             "-p", f"rate:={args.rate}"], stdout=log, stderr=subprocess.STDOUT)
+
+
+def run_mode(mode: str, driver: Driver, args, params_files: list[Path], log_dir: Path,
+             others: dict) -> None:
+    """One layout's run; ``others``: processes that keep running (the simulator), whose
+    CPU time is reported too."""
     processes = start_nodes(mode, params_files, log_dir, args.executor)
+    measured = {**processes, **others}
     try:
         driver.wait_for_graph()
         driver.publish_frames(args.warmup, record=False)
@@ -265,11 +303,11 @@ def run_mode(mode: str, driver: Driver, args, params_files: list[Path], log_dir:
                 table.clear()
             for table in driver.timing.values():
                 table.clear()
-        cpu_before = {name: process_cpu_seconds(p) for name, p in processes.items()}
+        cpu_before = {name: process_cpu_seconds(p) for name, p in measured.items()}
         wall = time.monotonic()
         driver.publish_frames(args.frames, record=True)
         wall = time.monotonic() - wall
-        cpu = {name: process_cpu_seconds(p) - cpu_before[name] for name, p in processes.items()}
+        cpu = {name: process_cpu_seconds(p) - cpu_before[name] for name, p in measured.items()}
     finally:
         stop_nodes(processes)
     report(mode, driver, cpu, wall, args)
@@ -280,7 +318,9 @@ def report(mode: str, driver: Driver, cpu: dict, wall: float, args) -> None:
     title = ("three processes (filter_node, cluster_node, classifier_node)" if mode == "separate"
              else f"one perception_container (executor: {args.executor or 'default'})")
     title += f", transport: {args.transport}"
-    print(f"\n== {title}: {published} frames published at {args.rate:g} Hz ==")
+    seconds = args.frames / args.rate
+    print(f"\n== {title}: {published} frames published in {seconds:.0f} s "
+          f"({published / seconds:.1f} Hz, source: {args.source}) ==")
     for node_name, table in driver.timing.items():
         messages = list(table.values())
         totals = [m.total_milliseconds for m in messages]
@@ -313,6 +353,8 @@ def main(argv=None) -> int:
     parser.add_argument("--frames", type=int, default=150, help="measured frames per mode")
     parser.add_argument("--warmup", type=int, default=15, help="frames sent before measuring")
     parser.add_argument("--rate", type=float, default=15.0, help="publication rate, Hz")
+    parser.add_argument("--source", choices=["simulator", "driver"], default="simulator",
+                        help="who publishes the clouds (see above)")
     parser.add_argument("--scene", default="test3", help="simulator scene (test1..test3)")
     parser.add_argument("--model", default=str(ROOT / "models/classifier/model.skops"))
     parser.add_argument("--executor", default=None, choices=["pipeline", "single", "multi"],
@@ -346,17 +388,25 @@ def main(argv=None) -> int:
         model_file.write_text(f"classifier_node:\n  ros__parameters:\n    model_path: {model}\n")
         params_files = [Path(args.params), model_file]
         print(f"params: {args.params} (model_path: {model})")
-        cloud, source = scene_cloud(args.scene)
-        print(f"input: {source}, {len(cloud)} points "
-              f"({len(cloud) * 16 / 1e6:.1f} MB as PointCloud2)")
+        others = {}
+        if args.source == "simulator":
+            others["tabletop_sim"] = start_simulator(args, work)
+            cloud = None
+            print(f"input: tabletop_sim, scene {args.scene} at {args.rate:g} Hz (1024 x 576 camera, "
+                  f"~576k points, 9 MB per cloud)")
+        else:
+            cloud, source = scene_cloud(args.scene)
+            print(f"input: this process republishing {source}, {len(cloud)} points "
+                  f"({len(cloud) * 16 / 1e6:.1f} MB as PointCloud2)")
         driver = Driver(cloud, args.rate)
         try:
             modes = ["separate", "container"] if args.mode == "both" else [args.mode]
             for mode in modes:
-                run_mode(mode, driver, args, params_files, work)
+                run_mode(mode, driver, args, params_files, work, others)
                 time.sleep(1.0)
         finally:
             driver.close()
+            stop_nodes(others)
         print(f"\nload average after: {', '.join(f'{v:.2f}' for v in os.getloadavg())}; "
               f"node logs: {work}")
     except BaseException:
