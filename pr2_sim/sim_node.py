@@ -173,6 +173,9 @@ class TabletopSimNode(Node):
         self.pick_report_pub = self.create_publisher(String, "pr2/sim/pick_report", qos.DETECTIONS)
         self.frames = 0
         self.latest_truth: DetectedObjectArray | None = None
+        # The ground truth's object messages, made again only when the view or the objects
+        # on the table change: (view, what ground_truth said, the messages).
+        self._truth_objects: tuple = (None, None, [])
         self._stop = threading.Event()
         self._camera = threading.Thread(target=self.camera_loop, name="camera", daemon=True)
         self._camera.start()
@@ -250,17 +253,30 @@ class TabletopSimNode(Node):
     def ground_truth_msg(self, frame, stamp) -> DetectedObjectArray:
         truth = DetectedObjectArray()
         truth.header.frame_id, truth.header.stamp = FRAME_ID, stamp
-        camera_ids = frame.object_ids[:frame.n_camera_points]
-        camera = frame.camera_cloud
-        for item in self.sim.ground_truth(frame):
-            if item.centroid is None:  # on the table but hidden
-                continue
-            index = self.sim.object_names.index(item.name)
-            obj = DetectedObject(label=item.name, confidence=1.0,
-                                 cloud=cloud_to_msg(camera.select(camera_ids == index), frame_id=FRAME_ID,
-                                                    stamp=stamp))
-            obj.centroid.x, obj.centroid.y, obj.centroid.z = (float(v) for v in item.centroid)
-            truth.objects.append(obj)
+        items = self.sim.ground_truth(frame)
+        signature = [(item.name, item.n_points, None if item.centroid is None else tuple(item.centroid))
+                     for item in items]
+        view, cached_signature, objects = self._truth_objects
+        if view is not frame.view or cached_signature != signature:
+            # A new render or a grasp: the objects' clouds are cut out again (8 selections
+            # of the 576k camera points and their encoding; while nothing moves they are
+            # the same, only restamped).
+            camera_ids = frame.object_ids[:frame.n_camera_points]
+            camera = frame.camera_cloud
+            objects = []
+            for item in items:
+                if item.centroid is None:  # on the table but hidden
+                    continue
+                index = self.sim.object_names.index(item.name)
+                obj = DetectedObject(label=item.name, confidence=1.0,
+                                     cloud=cloud_to_msg(camera.select(camera_ids == index),
+                                                        frame_id=FRAME_ID))
+                obj.centroid.x, obj.centroid.y, obj.centroid.z = (float(v) for v in item.centroid)
+                objects.append(obj)
+            self._truth_objects = (frame.view, signature, objects)
+        for obj in objects:
+            obj.cloud.header.stamp = stamp
+        truth.objects = list(objects)
         return truth
 
     # --- pick and place --------------------------------------------------------

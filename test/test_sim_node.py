@@ -41,6 +41,14 @@ def test_sim_node_publishes_and_picks(ros):
     truth = {o.label: o for o in truths[-1].objects}
     assert sorted(truth) == ["biscuits", "soap", "soap2"]
     assert truth["soap"].centroid.x == pytest.approx(0.56, abs=0.05)
+    # While nothing moves the objects' messages are reused: restamped with every frame,
+    # the same points.
+    assert ros.spin_until(lambda: len(truths) >= 3, timeout_s=20)
+    first, last = truths[-3], truths[-1]
+    assert first.header.stamp != last.header.stamp
+    for array in (first, last):
+        assert all(o.cloud.header.stamp == array.header.stamp for o in array.objects)
+    assert [bytes(o.cloud.data) for o in first.objects] == [bytes(o.cloud.data) for o in last.objects]
 
     client = probe.create_client(PickPlace, "/pick_place_routine")
     assert client.wait_for_service(timeout_sec=5)
