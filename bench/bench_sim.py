@@ -15,11 +15,13 @@ Simulator.ground_truth(frame) and pr2_perception.ros.pointcloud2.cloud_to_msg
 of the whole cloud; frames/s is 1 / the median. A rendered frame is also
 split by stage:
   snapshot      RGBDCamera.update: mjv_updateScene and the camera pose
-  render        RGBDCamera.draw: the lit colour pass and the segmentation/depth
-                pass on the EGL context, read back and flipped
+  render        RGBDCamera.draw: the lit colour pass (multisampled, shadows on)
+                and the segmentation/depth pass (its own single-sample buffer)
+                on the EGL context, read back and flipped
   back-project  RGBDCamera.view: range mask, cached pixel rays * depth -> world
                 points, per-point object ids
-  haze voxels   the 2 cm voxel copy of the camera cloud (once per render)
+  haze voxels   pr2_sim.camera.voxel_copy: the 2 cm voxel copy of the camera
+                cloud (once per render)
   haze draw     the Gaussian displacement (every frame) and the frame's cloud
 Point counts per frame are printed (camera points, haze points, total), and
 the machine and the load average with every table (the machine is shared).

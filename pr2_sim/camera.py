@@ -1,8 +1,9 @@
 """The head RGB-D camera: headless MuJoCo rendering, back-projection and the noise model.
 
-Each frame is rendered in two passes on one EGL context: a lit colour pass (shadows on)
-and a segmentation pass whose colour buffer holds geom ids and whose depth buffer gives
-the depth. Depth is back-projected to a world-frame XYZRGB cloud with whole-array numpy.
+Each frame is rendered in two passes on one EGL context: a lit colour pass (shadows on,
+multisampled as the model asks) and a segmentation pass whose colour buffer holds geom ids
+and whose depth buffer gives the depth. Depth is back-projected to a world-frame XYZRGB
+cloud with whole-array numpy.
 A render and its back-projection make a ``View``; frames are made from a view with fresh
 haze each time, so a scene that did not move need not be rendered again.
 
@@ -78,18 +79,19 @@ def project(points_world: np.ndarray, intrinsics: Intrinsics, pose: CameraPose) 
     return np.stack([u, v], axis=1), z
 
 
-def pixel_rays(intrinsics: Intrinsics) -> np.ndarray:
-    """Per pixel, row-major (H * W, 3) float32: the optical-frame point at unit depth,
-    ((u - cx) / fx, (v - cy) / fy, 1). A pixel's point is its ray times its planar depth;
-    the rays depend on the intrinsics only, so a camera computes them once."""
+def pixel_rays(intrinsics: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+    """Per pixel, row-major (H * W,) float32 each: x and y of the optical-frame point at unit
+    depth, ((u - cx) / fx, (v - cy) / fy, 1). A pixel's point is its ray times its planar
+    depth; the rays depend on the intrinsics only, so a camera computes them once. Kept as
+    two flat columns: gathering the kept pixels' entries of a 1-D array is several times
+    faster than gathering rows of an (H * W, 3) one."""
     u = (np.arange(intrinsics.width, dtype=np.float32) - np.float32(intrinsics.cx)) \
         / np.float32(intrinsics.fx)
     v = (np.arange(intrinsics.height, dtype=np.float32) - np.float32(intrinsics.cy)) \
         / np.float32(intrinsics.fy)
-    rays = np.ones((intrinsics.height, intrinsics.width, 3), np.float32)
-    rays[..., 0] = u[None, :]
-    rays[..., 1] = v[:, None]
-    return rays.reshape(-1, 3)
+    shape = (intrinsics.height, intrinsics.width)
+    return (np.broadcast_to(u[None, :], shape).reshape(-1),
+            np.broadcast_to(v[:, None], shape).reshape(-1))
 
 
 def ray_length_factor(intrinsics: Intrinsics) -> np.ndarray:
@@ -107,6 +109,60 @@ def reference_noise(cloud: Cloud, rng: np.random.Generator, voxel: float = NOISE
     perception stack, so they carry no voxel weights."""
     voxels = voxel_downsample(cloud, voxel)
     return Cloud(displaced(voxels.xyz, rng, sigma), voxels.rgb)
+
+
+def voxel_copy(cloud: Cloud, voxel: float = NOISE_VOXEL) -> Cloud:
+    """The haze before its displacement: one point per occupied cube of edge ``voxel`` at the
+    mean of its points, with their rounded mean colour, in voxel-index order. Bit for bit
+    what pr2_perception.filters.voxel_downsample gives for an unweighted cloud (the same
+    grid, order, sums and rounding; test_sim_camera checks it), found faster for a camera
+    cloud, whose points are in pixel order: neighbouring pixels mostly share a voxel (about
+    five in a row at 1024x576), so the voxels come from sorting the keys of runs of equal
+    keys instead of every point's key or a dense grid of the whole room.
+
+    The sums stay per point, in point order (np.bincount), as voxel_downsample does them:
+    a float sum depends on its order, and summing runs first would round differently."""
+    n = len(cloud)
+    if n == 0:
+        return Cloud.empty()
+    if cloud.weight is not None:
+        raise ValueError("voxel_copy is for camera clouds, which carry no weights")
+    # (3, N) rows: bincount and the key arithmetic read contiguous rows.
+    columns = np.ascontiguousarray(cloud.xyz.T)
+    cell = np.multiply(columns, np.float32(1.0 / voxel))
+    np.floor(cell, out=cell)
+    low, high = cell.min(axis=1), cell.max(axis=1)
+    dims = (high - low + 1).astype(np.int64)
+    # The same key as voxel_downsample's (x fastest, then y, then z, from the cloud's lowest
+    # cell), in 32-bit integers when it fits (a camera cloud spans a few hundred cells per
+    # axis): half the memory traffic of 64-bit keys, and an exact integer either way. In
+    # place: every fresh array of a 500k-point cloud costs its page faults.
+    fits = max(-low.min(), high.max()) < 2 ** 30 and int(np.prod(dims)) < 2 ** 31
+    key_type = np.int32 if fits else np.int64
+    offset = cell.astype(key_type)
+    offset -= low.astype(key_type)[:, None]
+    dims = dims.astype(key_type)
+    key = offset[2] * dims[1]
+    key += offset[1]
+    key *= dims[0]
+    key += offset[0]
+    run_start = np.empty(n, bool)
+    run_start[0] = True
+    np.not_equal(key[1:], key[:-1], out=run_start[1:])
+    starts = np.flatnonzero(run_start)
+    keys, run_voxel = np.unique(key[starts], return_inverse=True)
+    m = len(keys)
+    run_lengths = np.diff(np.append(starts, n))
+    inverse = np.repeat(run_voxel.reshape(-1), run_lengths)
+    # Float counts: the same float64 divisor as voxel_downsample's integer counts give.
+    counts = np.bincount(run_voxel.reshape(-1), weights=run_lengths, minlength=m)
+    xyz = np.empty((m, 3), np.float32)
+    rgb = np.empty((m, 3), np.uint8)
+    colours = np.ascontiguousarray(cloud.rgb.T)
+    for row in range(3):
+        xyz[:, row] = np.bincount(inverse, weights=columns[row], minlength=m) / counts
+        rgb[:, row] = np.rint(np.bincount(inverse, weights=colours[row], minlength=m) / counts)
+    return Cloud(xyz, rgb)
 
 
 def displaced(xyz: np.ndarray, rng: np.random.Generator, sigma: float = NOISE_SIGMA,
@@ -139,8 +195,7 @@ class View:
         """The haze before its displacement: the camera cloud's voxel copy (made at the first
         noisy frame of this view, then reused: it depends on the geometry only)."""
         if self._haze_voxels is None:
-            voxels = voxel_downsample(self.cloud, NOISE_VOXEL)
-            self._haze_voxels = Cloud(voxels.xyz, voxels.rgb)
+            self._haze_voxels = voxel_copy(self.cloud, NOISE_VOXEL)
         return self._haze_voxels
 
     def frame(self, time: float, object_names: list[str], rng: np.random.Generator | None) -> "Frame":
@@ -232,8 +287,8 @@ class RGBDCamera:
         self._gl = mujoco.GLContext(width, height)
         with self._gl.as_current():
             self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+            self._segment_context = self._single_sample_context(model)
             mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
-            self._context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
         self._scene = mujoco.MjvScene(model, maxgeom=2000)
         self._option = mujoco.MjvOption()
         self._camera = mujoco.MjvCamera()
@@ -243,7 +298,7 @@ class RGBDCamera:
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
         self._scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
         self._ray_factor = ray_length_factor(self.intrinsics)
-        self._rays = pixel_rays(self.intrinsics)
+        self._ray_x, self._ray_y = pixel_rays(self.intrinsics)
         self._rgb = np.empty((height, width, 3), np.uint8)
         self._ids = np.empty((height, width, 3), np.uint8)
         self._zbuffer = np.empty((height, width), np.float32)
@@ -269,27 +324,63 @@ class RGBDCamera:
                                mujoco.mjtCatBit.mjCAT_ALL, self._scene)
         return self.pose(data), float(data.time)
 
+    @staticmethod
+    def _single_sample_context(model: mujoco.MjModel) -> mujoco.MjrContext:
+        """A second MjrContext for the segmentation pass: no multisampling, no shadow map.
+
+        mjr_render turns multisampling off for a segmentation pass (ids must not be blended
+        at edges), so every sample of a pixel gets the pixel-centre id and depth, and the ids
+        and depth equal a single-sample buffer's bit for bit (test_sim_camera checks it);
+        writing and resolving the model's 4 samples per pixel only made the pass cost about
+        twice as much on the software renderer. The pass draws no shadows, so it needs no
+        shadow map. The model is the simulator's own: its settings are restored at once."""
+        quality = model.vis.quality
+        saved = quality.offsamples, quality.shadowsize
+        quality.offsamples, quality.shadowsize = 0, 0
+        try:
+            context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_50)
+        finally:
+            quality.offsamples, quality.shadowsize = saved
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, context)
+        context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
+        return context
+
     def draw(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """RGB (H, W, 3) uint8, planar depth (H, W) float32 metres and geom id (H, W) int32
         (-1: background) of the last ``update``."""
         with self._gl.as_current():
+            # Each context renders into its own offscreen buffer: bind it before its pass.
+            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
             mujoco.mjr_render(self._rect, self._scene, self._context)
             mujoco.mjr_readPixels(self._rgb, None, self._rect, self._context)
-            flags = self._scene.flags
-            saved = flags[mujoco.mjtRndFlag.mjRND_SEGMENT], flags[mujoco.mjtRndFlag.mjRND_IDCOLOR]
-            flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
-            flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
-            try:
-                mujoco.mjr_render(self._rect, self._scene, self._context)
-                mujoco.mjr_readPixels(self._ids, self._zbuffer, self._rect, self._context)
-            finally:
-                flags[mujoco.mjtRndFlag.mjRND_SEGMENT], flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = saved
+            self._segment(self._segment_context)
         # OpenGL rows start at the bottom.
         rgb = np.flipud(self._rgb).copy()
         depth = self._linear_depth(np.flipud(self._zbuffer))
-        ids = np.flipud(self._ids).astype(np.int32)
-        segid = ids[..., 0] | (ids[..., 1] << 8) | (ids[..., 2] << 16)
-        return rgb, depth, self._segid_to_geom()[segid]
+        table = self._segid_to_geom()
+        colour = np.flipud(self._ids)
+        if len(table) <= 256:
+            # Segmentation colours encode (scene geom index + 1) little-endian in R, G, B:
+            # with fewer than 256 scene geoms G and B are 0, and the red byte is the index.
+            segid = colour[..., 0]
+        else:
+            colour = colour.astype(np.int32)
+            segid = colour[..., 0] | (colour[..., 1] << 8) | (colour[..., 2] << 16)
+        return rgb, depth, table[segid]
+
+    def _segment(self, context: mujoco.MjrContext) -> None:
+        """The segmentation pass of the last ``update`` with ``context`` into the id and depth
+        buffers (call with the GL context current)."""
+        flags = self._scene.flags
+        saved = flags[mujoco.mjtRndFlag.mjRND_SEGMENT], flags[mujoco.mjtRndFlag.mjRND_IDCOLOR]
+        flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
+        flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
+        try:
+            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, context)
+            mujoco.mjr_render(self._rect, self._scene, context)
+            mujoco.mjr_readPixels(self._ids, self._zbuffer, self._rect, context)
+        finally:
+            flags[mujoco.mjtRndFlag.mjRND_SEGMENT], flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = saved
 
     def _segid_to_geom(self) -> np.ndarray:
         """Lookup from segmentation colour (scene geom index + 1, 0 = background) to geom id."""
@@ -326,19 +417,29 @@ class RGBDCamera:
         distance = depth * self._ray_factor
         keep = ((distance >= self.min_range) & (distance <= self.max_range)).reshape(-1)
         pixels = np.flatnonzero(keep)
-        # Only the kept pixels: their cached rays scaled by their depth, then into the world.
-        optical = self._rays[pixels] * depth.reshape(-1)[pixels][:, None]
-        xyz = optical @ pose.rotation.astype(np.float32).T + pose.position.astype(np.float32)
-        colours = rgb.reshape(-1, 3)[pixels]
-        flat_geoms = geoms.reshape(-1)[pixels]
-        ids = np.where(flat_geoms >= 0, geom_to_object[np.maximum(flat_geoms, 0)], NOT_AN_OBJECT)
-        return View(pose, self.intrinsics, rgb, depth, pixels, Cloud(xyz, colours),
-                    ids.astype(np.int32))
+        # Only the kept pixels: their cached rays scaled by their depth (the ray's z is 1, so
+        # z is the depth itself), then into the world. np.take of rows and 1-D gathers are
+        # several times faster than fancy-indexing rows of 2-D arrays.
+        planar = depth.reshape(-1).take(pixels)
+        optical = np.empty((len(pixels), 3), np.float32)
+        np.multiply(self._ray_x.take(pixels), planar, out=optical[:, 0])
+        np.multiply(self._ray_y.take(pixels), planar, out=optical[:, 1])
+        optical[:, 2] = planar
+        xyz = optical @ pose.rotation.astype(np.float32).T
+        # Column by column: broadcasting a (3,) row over (N, 3) runs N inner loops of 3.
+        for axis, offset in enumerate(pose.position.astype(np.float32)):
+            xyz[:, axis] += offset
+        colours = rgb.reshape(-1, 3).take(pixels, axis=0)
+        # Background pixels have geom -1, which indexes the appended NOT_AN_OBJECT.
+        geom_objects = np.append(geom_to_object, NOT_AN_OBJECT).astype(np.int32)
+        ids = geom_objects.take(geoms.reshape(-1).take(pixels))
+        return View(pose, self.intrinsics, rgb, depth, pixels, Cloud(xyz, colours), ids)
 
     def close(self) -> None:
         if self._gl is not None:
             with self._gl.as_current():
                 self._context.free()
+                self._segment_context.free()
             self._gl.free()
             self._gl = None
 

@@ -6,7 +6,8 @@ import pytest
 
 from pr2_perception.cloud import Cloud
 from pr2_perception.filters import voxel_downsample
-from pr2_sim.camera import HAZE, NOISE_SIGMA, Intrinsics, project, reference_noise
+from pr2_sim.camera import (HAZE, NOISE_SIGMA, NOT_AN_OBJECT, Intrinsics, project,
+                            reference_noise, voxel_copy)
 from pr2_sim import world
 from pr2_sim.robot import CAMERA_MOUNT_PITCH, CAMERA_MOUNT_POSITION
 from pr2_sim.scenes import Scene
@@ -99,6 +100,49 @@ def test_noise_model_density_and_spread():
     assert displacement.mean(axis=0) == pytest.approx([0, 0, 0], abs=0.002)
     assert displacement.std(axis=0) == pytest.approx([0.025] * 3, rel=0.05)
     assert np.array_equal(haze.rgb, colours)  # colours kept
+
+
+def straightforward_voxels(cloud, voxel=0.02):
+    """The haze's voxel copy the plain way: cells of the world-aligned grid, voxels ordered
+    by cell (z, then y, then x), per voxel the float64 sum of its points in point order
+    divided by their count, colours rounded."""
+    cell = np.floor(cloud.xyz * np.float32(1 / voxel)).astype(np.int64)
+    _, inverse, counts = np.unique(cell[:, ::-1], axis=0, return_inverse=True, return_counts=True)
+    sums = np.zeros((len(counts), 6))
+    np.add.at(sums, inverse.reshape(-1), np.hstack([cloud.xyz, cloud.rgb]).astype(np.float64))
+    means = sums / counts[:, None]
+    return means[:, :3].astype(np.float32), np.rint(means[:, 3:]).astype(np.uint8)
+
+
+def clouds_for_the_voxel_copy(rng, camera_cloud):
+    synthetic = synthetic_cloud(rng, 4000)
+    # Points on and around the planes through the origin and on cell boundaries, where
+    # float sums are least forgiving: +-0, tiny coordinates, exact multiples of the voxel.
+    n = 3000
+    xyz = rng.choice(np.array([0.0, -0.0, 1e-12, -1e-12, 3e-8, -3e-8, 0.02, -0.02, 0.04, 0.019999],
+                              np.float32), (n, 3))
+    xyz += rng.normal(0, 0.01, (n, 3)).astype(np.float32) * (rng.random((n, 1)) < 0.5)
+    origin = Cloud(xyz, rng.integers(0, 256, (n, 3)).astype(np.uint8))
+    return {"synthetic": synthetic,
+            "synthetic, shuffled": synthetic.select(rng.permutation(len(synthetic))),
+            "around the origin": origin,
+            "camera, pixel order": camera_cloud,
+            "camera, shuffled": camera_cloud.select(rng.permutation(len(camera_cloud))),
+            "one point": synthetic.select(slice(0, 1))}
+
+
+def test_voxel_copy_is_the_perception_voxel_grid_bit_for_bit(small_scene):
+    camera = small_scene.capture(noise=False).camera_cloud
+    for name, cloud in clouds_for_the_voxel_copy(np.random.default_rng(5), camera).items():
+        copy = voxel_copy(cloud)
+        core = voxel_downsample(cloud, 0.02)
+        assert np.array_equal(copy.xyz, core.xyz) and np.array_equal(copy.rgb, core.rgb), name
+        xyz, rgb = straightforward_voxels(cloud)
+        assert np.array_equal(copy.xyz, xyz) and np.array_equal(copy.rgb, rgb), name
+        assert copy.weight is None, name  # haze points are single raw points
+    assert len(voxel_copy(Cloud.empty())) == 0
+    with pytest.raises(ValueError, match="no weights"):
+        voxel_copy(Cloud(camera.xyz, camera.rgb, np.ones(len(camera), np.float32)))
 
 
 def test_frames_carry_the_reference_haze_and_are_seeded():
@@ -270,3 +314,53 @@ def test_ground_truth_follows_a_grasp_before_anything_moves(small_scene):
     finally:
         sim.detach("left", "soap2")
     assert "soap2" in [t.name for t in sim.ground_truth(frame)]
+
+
+def test_back_projection_is_the_pinhole_model(small_scene):
+    sim = small_scene
+    camera = sim.camera
+    pose, _ = camera.update(sim.data)
+    rgb, depth, geoms = camera.draw()
+    view = camera.view(pose, rgb, depth, geoms, sim.geom_to_object)
+    k = camera.intrinsics
+    u, v = np.meshgrid(np.arange(k.width), np.arange(k.height))
+    slope = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones(u.shape)], axis=-1)
+    optical = slope * depth[..., None].astype(float)
+    distance = np.linalg.norm(optical, axis=-1).reshape(-1)
+    kept = np.flatnonzero((distance >= camera.min_range) & (distance <= camera.max_range))
+    assert abs(len(view.pixels) - len(kept)) <= 2  # float32 range test vs float64
+    common = np.intersect1d(view.pixels, kept)
+    assert len(common) >= len(kept) - 2
+    rows = np.searchsorted(view.pixels, common)
+    world = optical.reshape(-1, 3)[common] @ pose.rotation.T + pose.position
+    assert np.abs(view.cloud.xyz[rows] - world).max() < 1e-5
+    assert np.array_equal(view.cloud.rgb, rgb.reshape(-1, 3)[view.pixels])
+    flat = geoms.reshape(-1)[view.pixels]
+    expected = np.where(flat >= 0, sim.geom_to_object[np.maximum(flat, 0)], NOT_AN_OBJECT)
+    assert np.array_equal(view.object_ids, expected)
+    assert (view.object_ids >= 0).any() and (view.object_ids == NOT_AN_OBJECT).any()
+
+
+def test_segmentation_pass_on_a_single_sample_buffer_is_the_multisampled_one():
+    """The segmentation pass renders on its own context without multisampling (half the
+    cost); its ids and depth must be those the lit pass's multisampled buffer gives."""
+    sim = Simulator("test3", width=320, height=180, noise=False)
+    camera = sim.camera
+    try:
+        assert camera._context.offSamples > 0 and camera._segment_context.offSamples == 0
+        # The lit context never reads depth; read it back the same way for the comparison.
+        camera._context.readDepthMap = camera._segment_context.readDepthMap
+        home = sim.arm_joints("right")
+        for pan, swing in ((0.0, 0.0), (0.0, 0.3), (0.4, -0.3)):
+            sim.set_head_pan(pan)
+            sim.set_arm_target("right", home + swing)
+            sim.step(0.2)
+            camera.update(sim.data)
+            with camera._gl.as_current():
+                camera._segment(camera._context)
+                ids, zbuffer = camera._ids.copy(), camera._zbuffer.copy()
+                camera._segment(camera._segment_context)
+            assert np.array_equal(camera._ids, ids) and np.array_equal(camera._zbuffer, zbuffer)
+            assert len(np.unique(ids.reshape(-1, 3), axis=0)) > 10  # many geoms in view
+    finally:
+        sim.close()
