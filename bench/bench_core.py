@@ -23,6 +23,7 @@ for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
 
 import numpy as np  # noqa: E402 -- after the thread limits, which numpy reads on import
+import summary  # noqa: E402
 from pr2_perception.machine import describe as describe_machine  # noqa: E402
 
 
@@ -103,11 +104,11 @@ def main(argv=None) -> None:
     r = args.repeats
 
     print("\nbefore: course order in Open3D (median of stage times over repeats, ms)")
-    runs = [course_order(cloud, o3d) for _ in range(max(3, r // 3))]
-    for stage in runs[0][1]:
-        print(f"  {stage:12s} {np.median([t[stage] for _, t in runs]) * 1e3:8.2f}")
-    print(f"  {'total':12s} {np.median([sum(t.values()) for _, t in runs]) * 1e3:8.2f}"
-          f"   clusters: {runs[0][0]}")
+    course_runs = [course_order(cloud, o3d) for _ in range(max(3, r // 3))]
+    for stage in course_runs[0][1]:
+        print(f"  {stage:12s} {np.median([t[stage] for _, t in course_runs]) * 1e3:8.2f}")
+    course_ms = np.median([sum(t.values()) for _, t in course_runs]) * 1e3
+    print(f"  {'total':12s} {course_ms:8.2f}   clusters: {course_runs[0][0]}")
 
     params = load_params(config_dir() / "perception.yaml")  # the sim path: its workspace hint
     p = params.filter
@@ -148,8 +149,8 @@ def main(argv=None) -> None:
     print(f"  cloud_to_msg ({len(cloud)} points)   {t_out[0]:8.2f} {t_out[1]:8.2f}")
     _, *t_in = timed(lambda: msg_to_cloud(msg), r)
     print(f"  msg_to_cloud ({len(cloud)} points)   {t_in[0]:8.2f} {t_in[1]:8.2f}")
-    (objects2, _, _), *t = timed(lambda: filter_scene(cloud, params, to_working=np.eye(4)), r)
-    print(f"  filter_scene                  {t[0]:8.2f} {t[1]:8.2f}")
+    (objects2, _, _), *t_filter = timed(lambda: filter_scene(cloud, params, to_working=np.eye(4)), r)
+    print(f"  filter_scene                  {t_filter[0]:8.2f} {t_filter[1]:8.2f}")
     # filter_node's own path for a world-frame cloud: crop while decoding, then the rest.
     box = p.crop_limits
     result, *t = timed(lambda: filter_scene(msg_to_cloud(msg, box=box), params, crop=False), r)
@@ -165,8 +166,15 @@ def main(argv=None) -> None:
         total = np.median([sum(run.times.values()) for run in runs]) * 1e3
         print(f"  filter_scene, no workspace hint, {label}: {total:8.2f}   ({stages}) -> "
               f"{runs[0].points['objects']} object points, surfaces at {runs[0].surface_heights}")
-    (found, _), *t = timed(lambda: cluster_objects(objects2, params), r)
-    print(f"  cluster_objects               {t[0]:8.2f} {t[1]:8.2f}   -> {len(found)} clusters")
+    (found, _), *t_cluster = timed(lambda: cluster_objects(objects2, params), r)
+    print(f"  cluster_objects               {t_cluster[0]:8.2f} {t_cluster[1]:8.2f}   -> "
+          f"{len(found)} clusters")
+    ours_ms = t_filter[0] + t_cluster[0]
+    summary.record("core", f"filter + cluster, one {len(cloud) // 1000}k-point scene {args.scene} cloud: "
+                           f"this pipeline vs the course's order (Open3D)",
+                   f"{ours_ms:.0f} ms vs {course_ms:.0f} ms ({course_ms / ours_ms:.1f}x faster)",
+                   recognition=f"clusters: {len(found)} vs {course_runs[0][0]}, scene has "
+                               f"{len(scene.names)} objects")
 
     print("\nalternatives measured for each stage (median ms)")
     points = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cropped.xyz.astype(np.float64)))

@@ -46,6 +46,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import summary
 from pr2_perception.machine import describe as describe_machine
 from pr2_perception.ros.process import isolate_graph
 
@@ -56,24 +57,27 @@ NODE_TOPICS = {"filter_node": "/pr2/filter/timing", "cluster_node": "/pr2/cluste
 
 
 def scene_cloud(scene: str):
-    """``(cloud, description)``: a full-resolution noisy simulator frame (rendered once,
-    republished with new stamps); the synthetic render of the same scene when the
-    simulator cannot run."""
+    """``(cloud, description, the visible objects' names sorted)``: a full-resolution noisy
+    simulator frame (rendered once, republished with new stamps); the synthetic render of
+    the same scene when the simulator cannot run."""
     try:
         os.environ.setdefault("MUJOCO_GL", "egl")
         from pr2_sim.simulator import Simulator
 
         sim = Simulator(scene, seed=0)
         try:
-            return sim.capture().cloud, f"simulator scene {scene}"
+            frame = sim.capture()
+            visible = sorted(item.name for item in sim.ground_truth(frame) if item.n_points)
+            return frame.cloud, f"simulator scene {scene}", visible
         finally:
             sim.close()
     except Exception as error:  # noqa: BLE001 -- any simulator problem: fall back
         from pr2_sim.analytic import tabletop_scene
 
         number = int(scene[-1]) if scene[-1:].isdigit() else 3
-        return (tabletop_scene(number, seed=0).cloud,
-                f"synthetic scene {number} (the simulator failed: {type(error).__name__}: {error})")
+        synthetic = tabletop_scene(number, seed=0)
+        return (synthetic.cloud, f"synthetic scene {number} (the simulator failed: "
+                                 f"{type(error).__name__}: {error})", sorted(synthetic.names))
 
 
 def small_model(path: Path) -> Path:
@@ -141,12 +145,15 @@ class Driver:
         if cloud is None:  # the simulator's frames, counted by their camera_info
             self.node.create_subscription(CameraInfo, "/camera/rgb/camera_info", self.on_frame,
                                           qos.LATCHED)
+            self.node.create_subscription(DetectedObjectArray, "/pr2/sim/ground_truth",
+                                          self.on_truth, qos.LATCHED)
         else:
             self.publisher = self.node.create_publisher(PointCloud2, "/pr2/world/points", qos.CLOUD)
         self.lock = threading.Lock()
         self.published: list[int] = []  # stamps (ns)
         self.arrived: dict[int, float] = {}  # stamp -> latency ms
-        self.objects: dict[int, int] = {}
+        self.objects: dict[int, list[str]] = {}  # stamp -> the labels detected
+        self.expected: list[str] | None = None  # the scene's visible objects, sorted
         self.stage_arrival: dict[str, dict[int, float]] = {"/pr2/objects/points": {},
                                                            "/pr2/clusters": {}}
         self.timing: dict[str, dict[int, object]] = {node: {} for node in NODE_TOPICS}
@@ -186,13 +193,17 @@ class Driver:
                 self.published.append(stamp)
                 self.published_set.add(stamp)
 
+    def on_truth(self, msg) -> None:
+        with self.lock:
+            self.expected = sorted(o.label for o in msg.objects)
+
     def on_detections(self, msg) -> None:
         now = time.time_ns()
         stamp = self._ns(msg.header.stamp)
         with self.lock:
             if self.recording and stamp in self.published_set:
                 self.arrived[stamp] = (now - stamp) / 1e6
-                self.objects[stamp] = len(msg.objects)
+                self.objects[stamp] = sorted(o.label for o in msg.objects)
 
     def on_stage(self, topic: str, msg) -> None:
         now = time.time_ns()
@@ -343,8 +354,20 @@ def report(mode: str, driver: Driver, cpu: dict, wall: float, args) -> None:
     print(f"end to end (stamp -> detections here) frames {len(latencies)}/{published}  "
           f"ms: {stats(latencies)}")
     if driver.objects:
-        counts = np.bincount(list(driver.objects.values()))
+        counts = np.bincount([len(labels) for labels in driver.objects.values()])
         print("objects per frame: " + ", ".join(f"{n}: {c}" for n, c in enumerate(counts) if c))
+    recognition = ""
+    if driver.expected is not None:
+        right = sum(labels == driver.expected for labels in driver.objects.values())
+        print(f"recognition: {right}/{published} frames with exactly the scene's "
+              f"{len(driver.expected)} visible objects, each labelled right ({', '.join(driver.expected)})")
+        recognition = f"{right}/{published} frames with all {len(driver.expected)} objects right"
+    layout = "three processes" if mode == "separate" else "one container"
+    values = np.asarray(latencies, float)
+    if values.size:
+        summary.record("latency", f"publication -> detections, {layout}, {args.source} at {args.rate:g} Hz",
+                       f"median {np.median(values):.0f} ms, p90 {np.percentile(values, 90):.0f} ms; "
+                       f"{len(latencies)}/{published} frames answered", recognition=recognition)
 
 
 def main(argv=None) -> int:
@@ -395,10 +418,12 @@ def main(argv=None) -> int:
             print(f"input: tabletop_sim, scene {args.scene} at {args.rate:g} Hz (1024 x 576 camera, "
                   f"~576k points, 9 MB per cloud)")
         else:
-            cloud, source = scene_cloud(args.scene)
+            cloud, source, expected = scene_cloud(args.scene)
             print(f"input: this process republishing {source}, {len(cloud)} points "
                   f"({len(cloud) * 16 / 1e6:.1f} MB as PointCloud2)")
         driver = Driver(cloud, args.rate)
+        if cloud is not None:
+            driver.expected = expected
         try:
             modes = ["separate", "container"] if args.mode == "both" else [args.mode]
             for mode in modes:

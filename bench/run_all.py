@@ -17,9 +17,12 @@ import platform
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from importlib import metadata
 from pathlib import Path
+
+import summary
 from pr2_perception.machine import cpu_model, memory, usable_cores
 from pr2_perception.ros.process import isolate_graph
 
@@ -98,8 +101,11 @@ def main(argv=None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ["PYTHONUNBUFFERED"] = "1"
 
+    rows_file = Path(tempfile.mkdtemp(prefix="bench_")) / "summary.jsonl"
+    os.environ[summary.VARIABLE] = str(rows_file)
     print("== machine ==")
-    print(machine_report(), flush=True)
+    machine = machine_report()
+    print(machine, flush=True)
     results = []
     for name, extra in BENCHMARKS:
         if args.only and name not in args.only:
@@ -109,7 +115,10 @@ def main(argv=None) -> int:
         results.append((name, code, wall))
         sys.stdout.flush()
 
-    print("\n\n== summary ==")
+    print("\n\n== headline numbers, side by side (one run; machine above) ==")
+    print(summary.table(summary.read(rows_file)))
+    print("\n" + "\n".join(f"    {line}" for line in machine.splitlines()[:5]))
+    print("\n== summary ==")
     for name, code, wall in results:
         status = "ok" if code == 0 else (f"overran {args.timeout:g} s, stopped" if code is None
                                          else f"FAILED (exit code {code})")
