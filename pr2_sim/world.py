@@ -18,6 +18,12 @@ from .scenes import Scene
 # both itself and the robot (conaffinity 1|2); the robot's grippers have contype 2,
 # conaffinity 1, so they touch the world but not each other.
 WORLD_COLLISION = 'contype="1" conaffinity="3"'
+# The floor: 12 m square (the camera sees 4.5 m at most, from the robot at the origin), its
+# surface drawn as 1 m squares. An infinite plane is drawn as a 200 x 200 grid of quads in
+# every pass (shadow map, lit, segmentation): measured 20-40 ms of a 1024x576 frame, for an
+# image that differs from this one in 4 pixels (floor shading at grid lines, up to 32/255)
+# and by 3 micrometres of floor depth.
+FLOOR_XML = f'    <geom name="floor" type="plane" size="6 6 1" material="floor" {WORLD_COLLISION}/>'
 
 CAMERA_NAME = "head_rgbd"
 # Clip planes are fractions of the model extent; with extent 2 they are 0.01 m and 9 m.
@@ -172,7 +178,7 @@ def scene_xml(scene: Scene, catalogue: dict[str, ObjectModel], width: int, heigh
     lines.append(f'  <include file={quoteattr(str(data_dirs.robot_xml()))}/>')
     lines += _assets(models, layout)
     lines += ["  <worldbody>", _light(),
-              f'    <geom name="floor" type="plane" size="0 0 0.05" material="floor" {WORLD_COLLISION}/>']
+              FLOOR_XML]
     for table in layout.tables:
         lines += _table(table)
     for box in layout.dropboxes:
@@ -219,7 +225,7 @@ def capture_station_xml(catalogue: dict[str, ObjectModel], width: int, height: i
     lines.append('  <compiler angle="radian"/>')
     lines += _assets(models, None)
     lines += ["  <worldbody>", _light(), mount_camera_xml(),
-              f'    <geom name="floor" type="plane" size="0 0 0.05" material="floor" {WORLD_COLLISION}/>',
+              FLOOR_XML,
               f'    <geom name="stand" type="cylinder" size="{STAND_RADIUS} {STAND_HEIGHT / 2}" '
               f'pos="{_f([*STAND_POSITION, STAND_HEIGHT / 2])}" material="stand" {WORLD_COLLISION}/>']
     for i, model in enumerate(models):
