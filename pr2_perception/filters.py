@@ -87,6 +87,28 @@ def crop_box(cloud: Cloud, limits: Mapping = TABLE_CROP_LIMITS) -> Cloud:
     return cloud.select(crop_box_mask(cloud, limits))
 
 
+# Voxel keys are int64 products of the three axes' cell counts; a cloud may span at most
+# 2**20 cells per axis (5 km at a 5 mm leaf), so that no key can overflow.
+MAX_CELLS_PER_AXIS = 1 << 20
+
+
+def voxel_cells(columns: np.ndarray, leaf: float) -> np.ndarray:
+    """(3, N) int64 voxel indices of (3, N) coordinate rows (cells of edge ``leaf`` aligned to
+    the origin). ValueError when a coordinate is not finite or the cloud spans more cells than
+    a voxel key can hold, instead of integers that wrapped round."""
+    scaled = np.floor(columns * np.float32(1.0 / leaf))
+    low, high = scaled.min(axis=1), scaled.max(axis=1)
+    if not (np.isfinite(low).all() and np.isfinite(high).all()):
+        raise ValueError("the cloud has points with a non-finite coordinate: drop them first "
+                         "(filter_scene does)")
+    if ((high - low) >= MAX_CELLS_PER_AXIS).any() or (np.abs(np.concatenate([low, high])) >= 2**40).any():
+        extent = (high - low) * leaf
+        raise ValueError(f"the cloud spans {np.round(extent, 1).tolist()} m, more than "
+                         f"{MAX_CELLS_PER_AXIS} voxels of {leaf} m per axis: crop it to the workspace "
+                         f"(crop_x, crop_y, crop_z) or use a larger voxel")
+    return scaled.astype(np.int64)
+
+
 def voxel_downsample(cloud: Cloud, leaf: float) -> Cloud:
     """One point per occupied cubic voxel of edge ``leaf`` metres (PCL VoxelGrid).
 
@@ -104,7 +126,7 @@ def voxel_downsample(cloud: Cloud, leaf: float) -> Cloud:
     # Work on (3, N) rows: reductions along the first axis of an (N, 3) array
     # are about ten times slower than along contiguous rows.
     columns = np.ascontiguousarray(cloud.xyz.T)
-    cell = np.floor(columns * np.float32(1.0 / leaf)).astype(np.int64)
+    cell = voxel_cells(columns, leaf)
     low = cell.min(axis=1)
     dims = cell.max(axis=1) - low + 1
     key = (cell[0] - low[0]) + dims[0] * ((cell[1] - low[1]) + dims[1] * (cell[2] - low[2]))
@@ -198,7 +220,7 @@ def voxel_neighbour_counts(cloud: Cloud, leaf: float) -> np.ndarray:
     n = len(cloud)
     if n == 0:
         return np.zeros(0, np.int64)
-    cell = np.floor(np.ascontiguousarray(cloud.xyz.T) * np.float32(1.0 / leaf)).astype(np.int64)
+    cell = voxel_cells(np.ascontiguousarray(cloud.xyz.T), leaf)
     cell -= cell.min(axis=1, keepdims=True) - 1  # a free voxel on every side: no wrap-around
     dims = cell.max(axis=1) + 2
     if int(dims[0]) * int(dims[1]) * int(dims[2]) <= max(64 * n, 1 << 23):

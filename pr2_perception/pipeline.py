@@ -48,6 +48,8 @@ NODE_NAMES = ("filter_node", "cluster_node", "classifier_node")
 OUTLIER_METHODS = ("voxel", "statistical")
 # The crop_* range: an axis left at it is not cropped (the workspace hint is optional).
 NO_WORKSPACE = (-100.0, 100.0)
+# Points farther than this from the working frame's origin (m) are corrupted, not seen.
+MAX_DISTANCE = 1000.0
 
 
 def _param(default, description: str, low=None, high=None):
@@ -358,7 +360,7 @@ def filter_scene(cloud: Cloud, params=None, *, to_working=None, crop: bool = Tru
     levelling = None
     if to_working is None and p.auto_level and len(cloud) >= 3:
         start = time.perf_counter()
-        cloud = _finite(cloud)
+        cloud = _valid_points(cloud)
         levelling = auto_level(cloud, p.plane_distance_threshold, p.plane_iterations,
                                level_tolerance_deg=p.surface_max_angle_deg, seed=p.plane_seed)
         transform = levelling.transform
@@ -368,8 +370,8 @@ def filter_scene(cloud: Cloud, params=None, *, to_working=None, crop: bool = Tru
     if crop:
         start = time.perf_counter()
         working = cloud if is_identity(transform) else transform_cloud(cloud, transform)
-        # The crop drops NaN points too; without one they are dropped here.
-        working = crop_box(working, limits) if limits else _finite(working)
+        # The crop drops NaN points too; without one they (and corrupted far ones) are dropped here.
+        working = crop_box(working, limits) if limits else _valid_points(working)
         times["crop"] = _lap(start)
     else:
         working = cloud if is_identity(transform) else transform_cloud(cloud, transform)
@@ -397,12 +399,15 @@ def filter_scene(cloud: Cloud, params=None, *, to_working=None, crop: bool = Tru
                         _problem(p, points, surfaces, largest, levelling, to_working, limits))
 
 
-def _finite(cloud: Cloud) -> Cloud:
-    # One pass over the flat array first: a per-row test (axis=1 over 3 columns) is
-    # several times slower, and most clouds have no NaN.
-    if np.isfinite(cloud.xyz).all():
+def _valid_points(cloud: Cloud) -> Cloud:
+    """The points with finite coordinates within MAX_DISTANCE of the origin: NaN is a
+    sensor's "no return", and a point kilometres away is a corrupted one."""
+    # Two reductions over the flat array first (NaN fails both): a per-row test (axis=1
+    # over 3 columns) is several times slower, and most clouds have no such point.
+    flat = cloud.xyz.reshape(-1)
+    if len(flat) == 0 or (flat.min() >= -MAX_DISTANCE and flat.max() <= MAX_DISTANCE):
         return cloud
-    return cloud.select(np.isfinite(cloud.xyz).all(axis=1))
+    return cloud.select((np.abs(cloud.xyz) <= MAX_DISTANCE).all(axis=1))
 
 
 def _problem(p: FilterParams, points, surfaces, largest, levelling, to_working, limits) -> str | None:

@@ -1,4 +1,5 @@
 """The pipeline on rendered scenes, its parameters file, and the detect_cloud tool."""
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -7,6 +8,7 @@ import yaml
 from scipy.spatial import cKDTree
 
 from pr2_perception.classifier import fit_classifier, save_model
+from pr2_perception.cloud import Cloud
 from pr2_perception.cloud_io import write_cloud
 from pr2_perception.filters import voxel_downsample
 from pr2_perception.pipeline import (ClusterParams, FilterParams, PerceptionParams, cluster_objects, featurise,
@@ -51,6 +53,26 @@ def test_scene3_gives_one_clean_cluster_per_object(scene3, method):
     assert sorted(owner for owner, _ in matches) == list(range(len(scene3.names)))
     haze_left = sum(stray for _, stray in matches)
     assert haze_left <= 0.01 * sum(map(len, clusters))
+
+
+def test_corrupted_far_and_non_finite_points_are_dropped_not_voxelised(scene3):
+    # No workspace hint: nothing bounds the coordinates before the voxel grid.
+    params = PerceptionParams(FilterParams(auto_level=False))
+    clean = filter_scene(scene3.cloud, params)
+    bad = np.array([[1e30, 0.0, 0.7], [0.6, -3e9, 0.7], [np.inf, 0.0, 0.0], [0.5, np.nan, 0.7]],
+                   np.float32)
+    corrupted = Cloud.concatenate([scene3.cloud, Cloud(bad, np.zeros((4, 3), np.uint8))])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "invalid value encountered in cast"
+        result = filter_scene(corrupted, params)
+    assert result.points["workspace"] == len(scene3.cloud)
+    assert np.array_equal(result.objects.xyz, clean.objects.xyz)
+
+
+def test_a_cloud_too_spread_for_the_voxel_grid_is_a_clear_error():
+    spread = Cloud(np.array([[0.0, 0.0, 0.0], [9000.0, 0.0, 0.0]], np.float32), np.zeros((2, 3), np.uint8))
+    with pytest.raises(ValueError, match=r"spans \[9000.0, 0.0, 0.0\] m.*crop it to the workspace"):
+        voxel_downsample(spread, 0.005)
 
 
 def test_an_unknown_outlier_method_is_refused():
