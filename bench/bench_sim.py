@@ -38,6 +38,7 @@ import time
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
+import summary  # noqa: E402
 
 STAGES = ["snapshot", "render", "back-project", "haze voxels", "haze draw"]
 FRAME_STAGES = ["capture", "ground truth", "to ROS msg"]
@@ -109,7 +110,7 @@ def staged_frame(sim, rng) -> dict[str, float]:
     return seconds
 
 
-def print_rates(label: str, seconds: dict, counts) -> None:
+def print_rates(label: str, seconds: dict, counts, scene: str, shadows: bool) -> None:
     whole = np.sum([seconds[s] for s in FRAME_STAGES], axis=0)
     camera, haze, total = (np.median([c[i] for c in counts]) for i in range(3))
     print(f"-- {label}: points per frame (median) camera {camera:.0f}, haze {haze:.0f}, "
@@ -118,6 +119,10 @@ def print_rates(label: str, seconds: dict, counts) -> None:
         print(f"  {stage:20s} {milliseconds(seconds[stage])}")
     print(f"  {'frame, all of it':20s} {milliseconds(whole)}   -> {1 / np.median(whole):.1f} frames/s "
           f"{label}")
+    what = "nothing moves" if label == "static" else "the right arm moves"
+    summary.record("simulator", f"frames/s, {scene}, {what}{'' if shadows else ', shadows off'}",
+                   f"{1 / np.median(whole):.1f} frames/s (camera: 15)",
+                   recognition=f"{total / 1000:.0f}k points per frame")
 
 
 def bench_scene(scene: str, frames: int, width: int, height: int, shadows: bool = True) -> None:
@@ -133,8 +138,8 @@ def bench_scene(scene: str, frames: int, width: int, height: int, shadows: bool 
         sim.capture()  # warm-up: first use of the GL context, numpy buffers
         staged_frame(sim, rng)
         print(f"{'ms per frame':22s} {'median':>8s} {'min':>8s} {'max':>8s}")
-        print_rates("static", *timed_frames(sim, frames, moving=False))
-        print_rates("moving", *timed_frames(sim, frames, moving=True))
+        print_rates("static", *timed_frames(sim, frames, moving=False), scene, shadows)
+        print_rates("moving", *timed_frames(sim, frames, moving=True), scene, shadows)
         per_stage = {stage: [] for stage in STAGES}
         for _ in range(frames):
             for stage, value in staged_frame(sim, rng).items():
@@ -181,6 +186,9 @@ def main(argv=None) -> int:
 
     from pr2_perception.machine import describe
 
+    from pr2_perception.ros.process import keep_freed_memory
+
+    keep_freed_memory()  # as the simulator node runs (its main() configures the process)
     print(describe())
     print(f"MuJoCo {mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL')}")
     for scene in args.scenes:

@@ -30,7 +30,8 @@ HERE = Path(__file__).resolve().parent
 # In order; each with the arguments that keep `make bench` at a few minutes.
 BENCHMARKS = [
     ("bench_core", []),
-    ("bench_latency", []),
+    ("bench_latency", []),  # the simulator node publishing, as the goal is stated
+    ("bench_latency", ["--source", "driver"]),  # the same without the simulator's own cost
     ("bench_sim", []),
 ]
 # Distribution names to try for each library (open3d ships a CPU-only variant).
@@ -90,7 +91,7 @@ def run(name: str, args: list[str], timeout: float) -> tuple[int | None, float]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--only", nargs="+", choices=[name for name, _ in BENCHMARKS],
+    parser.add_argument("--only", nargs="+", choices=sorted({name for name, _ in BENCHMARKS}),
                         help="run only these benchmarks")
     parser.add_argument("--timeout", type=float, default=240.0,
                         help="longest run of one benchmark, s (default: %(default)s)")
