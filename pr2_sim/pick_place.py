@@ -283,14 +283,18 @@ class PickPlaceTask:
         if outside.max() > 0:
             return (f"grasp failed: the pick position {np.round(pick, 3).tolist()} is "
                     f"{np.hypot(*outside):.3f} m outside the object the collision map shows there")
-        if widths[0] > MAX_GRASP_WIDTH:
+        # A width read off voxels is up to one voxel more than the object's (each end's voxel
+        # may be barely touched): refused only when even the narrowest object those voxels
+        # allow is too wide. Soap (6.5 cm) looks 7.5-8.1 cm wide through 1 cm voxels.
+        graspable = widths - voxel <= MAX_GRASP_WIDTH
+        if not graspable[0]:
             return (f"{self.object_name} looks {widths[0]:.3f} m wide, wider than the gripper opens "
-                    f"({MAX_GRASP_WIDTH:.3f} m)")
+                    f"({MAX_GRASP_WIDTH:.3f} m, with a voxel's {voxel:.3f} m of doubt)")
         grip_z = max(top - 0.03, table_height + 0.035)
         centre = mean + axes @ ((low + high) / 2)
         grip = np.array([centre[0], centre[1], grip_z])
         return [(grip, math.atan2(axes[1, i], axes[0, i]), grip_z - table_height, table_height)
-                for i in (0, 1) if widths[i] <= MAX_GRASP_WIDTH]
+                for i in (0, 1) if graspable[i]]
 
     def _plan(self, arm: robot.Arm, box: furniture.Bin):
         """The five segments (see SEGMENT_NAMES) clear of the collision map, or why not."""
