@@ -119,6 +119,7 @@ def main(argv=None) -> int:
     print("\n\n== headline numbers, side by side (one run; machine above) ==")
     print(summary.table(summary.read(rows_file)))
     print("\n" + "\n".join(f"    {line}" for line in machine.splitlines()[:5]))
+    print(f"    load now: {', '.join(f'{v:.2f}' for v in os.getloadavg())} (1, 5, 15 min)")
     print("\n== summary ==")
     for name, code, wall in results:
         status = "ok" if code == 0 else (f"overran {args.timeout:g} s, stopped" if code is None
