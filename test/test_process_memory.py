@@ -34,6 +34,7 @@ def faults_per_frame(mode: str) -> float:
 
 def test_freed_cloud_sized_blocks_are_reused_without_page_faults():
     default, reused = faults_per_frame("default"), faults_per_frame("reuse")
-    # glibc's own behaviour, for reference: most pages fault again every frame.
-    assert default > PAGES_PER_FRAME / 4, default
     assert reused < PAGES_PER_FRAME / 20, reused
+    # glibc's own behaviour, for reference: a fifth to a quarter of the pages fault again
+    # every frame (1270-1770 of 6400 measured), tens of times what the setting leaves.
+    assert default > 10 * reused, (default, reused)
