@@ -34,19 +34,34 @@ class View:
 
 def merge_views(views: Sequence[View], merge_distance: float) -> list[Detection]:
     """The detections of every view, each object once: two detections whose centroids lie
-    within ``merge_distance`` (m, world frame) are one object seen twice, and the more
-    confident one is kept (the other view saw it at the edge, or partly hidden)."""
+    within ``merge_distance`` (m, world frame) are one object seen twice, and the one seen
+    most completely (most points; then the more confident) is kept: the other view saw it
+    at the edge of the image, or partly hidden, so its centroid and its cloud (what the
+    collision map removes before the pick) are a part of the object's."""
     detections = [d for view in views for d in view.detections]
     if not detections:
         return []
     centroids = np.array([d.centroid for d in detections], dtype=float)
-    order = np.argsort([-d.confidence for d in detections], kind="stable")
+    order = np.lexsort(([-d.confidence for d in detections], [-d.points for d in detections]))
     near = np.linalg.norm(centroids[:, None] - centroids[None], axis=2) <= merge_distance
     kept: list[int] = []
     for index in order:  # most confident first; a handful of detections, not points
         if not near[index, kept].any():
             kept.append(int(index))
     return [detections[i] for i in sorted(kept)]
+
+
+def remember_fullest(seen: dict, detection: Detection, item, merge_distance: float) -> None:
+    """Keep in ``seen`` (label -> [(Detection, item)]) the fullest sighting of each object:
+    ``item`` (e.g. its cloud) replaces the one of a same-labelled detection within
+    ``merge_distance`` when it has more points, and is added when none is that close."""
+    entries = seen.setdefault(detection.label, [])
+    for index, (known, _) in enumerate(entries):
+        if math.dist(known.centroid, detection.centroid) <= merge_distance:
+            if detection.points > known.points:
+                entries[index] = (detection, item)
+            return
+    entries.append((detection, item))
 
 
 class LookAround:

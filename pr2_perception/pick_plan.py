@@ -30,6 +30,8 @@ class Detection:
     label: str
     confidence: float
     centroid: tuple[float, float, float]
+    points: int = 0
+    """How many points its cluster has (0: unknown): how completely it was seen."""
 
 
 @dataclass(frozen=True)

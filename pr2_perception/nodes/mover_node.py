@@ -35,6 +35,7 @@ an object already placed nor writing an output with fewer entries. A finished ru
 """
 from __future__ import annotations
 
+import math
 import time
 from collections import deque
 from pathlib import Path
@@ -51,7 +52,7 @@ from pr2_perception.ros import qos
 from pr2_perception.ros.diagnostics import ERROR, OK, NodeDiagnostics, ThrottledWarning
 from pr2_perception.ros.params import Param, declare_all, on_set, parameter_values
 from pr2_perception.ros.process import spin_node
-from pr2_perception.look_around import LookAround
+from pr2_perception.look_around import LookAround, remember_fullest
 from pr2_perception.pick_plan import (
     Detection, PickJournal, StableLabels, check_pick_list, implausible, make_dropboxes, make_pick_list,
     merge_requests, plan_picks, read_output, write_output,
@@ -138,7 +139,8 @@ class MoverNode(Node):
         self.create_subscription(PointCloud2, "pr2/collision_map/points", self.on_map, qos.LATCHED)
         self.create_subscription(String, "pr2/sim/pick_report", self.on_pick_report, qos.DETECTIONS)
         self.map_stamp: int | None = None
-        self.clouds: dict[str, list] = {}  # label -> [(centroid, cloud msg)] of the last frame with it
+        # label -> [(Detection, cloud msg)]: each object's fullest sighting (see exclude)
+        self.clouds: dict[str, list] = {}
         self.excluding: tuple[int, float] | None = None  # (stamp ns, monotonic) of the exclusion sent
         self.arm_contacts: dict[str, int] = {}
         self.create_service(Trigger, "~/run", self.on_run)
@@ -172,6 +174,7 @@ class MoverNode(Node):
                                             values["dropbox.positions"])
             check_pick_list(self.pick_list, self.dropboxes, known_labels(values["model"]))
             self.stability = StableLabels(values["stable_frames"])
+            self.clouds = {}  # a run's sightings are its own
             self.look = (LookAround(values["turn_to_look"], values["stable_frames"], values["look_frames"],
                                     values["merge_distance"]) if values["turn_to_look"] else None)
             self.workspace = tuple(values[f"workspace_{axis}"] for axis in "xyz")
@@ -225,18 +228,18 @@ class MoverNode(Node):
                 self.refused_frames.add(frame)
                 self.get_logger().warning(f"{refusal}; this is not repeated for '{frame}'")
             return
-        detections, clouds = [], {}
+        detections = []
         for o in msg.objects:
             if not o.label:
                 continue
-            detection = Detection(o.label, o.confidence, (o.centroid.x, o.centroid.y, o.centroid.z))
+            detection = Detection(o.label, o.confidence, (o.centroid.x, o.centroid.y, o.centroid.z),
+                                  points=int(o.cloud.width) * int(o.cloud.height))
             problem = implausible(detection, self.workspace)
             if problem:
                 self.warn("implausible", f"dropping an implausible detection: {problem}", dropped=True)
             else:
                 detections.append(detection)
-                clouds.setdefault(o.label, []).append((detection.centroid, o.cloud))
-        self.clouds.update(clouds)
+                remember_fullest(self.clouds, detection, o.cloud, self.settings["merge_distance"])
         if self.look is not None:
             if self.look.frame(detections, stamp_ns(msg.header.stamp)):
                 view = self.look.views[-1]
@@ -339,15 +342,16 @@ class MoverNode(Node):
         self.map_stamp = stamp_ns(msg.header.stamp)
 
     def exclude(self, request) -> bool:
-        """Ask the map to drop the request's target (its cluster nearest the pick position);
-        False when there is nothing to wait for (no collision map node listening, map_wait 0,
-        no cloud). A map node that has not yet published counts: its map would have the
-        target in it."""
+        """Ask the map to drop the request's target: the fullest cluster seen of the object
+        nearest the pick position (a frame that saw it at the edge of the image holds only a
+        part of it, and the map would keep the rest in the arm's way). False when there is
+        nothing to wait for (no collision map node listening, map_wait 0, no cloud). A map
+        node that has not yet published counts: its map would have the target in it."""
         candidates = self.clouds.get(request.object_name, [])
         if not candidates or not self.settings["map_wait"] or not self.exclude_pub.get_subscription_count():
             return False
         pick = request.pick_position
-        _, cloud = min(candidates, key=lambda c: sum((a - b) ** 2 for a, b in zip(c[0], pick)))
+        _, cloud = min(candidates, key=lambda c: math.dist(c[0].centroid, pick))
         now = self.get_clock().now()
         cloud.header.stamp = now.to_msg()
         self.exclude_pub.publish(cloud)
