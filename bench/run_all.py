@@ -30,9 +30,9 @@ HERE = Path(__file__).resolve().parent
 # In order; each with the arguments that keep `make bench` at a few minutes.
 BENCHMARKS = [
     ("bench_core", []),
+    ("bench_sim", []),  # before the latency runs: the renderer is the most sensitive to load
     ("bench_latency", []),  # the simulator node publishing, as the goal is stated
     ("bench_latency", ["--source", "driver"]),  # the same without the simulator's own cost
-    ("bench_sim", []),
 ]
 # Distribution names to try for each library (open3d ships a CPU-only variant).
 LIBRARIES = {"numpy": ["numpy"], "open3d": ["open3d", "open3d-cpu"], "mujoco": ["mujoco"],
