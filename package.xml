@@ -54,6 +54,9 @@
   <test_depend>python3-psutil</test_depend>
   <test_depend>python3-catkin-pkg-modules</test_depend>
   <test_depend>builtin_interfaces</test_depend>
+  <!-- rosbags (PyPI only, no rosdep key: a pip key, skipped by rosdep like skops): an
+       independent rosbag2 reader the tests open `ros2 bag record`'s output with. -->
+  <test_depend>python3-rosbags-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -178,6 +178,30 @@ def test_the_mcap_file_reads_back_with_the_mcap_library_schemas_embedded(recorde
     assert decoded(raw[CLOUD], CLOUD) == [m for _, m in sent[CLOUD]]  # the CDR, as it came
 
 
+def test_the_bag_opens_in_rosbags_an_independent_rosbag2_reader(recorded):
+    # rosbags (PyPI) reads rosbag2 directories itself: metadata.yaml, the storage plugin
+    # it names, the topics' types and QoS, and the CDR against its own Jazzy type store.
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    bag, sent, _ = recorded
+    store = get_typestore(Stores.ROS2_JAZZY)
+    got = {CHATTER: [], LATCHED: [], CLOUD: []}
+    with Reader(bag) as reader:
+        assert reader.message_count == 46
+        connections = {c.topic: c for c in reader.connections}
+        assert {t: c.msgcount for t, c in connections.items()} == {CHATTER: 30, LATCHED: 1, CLOUD: 15}
+        assert connections[CLOUD].msgtype == "sensor_msgs/msg/PointCloud2"
+        for connection, _, raw in reader.messages():
+            got[connection.topic].append(store.deserialize_cdr(raw, connection.msgtype))
+    assert [m.data for m in got[CHATTER]] == [m.data for _, m in sent[CHATTER]]
+    assert [m.data for m in got[LATCHED]] == [m.data for _, m in sent[LATCHED]]
+    for mine, sent_cloud in zip(got[CLOUD], (m for _, m in sent[CLOUD]), strict=True):
+        assert (mine.width, mine.point_step, mine.header.stamp.sec) == (
+            sent_cloud.width, sent_cloud.point_step, sent_cloud.header.stamp.sec)
+        assert bytes(mine.data) == bytes(sent_cloud.data)
+
+
 def decoded(raw_messages, topic):
     """The messages from their CDR bytes. Bytes are not compared: what arrives over Fast
     DDS is padded to a multiple of 4 bytes, which serialize_message's output is not."""

@@ -51,6 +51,7 @@ MODULE_KEYS = {
     "pytest": "python3-pytest",
     "psutil": "python3-psutil",
     "catkin_pkg": "python3-catkin-pkg-modules",
+    "rosbags": "python3-rosbags-pip",
 }
 # Imported but deliberately not a dependency.
 NOT_DEPENDENCIES = {
