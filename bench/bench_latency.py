@@ -1,7 +1,8 @@
 """Latency of the perception nodes over Fast DDS at full size (a benchmark, not a test).
 
     python bench/bench_latency.py [--mode separate|container|both] [--frames 150] [--rate 15]
-                                  [--scene test3] [--model models/classifier/model.skops]
+                                  [--source simulator|driver] [--scene test3]
+                                  [--model models/classifier/model.skops]
                                   [--transport large-data|default] [--executor single|multi]
                                   [--params config/perception.yaml]
 
@@ -23,9 +24,12 @@ Reported per mode:
   - each node process's CPU time per published frame (psutil: everything the
     process did, rclpy deserialisation and DDS threads included);
   - end-to-end latency: header stamp (taken just before publication; the
-    simulator encodes its cloud after taking it) to the detections' arrival here, median / 90th percentile / max, and to the
-    arrival here of the filter's and the cluster node's outputs (so the
-    cloud's transfer shows as stamp -> objects minus the filter's work);
+    simulator encodes its cloud after taking it) to the detections' arrival
+    here, median / 90th percentile / max, and to the arrival here of the
+    filter's and the cluster node's outputs (so the cloud's transfer shows as
+    stamp -> objects minus the filter's work);
+  - recognition: the frames whose detections are exactly the scene's visible
+    objects, each labelled right;
   - frames published, and how many reached each node and the end.
 --transport large-data (the default) gives every process, this one and the
 simulator included, config/fastdds_large_data.xml (as the nodes pick by themselves);
