@@ -61,7 +61,7 @@ from pr2_perception.ros import qos
 from pr2_perception.ros.diagnostics import NodeDiagnostics, StageClock, ThrottledWarning
 from pr2_perception.ros.params import Param, declare_all, on_set
 from pr2_perception.ros.process import spin_node
-from pr2_perception.ros.pointcloud2 import cloud_to_msg, msg_to_arrays
+from pr2_perception.ros.pointcloud2 import RepeatedHeadEncoder, cloud_to_msg, msg_to_arrays
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
 from pr2_perception.transforms import invert, quaternion_from_matrix
 from pr2_perception_interfaces.srv import PickPlace
@@ -176,6 +176,7 @@ class TabletopSimNode(Node):
         # The ground truth's object messages, made again only when the view or the objects
         # on the table change: (view, what ground_truth said, the messages).
         self._truth_objects: tuple = (None, None, [])
+        self.cloud_encoder = RepeatedHeadEncoder()
         self._stop = threading.Event()
         self._camera = threading.Thread(target=self.camera_loop, name="camera", daemon=True)
         self._camera.start()
@@ -240,9 +241,14 @@ class TabletopSimNode(Node):
                                                                 stamp)]))
         self.joint_pub.publish(joint_state_msg(*self.sim.joint_state(), stamp))
         cloud_frame = CLOUD_FRAMES[settings["cloud_frame"]]
-        cloud = frame.cloud if cloud_frame == FRAME_ID else \
-            transform_cloud(frame.cloud, invert(world_from_optical))
-        self.cloud_pub.publish(cloud_to_msg(cloud, frame_id=cloud_frame, stamp=stamp))
+        if cloud_frame == FRAME_ID:  # the view's camera points encoded once, the haze each frame
+            haze = frame.cloud.select(slice(frame.n_camera_points, None))
+            cloud_msg = self.cloud_encoder.encode(frame.view.cloud, haze, frame_id=cloud_frame,
+                                                  stamp=stamp)
+        else:
+            cloud_msg = cloud_to_msg(transform_cloud(frame.cloud, invert(world_from_optical)),
+                                     frame_id=cloud_frame, stamp=stamp)
+        self.cloud_pub.publish(cloud_msg)
         if settings["publish_image"]:
             self.image_pub.publish(image_msg(frame.rgb, stamp))
         self.info_pub.publish(camera_info_msg(frame.intrinsics, stamp))

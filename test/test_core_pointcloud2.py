@@ -142,3 +142,26 @@ def test_a_weight_that_is_not_positive_and_finite_is_refused_clearly(bad):
     xyz = np.zeros((20, 3))
     xyz[7] = np.nan
     assert len(msg_to_cloud(arrays_to_msg(xyz, weight=weight))) == 19
+
+
+def test_a_repeated_head_is_encoded_once_and_every_message_equals_cloud_to_msg():
+    from pr2_perception.ros.pointcloud2 import RepeatedHeadEncoder
+
+    rng = np.random.default_rng(3)
+
+    def cloud(n, nan=False):
+        xyz = rng.normal(size=(n, 3)).astype(np.float32)
+        if nan:
+            xyz[1] = np.nan
+        return Cloud(xyz, rng.integers(0, 256, (n, 3), dtype=np.uint8))
+
+    encoder = RepeatedHeadEncoder()
+    head, other_head = cloud(500), cloud(300, nan=True)
+    for current, tail in [(head, cloud(40)), (head, cloud(35)), (other_head, cloud(20)),
+                          (other_head, Cloud.empty()), (head, cloud(1))]:
+        msg = encoder.encode(current, tail, frame_id="world")
+        expected = cloud_to_msg(Cloud.concatenate([current, tail]), frame_id="world")
+        assert bytes(msg.data) == bytes(expected.data)
+        assert (msg.width, msg.height, msg.row_step, msg.point_step, msg.is_dense, msg.fields) == (
+            expected.width, expected.height, expected.row_step, expected.point_step,
+            expected.is_dense, expected.fields)
