@@ -51,19 +51,6 @@ def merge_views(views: Sequence[View], merge_distance: float) -> list[Detection]
     return [detections[i] for i in sorted(kept)]
 
 
-def remember_fullest(seen: dict, detection: Detection, item, merge_distance: float) -> None:
-    """Keep in ``seen`` (label -> [(Detection, item)]) the fullest sighting of each object:
-    ``item`` (e.g. its cloud) replaces the one of a same-labelled detection within
-    ``merge_distance`` when it has more points, and is added when none is that close."""
-    entries = seen.setdefault(detection.label, [])
-    for index, (known, _) in enumerate(entries):
-        if math.dist(known.centroid, detection.centroid) <= merge_distance:
-            if detection.points > known.points:
-                entries[index] = (detection, item)
-            return
-    entries.append((detection, item))
-
-
 class LookAround:
     """Turn to each of ``yaws`` (rad) in order and look; see the module docstring.
 

@@ -2,7 +2,7 @@
 stable or after look_frames, merged in the world frame."""
 import pytest
 
-from pr2_perception.look_around import LookAround, View, merge_views, remember_fullest
+from pr2_perception.look_around import LookAround, View, merge_views
 from pr2_perception.pick_plan import Detection
 
 
@@ -66,15 +66,6 @@ def test_merging_keeps_the_object_seen_most_completely():
     # Without point counts (0, unknown) the more confident one is kept, as before.
     unknown = [Detection("soap", 0.9, (0.11, -0.95, 0.86)), Detection("soap", 0.7, (0.10, -0.94, 0.87))]
     assert merge_views([View(0.0, tuple(unknown))], 0.05) == [unknown[0]]
-
-
-def test_the_fullest_sighting_of_each_object_is_remembered():
-    seen = {}
-    for points, y, cloud in [(1168, -0.94, "whole"), (155, -0.95, "sliver"), (300, 0.2, "other soap")]:
-        remember_fullest(seen, Detection("soap", 0.8, (0.1, y, 0.86), points=points), cloud, 0.05)
-    assert [item for _, item in seen["soap"]] == ["whole", "other soap"]
-    remember_fullest(seen, Detection("soap", 0.8, (0.1, 0.21, 0.86), points=900), "fuller", 0.05)
-    assert [item for _, item in seen["soap"]] == ["whole", "fuller"]
 
 
 def test_bad_settings_are_refused():

@@ -52,7 +52,7 @@ from pr2_perception.ros import qos
 from pr2_perception.ros.diagnostics import ERROR, OK, NodeDiagnostics, ThrottledWarning
 from pr2_perception.ros.params import Param, declare_all, on_set, parameter_values
 from pr2_perception.ros.process import spin_node
-from pr2_perception.look_around import LookAround, remember_fullest
+from pr2_perception.look_around import LookAround
 from pr2_perception.pick_plan import (
     Detection, PickJournal, StableLabels, check_pick_list, implausible, make_dropboxes, make_pick_list,
     merge_requests, plan_picks, read_output, write_output,
@@ -139,8 +139,10 @@ class MoverNode(Node):
         self.create_subscription(PointCloud2, "pr2/collision_map/points", self.on_map, qos.LATCHED)
         self.create_subscription(String, "pr2/sim/pick_report", self.on_pick_report, qos.DETECTIONS)
         self.map_stamp: int | None = None
-        # label -> [(Detection, cloud msg)]: each object's fullest sighting (see exclude)
-        self.clouds: dict[str, list] = {}
+        # The clouds of the detections the closed views kept (Detection -> cloud msg), and
+        # label -> [(Detection, cloud msg)] of the detections the picks were planned from.
+        self.view_clouds: dict = {}
+        self.target_clouds: dict[str, list] = {}
         self.excluding: tuple[int, float] | None = None  # (stamp ns, monotonic) of the exclusion sent
         self.arm_contacts: dict[str, int] = {}
         self.create_service(Trigger, "~/run", self.on_run)
@@ -174,7 +176,7 @@ class MoverNode(Node):
                                             values["dropbox.positions"])
             check_pick_list(self.pick_list, self.dropboxes, known_labels(values["model"]))
             self.stability = StableLabels(values["stable_frames"])
-            self.clouds = {}  # a run's sightings are its own
+            self.view_clouds, self.target_clouds = {}, {}  # a run's sightings are its own
             self.look = (LookAround(values["turn_to_look"], values["stable_frames"], values["look_frames"],
                                     values["merge_distance"]) if values["turn_to_look"] else None)
             self.workspace = tuple(values[f"workspace_{axis}"] for axis in "xyz")
@@ -228,7 +230,7 @@ class MoverNode(Node):
                 self.refused_frames.add(frame)
                 self.get_logger().warning(f"{refusal}; this is not repeated for '{frame}'")
             return
-        detections = []
+        detections, frame_clouds = [], {}
         for o in msg.objects:
             if not o.label:
                 continue
@@ -239,18 +241,23 @@ class MoverNode(Node):
                 self.warn("implausible", f"dropping an implausible detection: {problem}", dropped=True)
             else:
                 detections.append(detection)
-                remember_fullest(self.clouds, detection, o.cloud, self.settings["merge_distance"])
+                frame_clouds[detection] = o.cloud
+        clouds = frame_clouds
         if self.look is not None:
             if self.look.frame(detections, stamp_ns(msg.header.stamp)):
                 view = self.look.views[-1]
+                self.view_clouds.update({d: frame_clouds[d] for d in view.detections})
                 self.get_logger().info(f"looked at yaw {view.yaw:g}: "
                                        f"{', '.join(sorted(d.label for d in view.detections)) or 'nothing'}")
                 self.turn()
             if not self.look.done:
                 return
-            detections = self.look.merged()
+            detections, clouds = self.look.merged(), self.view_clouds
         elif not self.stability.update(d.label for d in detections):
             return
+        self.target_clouds = {}
+        for detection in detections:
+            self.target_clouds.setdefault(detection.label, []).append((detection, clouds[detection]))
         requests, _ = plan_picks(self.scene, self.pick_list, self.dropboxes, detections)
         path, placed = self.path, self.journal.placed()
         try:
@@ -342,12 +349,13 @@ class MoverNode(Node):
         self.map_stamp = stamp_ns(msg.header.stamp)
 
     def exclude(self, request) -> bool:
-        """Ask the map to drop the request's target: the fullest cluster seen of the object
-        nearest the pick position (a frame that saw it at the edge of the image holds only a
-        part of it, and the map would keep the rest in the arm's way). False when there is
-        nothing to wait for (no collision map node listening, map_wait 0, no cloud). A map
-        node that has not yet published counts: its map would have the target in it."""
-        candidates = self.clouds.get(request.object_name, [])
+        """Ask the map to drop the request's target: the cluster of the detection its pick
+        pose came from (after turning to look, the view that saw it most completely; a view
+        that caught it at the image's edge holds a part of it, and the map would keep the
+        rest in the arm's way). False when there is nothing to wait for (no collision map
+        node listening, map_wait 0, no cloud). A map node that has not yet published counts:
+        its map would have the target in it."""
+        candidates = self.target_clouds.get(request.object_name, [])
         if not candidates or not self.settings["map_wait"] or not self.exclude_pub.get_subscription_count():
             return False
         pick = request.pick_position
