@@ -29,6 +29,7 @@
        System-package keys (apt/dnf): -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-sklearn</exec_depend>  <!-- also brings threadpoolctl -->
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-pil</exec_depend>

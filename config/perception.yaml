@@ -74,6 +74,5 @@ classifier_node:
     feature_colour_space: hsv      # hsv or rgb
     feature_colour_bins: 32        # per channel
     feature_normal_bins: 32        # per normal component, over [-1, 1]
-    feature_normal_radius: 0.02    # m
-    feature_normal_max_nn: 30
+    feature_normal_radius: 0.0125  # m: every point this close counts
     feature_use_normals: true

@@ -21,10 +21,12 @@ from dataclasses import dataclass
 import numpy as np
 from ._checks import check_cloud, check_float, check_int
 from .cloud import Cloud
+from .neighbours import radius_normals
 
 # Bump when the feature computation changes in a way the fields below do not
 # describe; a model trained with another version is then refused.
-FEATURE_VERSION = 1
+# Version 2: normals from every point within normal_radius (was: Open3D's up-to-30 nearest).
+FEATURE_VERSION = 2
 COLOUR_SPACES = ("hsv", "rgb")
 
 
@@ -32,16 +34,14 @@ COLOUR_SPACES = ("hsv", "rgb")
 class FeatureConfig:
     """How a feature vector is computed (stored with, and checked against, a trained model).
 
-    normal_radius and normal_max_nn describe the neighbourhood of the normal
-    estimate: the up-to-``normal_max_nn`` nearest points within
-    ``normal_radius`` metres.
+    ``normal_radius`` is the neighbourhood of the normal estimate: every point
+    within that many metres.
     """
 
     colour_space: str = "hsv"
     colour_bins: int = 32
     normal_bins: int = 32
-    normal_radius: float = 0.02
-    normal_max_nn: int = 30
+    normal_radius: float = 0.0125
     use_normals: bool = True
     version: int = FEATURE_VERSION
 
@@ -53,7 +53,6 @@ class FeatureConfig:
         check_int(self.colour_bins, "colour_bins", 2, 256)
         check_int(self.normal_bins, "normal_bins", 2, 256)
         check_float(self.normal_radius, "normal_radius", 0.0, 1.0, low_open=True)
-        check_int(self.normal_max_nn, "normal_max_nn", 3, 1000)
         if not isinstance(self.use_normals, bool):
             raise ValueError(f"use_normals must be a bool, got {self.use_normals!r}")
         check_int(self.version, "version", 1)
@@ -68,6 +67,11 @@ class FeatureConfig:
 
     @classmethod
     def from_dict(cls, values: dict) -> "FeatureConfig":
+        if values.get("version") != FEATURE_VERSION:
+            raise ValueError(
+                f"features of version {values.get('version')!r}; this code computes version "
+                f"{FEATURE_VERSION} (surface normals from every point within normal_radius): "
+                "retrain the model (capture_features --train)")
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
@@ -98,35 +102,21 @@ def rgb_to_hsv(rgb: np.ndarray) -> np.ndarray:
     return np.stack([hue, saturation, maximum], axis=1)
 
 
-def estimate_normals(
-    cloud: Cloud, radius: float, max_nn: int = 30, viewpoint=None
-) -> np.ndarray:
+def estimate_normals(cloud: Cloud, radius: float, viewpoint=None) -> np.ndarray:
     """Unit surface normals (N, 3) float32 from a local PCA of each point's neighbourhood.
 
-    The neighbourhood is the up-to-``max_nn`` nearest points within ``radius``
-    (Open3D's hybrid search; measured 4x faster than a scipy kd-tree + batched
-    eigh on a 3k-point cluster). With ``viewpoint`` (the sensor position, in
-    the cloud's frame) each normal is flipped to face it, as PCL does; without
-    one the sign is arbitrary, so always pass one for features.
+    The neighbourhood is every point within ``radius`` (see :mod:`.neighbours`). With
+    ``viewpoint`` (the sensor position, in the cloud's frame) each normal is flipped to
+    face it, as PCL does; without one the sign is arbitrary, so always pass one for
+    features.
     """
-    import open3d as o3d  # deferred: importing Open3D costs about a second
-
     check_cloud(cloud)
     radius = check_float(radius, "radius", 0.0, 10.0, low_open=True)
-    max_nn = check_int(max_nn, "max_nn", 3, 1000)
-    if len(cloud) == 0:
-        return np.zeros((0, 3), np.float32)
-    xyz = cloud.xyz.astype(np.float64)
-    points = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz))
-    points.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=radius, max_nn=max_nn))
-    normals = np.asarray(points.normals)
     if viewpoint is not None:
         viewpoint = np.asarray(viewpoint, np.float64)
         if viewpoint.shape != (3,) or not np.isfinite(viewpoint).all():
             raise ValueError(f"viewpoint must be a finite 3-vector, got {viewpoint!r}")
-        flip = np.einsum("ij,ij->i", normals, viewpoint - xyz) < 0
-        normals[flip] *= -1.0
-    return normals.astype(np.float32)
+    return radius_normals(cloud.xyz, radius, viewpoint)
 
 
 def _histograms(values: np.ndarray, bins: int, low: float, high: float) -> np.ndarray:
@@ -163,7 +153,7 @@ def compute_features(cloud: Cloud, config: FeatureConfig, viewpoint=None,
     parts = [colour_histograms(cloud.rgb, config)]
     if config.use_normals:
         if normals is None:
-            normals = estimate_normals(cloud, config.normal_radius, config.normal_max_nn, viewpoint)
+            normals = estimate_normals(cloud, config.normal_radius, viewpoint)
         elif np.shape(normals) != cloud.xyz.shape:
             raise ValueError(f"normals must have shape {cloud.xyz.shape}, got {np.shape(normals)}")
         parts.append(normal_histograms(normals, config))

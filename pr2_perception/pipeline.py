@@ -194,8 +194,8 @@ class ClassifierParams(_NodeParams):
     feature_colour_space: str = _param("hsv", f"colour histogram space, one of {COLOUR_SPACES}")
     feature_colour_bins: int = _param(32, "bins per colour channel", 2, 256)
     feature_normal_bins: int = _param(32, "bins per normal component over [-1, 1]", 2, 256)
-    feature_normal_radius: float = _param(0.02, "normal estimation radius, m", 0.001, 1.0)
-    feature_normal_max_nn: int = _param(30, "normal estimation: max neighbours", 3, 1000)
+    feature_normal_radius: float = _param(0.0125, "normal estimation: every point within this "
+                                          "radius, m", 0.001, 1.0)
     feature_use_normals: bool = _param(True, "append surface-normal histograms")
 
     def _validate(self):
@@ -208,7 +208,6 @@ class ClassifierParams(_NodeParams):
             colour_bins=self.feature_colour_bins,
             normal_bins=self.feature_normal_bins,
             normal_radius=self.feature_normal_radius,
-            normal_max_nn=self.feature_normal_max_nn,
             use_normals=self.feature_use_normals,
         )
 
@@ -305,9 +304,13 @@ def _filter_params(params) -> FilterParams:
 
 
 def warm_up() -> None:
-    """Import the lazily imported libraries (Open3D: ~1 s), so a node's first
-    frame and the stage times do not pay for it. Call once at start-up."""
+    """Import the lazily imported libraries (Open3D: ~1 s) and load the compiled kernels
+    (:mod:`.neighbours`), so a node's first frame and the stage times do not pay for
+    them. Call once at start-up."""
     import open3d  # noqa: F401
+
+    from .neighbours import compile_kernels
+    compile_kernels()
 
 
 @dataclass(frozen=True)

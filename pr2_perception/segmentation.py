@@ -2,12 +2,9 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
-
 from ._checks import check_cloud, check_float, check_int
 from .cloud import Cloud
+from .neighbours import radius_components
 
 
 def fit_plane(
@@ -105,8 +102,8 @@ def euclidean_clusters(
     ``min_size`` or more than ``max_size`` points are dropped. The result is
     ordered by decreasing size (ties by lowest point index), each array sorted.
 
-    Implementation: all point pairs within ``tolerance`` from a kd-tree, then
-    connected components of that sparse graph (both in C).
+    Implementation: the connected components of the "within ``tolerance``" graph, found
+    by a compiled union-find over a cell grid (:func:`.neighbours.radius_components`).
     """
     check_cloud(cloud)
     tolerance = check_float(tolerance, "tolerance", 0.0, 10.0, low_open=True)
@@ -114,21 +111,14 @@ def euclidean_clusters(
     max_size = check_int(max_size, "max_size", 1)
     if max_size < min_size:
         raise ValueError(f"max_size must be >= min_size ({min_size}), got {max_size}")
-    n = len(cloud)
-    if n == 0:
+    if len(cloud) == 0:
         return []
-    # An unbalanced tree (split at the midpoint, not the median) builds faster and finds
-    # the same pairs: 5.7 ms instead of 6.5 ms on scene 3's 8k object points.
-    pairs = cKDTree(cloud.xyz, balanced_tree=False).query_pairs(tolerance, output_type="ndarray")
-    graph = coo_matrix(
-        (np.ones(len(pairs), np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n)
-    ).tocsr()
-    _, labels = connected_components(graph, directed=False)
-    sizes = np.bincount(labels)
+    # Labels are each component's lowest point index, so a stable sort by label lists the
+    # components in order of their first point, members in index order.
+    labels = radius_components(cloud.xyz, tolerance)
     order = np.argsort(labels, kind="stable")
-    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    first = np.flatnonzero(np.r_[True, labels[order][1:] != labels[order][:-1]])
+    sizes = np.diff(np.r_[first, len(order)])
     kept = np.flatnonzero((sizes >= min_size) & (sizes <= max_size))
-    # Decreasing size; ties by first point index (members are sorted by index).
-    first_index = order[starts[kept]] if len(kept) else kept
-    kept = kept[np.lexsort((first_index, -sizes[kept]))]
-    return [order[starts[k]:starts[k] + sizes[k]] for k in kept]
+    kept = kept[np.argsort(-sizes[kept], kind="stable")]  # decreasing size, ties by first point
+    return [order[first[k]:first[k] + sizes[k]] for k in kept]

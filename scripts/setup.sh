@@ -101,7 +101,11 @@ SH
   chmod +x "$VENV/bin/ros2"
 fi
 
-# 7. Activation sets the ROS environment the wheels need. The block is the last
+# 7. Compile the perception kernels (Numba, cached next to their source) now, so the
+# first node or test started does not spend seconds compiling them.
+"$PY" -c "from pr2_perception.neighbours import compile_kernels; compile_kernels()"
+
+# 8. Activation sets the ROS environment the wheels need. The block is the last
 # thing in `activate`; it is rewritten whenever its text changes, so an existing
 # venv gets new settings too.
 ENV_BLOCK=$(cat <<SH

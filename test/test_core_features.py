@@ -33,13 +33,13 @@ def test_feature_vector_layout_and_normalisation():
 
 def test_normals_are_binned_over_minus_one_to_one_and_face_the_viewpoint():
     plane = plane_grid((0.4, 0.8), (-0.2, 0.2), 0.61, 0.005)
-    normals = estimate_normals(plane, 0.02, 30, VIEWPOINT)
+    normals = estimate_normals(plane, 0.02, VIEWPOINT)
     assert np.allclose(normals, [0, 0, 1], atol=1e-4)
     features = compute_features(plane, FeatureConfig(), VIEWPOINT)
     nx, ny, nz = features[96:].reshape(3, 32)
     assert nz[-1] == pytest.approx(1.0)  # nz = +1: the top bin (a (0, 256) range would say bin 0)
     assert nx[16] == pytest.approx(1.0) and ny[16] == pytest.approx(1.0)  # 0 is mid-range
-    below = estimate_normals(plane, 0.02, 30, (0.6, 0.0, 0.0))
+    below = estimate_normals(plane, 0.02, (0.6, 0.0, 0.0))
     assert np.allclose(below, [0, 0, -1], atol=1e-4)
 
 
@@ -86,7 +86,7 @@ def test_rgb_to_hsv_matches_known_colours():
 def test_feature_config_differences_and_validation():
     a = FeatureConfig()
     b = FeatureConfig(colour_bins=16, normal_radius=0.03)
-    assert a.differences(b) == {"colour_bins": (32, 16), "normal_radius": (0.02, 0.03)}
+    assert a.differences(b) == {"colour_bins": (32, 16), "normal_radius": (0.0125, 0.03)}
     assert FeatureConfig.from_dict(b.to_dict()) == b
     assert FeatureConfig(use_normals=False).length == 96
     with pytest.raises(ValueError, match="colour_space"):
@@ -94,6 +94,10 @@ def test_feature_config_differences_and_validation():
     with pytest.raises(ValueError, match="colour_bins"):
         FeatureConfig(colour_bins=1)
     with pytest.raises(ValueError, match="unknown FeatureConfig fields"):
-        FeatureConfig.from_dict({"bins": 3})
+        FeatureConfig.from_dict({"bins": 3, "version": FeatureConfig().version})
+    # A model's features from an older computation: refused, naming the fix.
+    old = dict(a.to_dict(), version=1, normal_max_nn=30)
+    with pytest.raises(ValueError, match="version 1.*retrain the model"):
+        FeatureConfig.from_dict(old)
     with pytest.raises(ValueError, match="empty"):
         compute_features(Cloud.empty(), a)

@@ -33,6 +33,7 @@ MODULE_KEYS = {
     "pr2_perception_interfaces": "pr2_perception_interfaces",
     "numpy": "python3-numpy",
     "scipy": "python3-scipy",
+    "numba": "python3-numba",
     "sklearn": "python3-sklearn",
     # A dependency of scikit-learn itself (pip's and Debian's python3-sklearn),
     # and imported only when present.

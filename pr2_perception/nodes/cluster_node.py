@@ -20,7 +20,7 @@ from pr2_perception.cloud import Cloud
 from pr2_perception.ros.diagnostics import NodeDiagnostics, StageClock, ThrottledWarning, guarded
 from pr2_perception.ros.params import core_parameters, declare_all, on_set
 from pr2_perception.ros.process import spin_node
-from pr2_perception.pipeline import cluster_objects
+from pr2_perception.pipeline import cluster_objects, warm_up
 from pr2_perception.ros.pointcloud2 import cloud_to_msg, has_colour, msg_to_cloud
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray, StageTimes
 
@@ -47,6 +47,7 @@ class ClusterNode(Node):
         specs, build = core_parameters("cluster_node")
         self.params = declare_all(self, specs, build)
         on_set(self, specs, build, self.set_params)
+        warm_up()
         self.diagnostics = NodeDiagnostics(self, "clustering", input_topic=INPUT_TOPIC)
         self.warn = ThrottledWarning(self, report=self.diagnostics.problem)
         self.clusters_pub = self.create_publisher(DetectedObjectArray, "pr2/clusters", qos.CLOUD)
