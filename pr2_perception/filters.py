@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
+from numba import njit
 
 from ._checks import check_cloud, check_float, check_int, check_interval
 from .cloud import Cloud
@@ -132,34 +133,57 @@ def voxel_downsample(cloud: Cloud, leaf: float) -> Cloud:
     key = (cell[0] - low[0]) + dims[0] * ((cell[1] - low[1]) + dims[1] * (cell[2] - low[2]))
     n_cells = int(dims[0]) * int(dims[1]) * int(dims[2])
     if n_cells <= max(8 * n, 1 << 21):
-        # Bounded region (e.g. after the table crop): a dense count grid is
+        # Bounded region (e.g. after the table crop): a dense occupancy grid is
         # O(N + cells) and avoids sorting the keys.
-        counts = np.bincount(key, minlength=n_cells)
-        # flatnonzero of a bool mask is ~5x faster than of the int64 counts,
-        # and an int32 lookup halves the memory the scatter/gather touch.
-        occupied = np.flatnonzero(counts != 0)
-        lookup = np.empty(n_cells, np.int32)
-        lookup[occupied] = np.arange(len(occupied), dtype=np.int32)
-        inverse = lookup[key]
-        counts = counts[occupied]
+        inverse, m = _dense_inverse(key, n_cells)
     else:
         _, inverse, counts = _group(key, n_cells)
-    m = len(counts)
+        m = len(counts)
+    weight = np.empty(0) if cloud.weight is None else cloud.weight.astype(np.float64)
+    xyz, rgb, total = _voxel_means(inverse, m, columns, np.ascontiguousarray(cloud.rgb.T), weight)
+    return Cloud(xyz, rgb, total.astype(np.float32))
+
+
+@njit(cache=True, nogil=True)
+def _dense_inverse(key, n_cells):
+    """Each point's voxel (0..m-1, in key order) and m, from keys below ``n_cells``."""
+    slot = np.zeros(n_cells, np.int32)
+    for k in key:
+        slot[k] = 1
+    m = 0
+    for k in range(n_cells):
+        if slot[k]:
+            slot[k] = m
+            m += 1
+    inverse = np.empty(key.shape[0], np.int32)
+    for i in range(key.shape[0]):
+        inverse[i] = slot[key[i]]
+    return inverse, m
+
+
+@njit(cache=True, nogil=True)
+def _voxel_means(inverse, m, columns, colours, weight):
+    """Per-voxel mean position (float32) and rounded mean colour of (3, N) ``columns`` and
+    ``colours``, weighted by ``weight`` (or by 1 when it is empty), and the voxels' total
+    weights (float64). The sums run in point order in float64, as np.bincount's do, so the
+    result is the one the NumPy formulation gave, bit for bit (pr2_sim.camera.voxel_copy
+    relies on that)."""
+    sums = np.zeros((m, 7))
+    weighted = weight.shape[0] > 0
+    for i in range(inverse.shape[0]):
+        v = inverse[i]
+        w = weight[i] if weighted else 1.0
+        for row in range(3):
+            sums[v, row] += np.float64(columns[row, i]) * w
+            sums[v, 3 + row] += np.float64(colours[row, i]) * w
+        sums[v, 6] += w
     xyz = np.empty((m, 3), np.float32)
     rgb = np.empty((m, 3), np.uint8)
-    colours = np.ascontiguousarray(cloud.rgb.T)
-    if cloud.weight is None:
+    for v in range(m):
         for row in range(3):
-            xyz[:, row] = np.bincount(inverse, weights=columns[row], minlength=m) / counts
-            rgb[:, row] = np.rint(np.bincount(inverse, weights=colours[row], minlength=m) / counts)
-        return Cloud(xyz, rgb, counts.astype(np.float32))
-    # Already downsampled points: means weighted by the camera points they stand for.
-    weight = cloud.weight.astype(np.float64)
-    total = np.bincount(inverse, weights=weight, minlength=m)
-    for row in range(3):
-        xyz[:, row] = np.bincount(inverse, weights=columns[row] * weight, minlength=m) / total
-        rgb[:, row] = np.rint(np.bincount(inverse, weights=colours[row] * weight, minlength=m) / total)
-    return Cloud(xyz, rgb, total.astype(np.float32))
+            xyz[v, row] = sums[v, row] / sums[v, 6]
+            rgb[v, row] = np.uint8(np.rint(sums[v, 3 + row] / sums[v, 6]))
+    return xyz, rgb, sums[:, 6].copy()
 
 
 def _group(key: np.ndarray, key_range: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
