@@ -38,3 +38,33 @@ def test_freed_cloud_sized_blocks_are_reused_without_page_faults():
     # glibc's own behaviour, for reference: a fifth to a quarter of the pages fault again
     # every frame (1270-1770 of 6400 measured), tens of times what the setting leaves.
     assert default > 10 * reused, (default, reused)
+
+
+# A started node's heap, settled (ros/process.py settle_heap), then garbage made later.
+SETTLE = """
+import gc, weakref
+import numpy, scipy.spatial, rclpy
+from pr2_perception.pipeline import warm_up
+warm_up()
+from pr2_perception.ros.process import settle_heap
+started = len(gc.get_objects())
+settle_heap()
+watched = len(gc.get_objects())
+class Node: pass
+a, b = Node(), Node()
+a.other, b.other = b, a  # a reference cycle: only the collector frees it
+alive = weakref.ref(a)
+del a, b
+gc.collect()
+print(started, watched, alive() is None)
+"""
+
+
+def test_a_settled_heap_leaves_the_collector_only_what_comes_later():
+    out = subprocess.run([sys.executable, "-c", SETTLE], capture_output=True, text=True,
+                         timeout=120, check=True)
+    started, watched, freed = out.stdout.split()
+    # Full collections traverse what the collector watches: a few hundred objects after
+    # settling instead of the ~100k+ that importing and starting left.
+    assert int(started) > 50_000 and int(watched) < int(started) / 100, (started, watched)
+    assert freed == "True"  # garbage made after settling is still collected

@@ -29,7 +29,7 @@ import rclpy
 from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor, ShutdownException,
                              SingleThreadedExecutor, TimeoutException)
 
-from pr2_perception.ros.process import configure_process, init_ros, report_bad_ros_args
+from pr2_perception.ros.process import configure_process, init_ros, report_bad_ros_args, settle_heap
 
 GROUP = "pr2_perception.nodes"
 DEFAULT_NODES = ("filter", "cluster", "classifier")
@@ -131,6 +131,7 @@ def main(argv=None) -> int:
         for node_class in classes:
             nodes.append(node_class())
             executor.add_node(nodes[-1])
+        settle_heap()
         if options.executor == "pipeline":
             spin_downstream_first(executor, nodes)
         else:

@@ -9,6 +9,7 @@ first without loading it.
 from __future__ import annotations
 
 import fcntl
+import gc
 import os
 import re
 import sys
@@ -250,6 +251,18 @@ def report_bad_ros_args(error) -> None:
           file=sys.stderr)
 
 
+def settle_heap() -> None:
+    """Move everything allocated while starting (the imports of rclpy, NumPy, SciPy,
+    Open3D, Numba: ~175k objects) out of the garbage collector's sight (gc.freeze).
+
+    Python's full collections traverse every tracked object; in a started node one took
+    160 ms, and a frame arriving then waited for it (two such pauses in 10 s of a latency
+    run). What starts the node lives as long as the process, so collecting it again and
+    again finds nothing; objects made later are collected as usual."""
+    gc.collect()
+    gc.freeze()
+
+
 def spin_node(node_factory: Callable[[], Node], args=None) -> int:
     """The body of every node's main(): init, spin until Ctrl-C, shut down.
 
@@ -265,6 +278,7 @@ def spin_node(node_factory: Callable[[], Node], args=None) -> int:
     node = None
     try:
         node = node_factory()
+        settle_heap()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
