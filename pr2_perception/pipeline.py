@@ -305,12 +305,13 @@ def _filter_params(params) -> FilterParams:
 
 def warm_up() -> None:
     """Import the lazily imported libraries (Open3D: ~1 s) and load the compiled kernels
-    (:mod:`.neighbours`), so a node's first frame and the stage times do not pay for
+    (:mod:`.neighbours`, the voxel grid), so a node's first frame and the stage times do not pay for
     them. Call once at start-up."""
     import open3d  # noqa: F401
 
     from .neighbours import compile_kernels
     compile_kernels()
+    voxel_downsample(Cloud(np.zeros((2, 3), np.float32), np.zeros((2, 3), np.uint8)), 0.01)
 
 
 @dataclass(frozen=True)

@@ -103,7 +103,8 @@ fi
 
 # 7. Compile the perception kernels (Numba, cached next to their source) now, so the
 # first node or test started does not spend seconds compiling them.
-"$PY" -c "from pr2_perception.neighbours import compile_kernels; compile_kernels()"
+"$PY" -c "from pr2_perception.pipeline import warm_up; from pr2_perception.ros.pointcloud2 import compile_decoder
+warm_up(); compile_decoder()"
 
 # 8. Activation sets the ROS environment the wheels need. The block is the last
 # thing in `activate`; it is rewritten whenever its text changes, so an existing

@@ -37,7 +37,7 @@ from pr2_perception.pipeline import FilterParams, filter_scene, warm_up
 from pr2_perception.ros import qos
 from pr2_perception.ros.diagnostics import NodeDiagnostics, StageClock, ThrottledWarning, guarded
 from pr2_perception.ros.params import Param, core_parameters, declare_all, on_set
-from pr2_perception.ros.pointcloud2 import cloud_to_msg, has_colour, msg_to_cloud
+from pr2_perception.ros.pointcloud2 import cloud_to_msg, compile_decoder, has_colour, msg_to_cloud
 from pr2_perception.ros.process import spin_node
 from pr2_perception.ros.tf_listener import TransformListener, frame_name, stamp_seconds
 from pr2_perception.transforms import TransformBuffer, TransformError, matrix_from_quaternion, pose_matrix
@@ -77,6 +77,7 @@ class FilterNode(Node):
         self.set_settings(declare_all(self, specs, build))
         on_set(self, specs, build, self.set_settings)
         warm_up()
+        compile_decoder()
         self.diagnostics = NodeDiagnostics(self, "cloud filter", input_topic=INPUT_TOPIC)
         self.warn = ThrottledWarning(self, report=self.diagnostics.problem)
         self.transforms = TransformBuffer()
