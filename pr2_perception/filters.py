@@ -140,7 +140,7 @@ def voxel_downsample(cloud: Cloud, leaf: float) -> Cloud:
         _, inverse, counts = _group(key, n_cells)
         m = len(counts)
     weight = np.empty(0) if cloud.weight is None else cloud.weight.astype(np.float64)
-    xyz, rgb, total = _voxel_means(inverse, m, columns, np.ascontiguousarray(cloud.rgb.T), weight)
+    xyz, rgb, total = voxel_means(inverse, m, columns, np.ascontiguousarray(cloud.rgb.T), weight)
     return Cloud(xyz, rgb, total.astype(np.float32))
 
 
@@ -162,8 +162,8 @@ def _dense_inverse(key, n_cells):
 
 
 @njit(cache=True, nogil=True)
-def _voxel_means(inverse, m, columns, colours, weight):
-    """Per-voxel mean position (float32) and rounded mean colour of (3, N) ``columns`` and
+def voxel_means(inverse, m, columns, colours, weight):
+    """Per-voxel (``inverse``: each point's voxel, 0..m-1) mean position (float32) and rounded mean colour of (3, N) ``columns`` and
     ``colours``, weighted by ``weight`` (or by 1 when it is empty), and the voxels' total
     weights (float64). The sums run in point order in float64, as np.bincount's do, so the
     result is the one the NumPy formulation gave, bit for bit (pr2_sim.camera.voxel_copy
