@@ -180,7 +180,7 @@ def _voxel_runs(columns, scale):
     first points. A point's voxel is floor(coordinate * scale) per axis, in float32, and its
     key voxel_downsample's: x fastest, then y, then z, counted from the cloud's lowest
     voxel, so sorting the keys orders the voxels as voxel_downsample does. Two compiled
-    passes (the lowest voxel, then the keys) instead of five whole-array ones: 1.5 ms
+    passes (the lowest voxel, then the keys) instead of five whole-array ones: 2 ms
     where NumPy took 6 ms for 532k camera points."""
     n = columns.shape[1]
     cells = np.empty((3, n), np.int64)
