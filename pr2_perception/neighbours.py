@@ -150,12 +150,25 @@ def _normals_kernel(xyz, cells, dims, order, starts, radius, viewpoint, orient):
     return normals
 
 
+def _points(xyz) -> np.ndarray:
+    """(N, 3) float64 C-contiguous points; ValueError naming the problem otherwise (the
+    kernels would size their cell grid from a NaN or an infinity)."""
+    xyz = np.ascontiguousarray(xyz, np.float64)
+    if xyz.ndim != 2 or xyz.shape[1] != 3:
+        raise ValueError(f"points must have shape (N, 3), got {xyz.shape}")
+    bad = int(np.count_nonzero(~np.isfinite(xyz).all(axis=1)))
+    if bad:
+        raise ValueError(f"{bad} of {len(xyz)} points have a non-finite coordinate: drop them "
+                         "first (filter_scene does)")
+    return xyz
+
+
 def radius_normals(xyz: np.ndarray, radius: float, viewpoint=None) -> np.ndarray:
     """(N, 3) float32 unit normals: the smallest principal axis of the points within
     ``radius`` of each point (itself included), flipped to face ``viewpoint`` when one is
     given (the sign is arbitrary otherwise). A point whose neighbourhood has no preferred
     direction (itself alone, or points all at one place) gets (0, 0, 1)."""
-    xyz = np.ascontiguousarray(xyz, np.float64)
+    xyz = _points(xyz)
     if len(xyz) == 0:
         return np.zeros((0, 3), np.float32)
     orient = viewpoint is not None
@@ -204,7 +217,7 @@ def radius_components(xyz: np.ndarray, tolerance: float) -> np.ndarray:
     """(N,) int64 component of every point: points are linked when at most ``tolerance``
     apart, and a component is everything a chain of links reaches. The label is the lowest
     point index of the component."""
-    xyz = np.ascontiguousarray(xyz, np.float64)
+    xyz = _points(xyz)
     if len(xyz) == 0:
         return np.zeros(0, np.int64)
     return _components_kernel(*_cell_grid(xyz, float(tolerance)), float(tolerance))

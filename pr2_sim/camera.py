@@ -139,6 +139,16 @@ def _back_project(depth, ray_factor, ray_x, ray_y, rgb, geoms, geom_objects, rot
     return pixels, xyz, colours, ids
 
 
+def compile_kernels() -> None:
+    """Compile (or load from Numba's on-disk cache) the camera's kernels with the argument
+    types a render passes them, so a simulator's first moving frame does not wait."""
+    flat = np.ones(4, np.float32)
+    _back_project(flat, flat, flat, flat, np.zeros((4, 3), np.uint8), np.zeros(4, np.int32),
+                  np.zeros(1, np.int32), np.eye(3, dtype=np.float32), np.zeros(3, np.float32),
+                  np.float32(0.0), np.float32(2.0))
+    voxel_copy(Cloud(np.zeros((2, 3), np.float32), np.zeros((2, 3), np.uint8)))
+
+
 def reference_noise(cloud: Cloud, rng: np.random.Generator, voxel: float = NOISE_VOXEL,
                     sigma: float = NOISE_SIGMA) -> Cloud:
     """The task's haze: the cloud voxel-downsampled at ``voxel`` (the perception core's
@@ -341,6 +351,7 @@ class RGBDCamera:
         self._rgb = np.empty((height, width, 3), np.uint8)
         self._ids = np.empty((height, width, 3), np.uint8)
         self._zbuffer = np.empty((height, width), np.float32)
+        compile_kernels()  # at start-up, not in the first moving frame
 
     @property
     def width(self) -> int:

@@ -102,9 +102,18 @@ SH
 fi
 
 # 7. Compile the perception kernels (Numba, cached next to their source) now, so the
-# first node or test started does not spend seconds compiling them.
-"$PY" -c "from pr2_perception.pipeline import warm_up; from pr2_perception.ros.pointcloud2 import compile_decoder
-warm_up(); compile_decoder()"
+# first node or test started does not spend seconds compiling them. Numba's cache is
+# keyed by each source file's modification time and size, and so is this step's stamp.
+KERNEL_SOURCES="pr2_perception/neighbours.py pr2_perception/filters.py pr2_perception/ros/pointcloud2.py pr2_sim/camera.py"
+# shellcheck disable=SC2086  # the list is split on purpose
+kernel_hash=$( (stat -c '%n %Y %s' $KERNEL_SOURCES; cat "$STAMPS/requirements") | sha256sum | cut -c1-16)
+if [ "$(cat "$STAMPS/kernels" 2>/dev/null)" != "$kernel_hash" ]; then
+  say "compiling the Numba kernels"
+  "$PY" -c "from pr2_perception.pipeline import warm_up; from pr2_perception.ros.pointcloud2 import compile_decoder
+from pr2_sim.camera import compile_kernels
+warm_up(); compile_decoder(); compile_kernels()"
+  echo "$kernel_hash" > "$STAMPS/kernels"
+fi
 
 # 8. Activation sets the ROS environment the wheels need. The block is the last
 # thing in `activate`; it is rewritten whenever its text changes, so an existing

@@ -90,3 +90,14 @@ def test_degenerate_neighbourhoods_get_a_unit_normal():
     line = radius_normals(np.c_[np.linspace(0, 0.1, 21), np.zeros(21), np.zeros(21)], 0.02)
     assert np.allclose(np.linalg.norm(line, axis=1), 1.0) and np.allclose(line[:, 0], 0.0, atol=1e-6)
     assert radius_normals(np.zeros((0, 3)), 0.01).shape == (0, 3)
+
+
+@pytest.mark.parametrize("kernel", [lambda xyz: radius_components(xyz, 0.01),
+                                    lambda xyz: radius_normals(xyz, 0.01)])
+def test_non_finite_points_are_refused_by_name(kernel):
+    xyz = np.random.default_rng(8).uniform(0, 1, (50, 3))
+    xyz[7, 1] = np.nan
+    with pytest.raises(ValueError, match="1 of 50 points have a non-finite coordinate"):
+        kernel(xyz)
+    with pytest.raises(ValueError, match=r"shape \(N, 3\)"):
+        kernel(xyz[:, :2])
