@@ -249,7 +249,8 @@ class TabletopSimNode(Node):
             cloud_msg = cloud_to_msg(transform_cloud(frame.cloud, invert(world_from_optical)),
                                      frame_id=cloud_frame, stamp=stamp)
         self.cloud_pub.publish(cloud_msg)
-        if settings["publish_image"]:
+        # 1.7 MB a frame: made only while someone (a viewer, a recorder) listens.
+        if settings["publish_image"] and self.image_pub.get_subscription_count() > 0:
             self.image_pub.publish(image_msg(frame.rgb, stamp))
         self.info_pub.publish(camera_info_msg(frame.intrinsics, stamp))
         self.pose_pub.publish(camera_pose_msg(frame.pose, stamp))

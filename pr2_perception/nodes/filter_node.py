@@ -189,10 +189,15 @@ class FilterNode(Node):
         working = settings.working_frame
         with clock("encode"):
             objects_msg = cloud_to_msg(objects, frame_id=working, stamp=header.stamp)
-            table_msg = cloud_to_msg(surfaces, frame_id=working, stamp=header.stamp)
+            # The surfaces are for viewing and the collision map: built only while someone
+            # listens (the topic is volatile, so a new listener just gets the next frame).
+            table_msg = None
+            if self.table_pub.get_subscription_count() > 0:
+                table_msg = cloud_to_msg(surfaces, frame_id=working, stamp=header.stamp)
         with clock("publish"):
             self.objects_pub.publish(objects_msg)
-            self.table_pub.publish(table_msg)
+            if table_msg is not None:
+                self.table_pub.publish(table_msg)
         self.timing_pub.publish(clock.message(header, self.get_name(), input_points, len(objects)))
         self.diagnostics.frame(clock)
         self.get_logger().debug(f"{input_points} -> {len(objects)} object points in {clock.summary()}")
