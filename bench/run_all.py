@@ -36,7 +36,7 @@ BENCHMARKS = [
 ]
 # Distribution names to try for each library (open3d ships a CPU-only variant).
 LIBRARIES = {"numpy": ["numpy"], "open3d": ["open3d", "open3d-cpu"], "mujoco": ["mujoco"],
-             "scikit-learn": ["scikit-learn"], "scipy": ["scipy"]}
+             "scikit-learn": ["scikit-learn"], "scipy": ["scipy"], "numba": ["numba"]}
 
 
 def version(names: list[str]) -> str:
