@@ -51,6 +51,8 @@ CARRIED_CLEARANCE = 0.03
 GRASP_SPAN = robot.GRIPPER_OPEN   # the target's voxels between the open fingers are cut
 SUPPORT_RADIUS = 0.09            # and the table under the open hand (5.5 cm to each side)
 RAISE_STEPS = (0.0, 0.05, 0.10, 0.15, 0.20, 0.30)
+RELEASE_CLEARANCE = 0.12         # an object in the bin this close to the release point counts
+RELEASE_WALL_MARGIN = 0.12       # a release at the end of a bin stays this far from its wall
 SEGMENT_NAMES = ("the swing to the ready pose", "the approach over the object", "the descent to the grasp",
                  "the lift", "the transfer to the bin")
 
@@ -350,6 +352,29 @@ class PickPlaceTask:
                                f"collision map at {where}")
         return None
 
+    def _release_spot(self, box: furniture.Bin, place: np.ndarray, reachable) -> np.ndarray:
+        """Where over the bin to let go: the requested point, unless an object already in the
+        bin sticks out over the rim near it (a book standing on end with soap on top: the
+        fingers touched the soap when glue was let go over it); then the nearer end of the
+        bin's long side that is clear and ``reachable`` (a predicate of a point's x, y). The
+        simulator reads its own object poses for that, as the course's pick-place server
+        knew its scene."""
+        sim = self.sim
+        clear = box.rim_height
+        if sim.pile_top(box, place, RELEASE_CLEARANCE, leave_out=self.object_name) <= clear:
+            return place
+        along = 0 if box.size[0] >= box.size[1] else 1
+        offset = box.size[along] / 2 - RELEASE_WALL_MARGIN
+        axis = np.array([math.cos(box.yaw), math.sin(box.yaw)]) if along == 0 else \
+            np.array([-math.sin(box.yaw), math.cos(box.yaw)])
+        ends = [np.asarray(box.position[:2]) + sign * offset * axis for sign in (1.0, -1.0)]
+        ends.sort(key=lambda end: np.hypot(*(end - place[:2])))
+        for end in ends:
+            if (sim.pile_top(box, end, RELEASE_CLEARANCE, leave_out=self.object_name) <= clear
+                    and reachable(end)):
+                return np.array([end[0], end[1], place[2]])
+        return place
+
     def _plan_at(self, arm: robot.Arm, box: furniture.Bin, grasp, raise_by: float):
         sim = self.sim
         grip, yaw, hang, table_height = grasp
@@ -371,6 +396,8 @@ class PickPlaceTask:
                 best = (down, solution)
         down, _ = best
         above_object = np.array([grip[0], grip[1], carry_z])
+        place = self._release_spot(box, place, lambda xy: kin.solve(
+            np.array([xy[0], xy[1], carry_z]), down, base).position_error <= IK_POSITION_TOLERANCE)
         over_bin = np.array([place[0], place[1], carry_z])
 
         # From home the hand first swings (joint space, high above everything) to a ready

@@ -255,6 +255,22 @@ class Simulator:
         centre = self.object_centre(name)
         return next((box for box in self.layout.dropboxes if box.contains(centre)), None)
 
+    def pile_top(self, box: furniture.Bin, xy, radius: float, *, leave_out: str | None = None) -> float:
+        """Height of the highest corner of the objects lying in ``box`` (``leave_out``
+        excepted) whose footprint (the horizontal bounds of their box) comes within
+        ``radius`` of the point ``xy``, or the bin's floor when none does: what a hand
+        letting go over ``xy`` must clear."""
+        top = box.position[2]
+        for name in self.object_names:
+            if name != leave_out and self.dropbox_containing(name) is box:
+                position, rotation = self.object_pose(name)
+                corners = self.catalogue[name].box_corners() @ rotation.T + position
+                low, high = corners[:, :2].min(axis=0), corners[:, :2].max(axis=0)
+                gap = np.maximum(np.maximum(low - np.asarray(xy)[:2], np.asarray(xy)[:2] - high), 0.0)
+                if np.hypot(*gap) <= radius:
+                    top = max(top, float(corners[:, 2].max()))
+        return top
+
     def is_on_table(self, name: str) -> bool:
         """Standing or lying on a table top (not carried, not in a bin, not on the floor)."""
         if self.held_by(name) is not None or self.dropbox_containing(name) is not None:

@@ -113,3 +113,20 @@ def test_pick_in_a_thread_while_capturing(unshadowed_sim):
     assert times == sorted(times)
     assert times[0] < 1.0 and times[-1] > sim.time - 1.0
     assert min(soap_points) > 0
+
+
+def test_a_release_moves_off_an_object_sticking_out_of_the_bin():
+    # Scene 2's left-bin sequence: the book lands standing on end, higher than the rim,
+    # so soap2 and then glue are let go over the bin's clear end, not on top of the book
+    # (where the fingers touched soap2 when glue was let go over it).
+    sim = Simulator("test2", width=128, height=72, noise=False)
+    try:
+        left_bin = next(box for box in sim.layout.dropboxes if box.arm == "left")
+        for name in ("book", "soap2", "glue"):
+            ok, reason = sim.pick_place(name, "left", sim.object_centre(name), LEFT_BIN)
+            assert ok and reason.endswith("arm contacts: 0"), reason
+            assert sim.dropbox_containing(name) is left_bin
+        assert sim.pile_top(left_bin, LEFT_BIN, 0.05) > left_bin.rim_height  # the book stands
+        assert abs(sim.object_centre("soap2")[0] - LEFT_BIN[0]) > 0.1  # let go at an end
+    finally:
+        sim.close()
