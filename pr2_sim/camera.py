@@ -207,7 +207,8 @@ def _voxel_runs(columns, scale):
     starts = np.empty(n, np.int64)
     runs = 0
     for i in range(n):
-        key = ((cells[2, i] - low[2]) * dims[1] + cells[1, i] - low[1]) * dims[0] + cells[0, i] - low[0]
+        key = (((cells[2, i] - low[2]) * dims[1] + cells[1, i] - low[1]) * dims[0]
+               + cells[0, i] - low[0])
         if runs == 0 or key != run_keys[runs - 1]:
             run_keys[runs], starts[runs] = key, i
             runs += 1
