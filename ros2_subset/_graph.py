@@ -4,7 +4,9 @@ There is no ros2 daemon here, so each invocation joins the graph afresh and
 waits briefly for discovery: until what it looks for shows up (targeted
 look-ups) or until the graph stops changing (listings).  Measured on this
 machine (Fast DDS, localhost), another process's endpoints show up after
-0.05 s to 3.2 s, in steps of about a second, hence the generous waits.
+0.05 s to 3.2 s, in steps of about a second (once in a CI run, more than 3 s:
+Fast DDS re-announces a participant every 3 s, so a missed first announcement
+costs up to one period), hence the generous waits.
 """
 import importlib
 import os
@@ -19,7 +21,7 @@ import time
 DISCOVERY_TIMEOUT = 5.0
 #: Longest wait of a listing; it ends sooner once it has seen another node
 #: and the graph has then been quiet for SETTLE_TIME (and MIN_LIST_WAIT passed).
-LIST_TIMEOUT = 3.0
+LIST_TIMEOUT = 5.0
 MIN_LIST_WAIT = 1.0
 SETTLE_TIME = 1.0
 POLL_PERIOD = 0.05
