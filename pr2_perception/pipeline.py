@@ -311,7 +311,8 @@ def warm_up() -> None:
 
     from .neighbours import compile_kernels
     compile_kernels()
-    voxel_downsample(Cloud(np.zeros((2, 3), np.float32), np.zeros((2, 3), np.uint8)), 0.01)
+    tiny = Cloud(np.zeros((2, 3), np.float32), np.zeros((2, 3), np.uint8))
+    remove_voxel_outliers(voxel_downsample(tiny, 0.01), 0.01, 1)
 
 
 @dataclass(frozen=True)
