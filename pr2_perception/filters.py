@@ -3,8 +3,8 @@
 All functions take and return :class:`~pr2_perception.cloud.Cloud` and work on
 whole arrays; the voxel grid's passes over the points (cell range, keys, occupied
 cells, means) and the voxel outlier count are compiled (Numba), bit for bit the NumPy
-formulation's results: 3.2 ms and 0.5 ms on scene 3's 150k table points, where NumPy took
-about 8 ms and 1.8 ms. They are the
+formulation's results: 3.2 ms and 0.5 ms on scene 3's 150k table points (4.2 and 1.8 ms
+with only the voxel sums compiled). They are the
 first stage of the tabletop pipeline, whose order (crop, then voxel, then
 outliers) is chosen for speed; see ``pipeline.py``.
 """
