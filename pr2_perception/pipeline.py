@@ -311,8 +311,12 @@ def warm_up() -> None:
 
     from .neighbours import compile_kernels
     compile_kernels()
-    tiny = Cloud(np.zeros((2, 3), np.float32), np.zeros((2, 3), np.uint8))
-    remove_voxel_outliers(voxel_downsample(tiny, 0.01), 0.01, 1)
+    # A 10 x 10 plate of 1 cm voxels and a point above it: every compiled filter stage runs.
+    grid = np.stack(np.meshgrid(np.arange(10), np.arange(10), [0]), -1).reshape(-1, 3) * 0.01
+    plate = Cloud(np.vstack([grid, [[0.05, 0.05, 0.02]]]).astype(np.float32), np.zeros((101, 3), np.uint8))
+    clean = remove_voxel_outliers(voxel_downsample(plate, 0.01), 0.01, 1)
+    surfaces, _, _ = find_surfaces(clean, 0.005, 10, max_angle_deg=10.0, min_points=50, patch_gap=0.02)
+    points_above(clean, surfaces, min_height=0.01, max_height=0.1, edge_margin=0.0)
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy import ndimage
 from scipy.spatial import ConvexHull, QhullError
 
@@ -112,7 +113,9 @@ def _surface(plane: np.ndarray, xyz: np.ndarray, min_width: float) -> Surface | 
     patch whose points spread less than ``min_width`` (standard deviation) across its
     narrow direction is not a surface."""
     xy = xyz[:, :2].astype(np.float64)
-    if np.sqrt(max(np.linalg.eigvalsh(np.cov(xy.T))[0], 0.0)) < min_width:
+    centred = xy - xy.mean(axis=0)
+    covariance = centred.T @ centred / max(len(xy) - 1, 1)
+    if np.sqrt(max(np.linalg.eigvalsh(covariance)[0], 0.0)) < min_width:
         return None
     try:
         hull = ConvexHull(_hull_candidates(xy))
@@ -136,7 +139,19 @@ def _hull_candidates(xy: np.ndarray) -> np.ndarray:
     except QhullError:  # the extremes are collinear (a thin patch): no shortcut
         return xy
     # A margin well below the data's resolution: a point on the polygon's edge is kept.
-    return xy[(xy @ inner[:, :2].T + inner[:, 2] >= -1e-9).any(axis=1)]
+    return xy[_outside_or_on(xy, inner, -1e-9)]
+
+
+@njit(cache=True, nogil=True)
+def _outside_or_on(xy, edges, margin):
+    """Mask of the (N, 2) points with ``p x + q y + r >= margin`` for some edge row (p, q, r)."""
+    keep = np.zeros(xy.shape[0], np.bool_)
+    for i in range(xy.shape[0]):
+        for e in range(edges.shape[0]):
+            if xy[i, 0] * edges[e, 0] + xy[i, 1] * edges[e, 1] + edges[e, 2] >= margin:
+                keep[i] = True
+                break
+    return keep
 
 
 def points_above(cloud: Cloud, surfaces: list[Surface], *, min_height: float, max_height: float,
@@ -147,13 +162,27 @@ def points_above(cloud: Cloud, surfaces: list[Surface], *, min_height: float, ma
     keep = np.zeros(len(cloud), bool)
     if not len(cloud):
         return keep
-    xyz = cloud.xyz.astype(np.float64)
     for surface in surfaces:
-        above = xyz @ surface.plane[:3] + surface.plane[3]
-        candidate = np.flatnonzero((above >= min_height) & (above <= max_height) & ~keep)
-        if not len(candidate):
-            continue
-        edges = surface.edges
-        inside = (xyz[candidate, :2] @ edges[:, :2].T + edges[:, 2] <= -edge_margin).all(axis=1)
-        keep[candidate[inside]] = True
+        _mark_standing(cloud.xyz, surface.plane, surface.edges, min_height, max_height,
+                       edge_margin, keep)
     return keep
+
+
+@njit(cache=True, nogil=True)
+def _mark_standing(xyz, plane, edges, min_height, max_height, edge_margin, keep):
+    """Sets ``keep`` for the points between the heights above ``plane`` and inside every edge
+    of the polygon by ``edge_margin``; one compiled pass, in float64 (the height test first:
+    most points fail it), where the NumPy formulation's (N, edges) products took ~0.8 ms."""
+    for i in range(xyz.shape[0]):
+        if keep[i]:
+            continue
+        x, y, z = np.float64(xyz[i, 0]), np.float64(xyz[i, 1]), np.float64(xyz[i, 2])
+        above = x * plane[0] + y * plane[1] + z * plane[2] + plane[3]
+        if not (above >= min_height and above <= max_height):
+            continue
+        inside = True
+        for e in range(edges.shape[0]):
+            if x * edges[e, 0] + y * edges[e, 1] + edges[e, 2] > -edge_margin:
+                inside = False
+                break
+        keep[i] = inside
