@@ -165,3 +165,75 @@ def test_a_repeated_head_is_encoded_once_and_every_message_equals_cloud_to_msg()
         assert (msg.width, msg.height, msg.row_step, msg.point_step, msg.is_dense, msg.fields) == (
             expected.width, expected.height, expected.row_step, expected.point_step,
             expected.is_dense, expected.fields)
+
+
+def _box_test_cloud(seed=7):
+    """An organised cloud with NaN and infinite points and points exactly on the bounds."""
+    rng = np.random.default_rng(seed)
+    xyz = rng.uniform(-1.0, 1.0, (40, 50, 3)).astype(np.float32)
+    rgb = rng.integers(0, 256, (40, 50, 3)).astype(np.uint8)
+    xyz[0, :10] = np.nan
+    xyz[1, :10, 1] = np.nan  # x and z finite, inside an x-only box
+    xyz[2, :5, 2] = np.inf
+    xyz[3, :20, 0] = np.float32(-0.25)  # on the low x bound
+    xyz[4, :20, 2] = np.float32(0.5)  # on the high z bound
+    return xyz, rgb
+
+
+BOXES = [{"x": (-0.25, 0.6), "y": (-0.3, 0.8), "z": (-0.9, 0.5)}, {"x": (-0.25, 0.6)},
+         {"z": (-0.9, 0.5), "x": (-0.25, 0.6)}]
+
+
+def _inside(xyz, box):
+    keep = np.isfinite(xyz).all(axis=1)
+    for axis, (low, high) in box.items():
+        values = xyz[:, "xyz".index(axis)]
+        keep &= (values >= np.float32(low)) & (values <= np.float32(high))
+    return keep
+
+
+@pytest.mark.parametrize("box", BOXES)
+@pytest.mark.parametrize("colour_field", ["rgb", "rgba", None])
+def test_cropping_while_decoding_keeps_what_a_crop_after_decoding_keeps(box, colour_field):
+    xyz, rgb = _box_test_cloud()
+    msg = arrays_to_msg(xyz, rgb, colour_field=colour_field)
+    flat_xyz, flat_rgb = xyz.reshape(-1, 3), rgb.reshape(-1, 3)
+    keep = _inside(flat_xyz, box)
+    assert 100 < keep.sum() < len(keep) - 100
+    got_xyz, got_rgb = msg_to_arrays(msg, box=box)
+    assert np.array_equal(got_xyz, flat_xyz[keep])
+    if colour_field is None:
+        assert got_rgb is None
+    else:
+        assert np.array_equal(got_rgb, flat_rgb[keep])
+    # Without dropping invalid points, a NaN y passes an x-only box (as without the crop).
+    kept_all, _ = msg_to_arrays(msg, box=box, drop_invalid=False)
+    assert len(kept_all) >= keep.sum()
+    assert (len(kept_all) > keep.sum()) == ("y" not in box)
+
+
+def test_cropping_while_decoding_other_layouts_matches_too():
+    # Big-endian float64 coordinates and a weight field take the general path: same points.
+    xyz, rgb = _box_test_cloud()
+    flat_xyz, flat_rgb = xyz.reshape(-1, 3), rgb.reshape(-1, 3)
+    dtype = np.dtype([("x", ">f8"), ("y", ">f8"), ("z", ">f8"), ("rgb", ">u4")])
+    points = np.zeros(len(flat_xyz), dtype)
+    for column, axis in enumerate("xyz"):
+        points[axis] = flat_xyz[:, column]
+    points["rgb"] = (flat_rgb[:, 0].astype(np.uint32) << 16) | (flat_rgb[:, 1].astype(np.uint32) << 8) \
+        | flat_rgb[:, 2]
+    fields = [PointField(name=a, offset=8 * i, datatype=PointField.FLOAT64, count=1)
+              for i, a in enumerate("xyz")]
+    fields.append(PointField(name="rgb", offset=24, datatype=PointField.FLOAT32, count=1))
+    big = _msg(fields, 28, points.tobytes(), len(points), big=True)
+    box = BOXES[0]
+    keep = np.isfinite(flat_xyz).all(axis=1)
+    for axis, (low, high) in box.items():  # float64 coordinates compare at float64
+        values = flat_xyz[:, "xyz".index(axis)].astype(np.float64)
+        keep &= (values >= low) & (values <= high)
+    got_xyz, got_rgb = msg_to_arrays(big, box=box)
+    assert np.array_equal(got_xyz, flat_xyz[keep]) and np.array_equal(got_rgb, flat_rgb[keep])
+    weighted = arrays_to_msg(xyz, rgb, weight=np.full(xyz.shape[:2], 2.0, np.float32))
+    cloud = msg_to_cloud(weighted, box=box)
+    keep = _inside(flat_xyz, box)
+    assert np.array_equal(cloud.xyz, flat_xyz[keep]) and (cloud.weight == 2.0).all()

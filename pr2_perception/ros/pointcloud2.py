@@ -158,10 +158,81 @@ def _inside_box(coordinates, words, low, high):
     return kept[:m].copy()
 
 
+def _native_f4_word(dtype: np.dtype, name: str) -> int | None:
+    """The 4-byte word of ``dtype``'s field ``name`` when it is a native float32 at a 4-byte
+    offset, else None."""
+    fmt, offset = dtype.fields[name][:2]
+    return offset // 4 if fmt == np.dtype("=f4") and offset % 4 == 0 else None
+
+
+def _crop_words(dtype: np.dtype, box):
+    """``(x, y, z words, box axes' words, colour word or -1)`` of a point layout the compiled
+    crop-and-decode reads (native float32 coordinates and a native packed colour, all at
+    4-byte offsets, whole 4-byte words per point), else None."""
+    if dtype.itemsize % 4:
+        return None
+    xyz = [_native_f4_word(dtype, axis) for axis in "xyz"]
+    axes = [_native_f4_word(dtype, axis) if axis in dtype.names else None for axis in box]
+    if None in xyz or None in axes:
+        return None
+    colour = next((f for f in COLOUR_FIELDS if f in dtype.names), None)
+    word = -1
+    if colour is not None:
+        fmt, offset = dtype.fields[colour][:2]
+        if fmt != np.dtype("=u4") or offset % 4:
+            return None
+        word = offset // 4
+    elif {"r", "g", "b"} <= set(dtype.names):
+        return None
+    return np.array(xyz, np.int64), np.array(axes, np.int64), word
+
+
+def _box_bounds(box) -> tuple[np.ndarray, np.ndarray]:
+    bounds = np.array([bound for bound in box.values()], np.float32).reshape(-1, 2)
+    return bounds[:, 0].copy(), bounds[:, 1].copy()
+
+
+@njit(cache=True, nogil=True)
+def _crop_decode(words, xyz_words, box_words, low, high, colour_word, drop_invalid):
+    """x, y, z (float32) and r, g, b (from the packed 0x..RRGGBB word) of the points of
+    ``words`` ((N, point_step / 4) float32) inside the box (and with finite x, y, z when
+    ``drop_invalid``), in point order: the crop and the decoding in one pass, without the
+    structured copy of the kept points."""
+    n = words.shape[0]
+    xyz = np.empty((n, 3), np.float32)
+    rgb = np.empty((n, 3), np.uint8)
+    packed = words.view(np.uint32)
+    m = 0
+    for i in range(n):
+        inside = True
+        for a in range(box_words.shape[0]):
+            value = words[i, box_words[a]]
+            if not (value >= low[a] and value <= high[a]):
+                inside = False
+                break
+        if not inside:
+            continue
+        for c in range(3):
+            xyz[m, c] = words[i, xyz_words[c]]
+        if drop_invalid and not (np.isfinite(xyz[m, 0]) and np.isfinite(xyz[m, 1])
+                                 and np.isfinite(xyz[m, 2])):
+            continue
+        if colour_word >= 0:
+            colour = packed[i, colour_word]
+            rgb[m, 0] = (colour >> 16) & 255
+            rgb[m, 1] = (colour >> 8) & 255
+            rgb[m, 2] = colour & 255
+        m += 1
+    return xyz[:m].copy(), rgb[:m].copy()
+
+
 def compile_decoder() -> None:
-    """Compile (or load from Numba's on-disk cache) the box test, so a node's first cloud
-    does not wait for it."""
-    box_index(np.zeros(1, np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4")])), {"x": (0.0, 1.0)})
+    """Compile (or load from Numba's on-disk cache) the box tests, so a node's first cloud
+    does not wait for them."""
+    msg = arrays_to_msg(np.zeros((1, 3), np.float32), np.zeros((1, 3), np.uint8))
+    for layout in (msg, arrays_to_msg(np.zeros((1, 3), np.float32), colour_field=None)):
+        msg_to_arrays(layout, box={"x": (0.0, 1.0)})
+    box_index(msg_to_structured(msg).reshape(-1), {"x": (0.0, 1.0)})
 
 
 def msg_to_arrays(msg, *, drop_invalid: bool = True, box=None, with_weight: bool = False):
@@ -180,6 +251,13 @@ def msg_to_arrays(msg, *, drop_invalid: bool = True, box=None, with_weight: bool
     or None when the cloud has none.
     """
     points = np.ascontiguousarray(msg_to_structured(msg).reshape(-1))
+    if box and (not with_weight or WEIGHT_FIELD not in points.dtype.names):
+        words = _crop_words(points.dtype, box)
+        if words is not None:
+            xyz, rgb = _crop_decode(points.view(np.float32).reshape(len(points), -1),
+                                    *words[:2], *_box_bounds(box), words[2], drop_invalid)
+            rgb = rgb if words[2] >= 0 else None
+            return (xyz, rgb, None) if with_weight else (xyz, rgb)
     if box is not None:
         points = points.take(box_index(points, box))
     n = len(points)
