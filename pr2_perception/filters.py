@@ -314,12 +314,11 @@ def _sparse_neighbour_counts(key: np.ndarray, row: int, plane: int) -> np.ndarra
     """:func:`voxel_neighbour_counts` of a spread-out cloud (a dense grid would not fit), from
     each point's voxel key ``x + row * y + plane * z`` (a free voxel on every side).
 
-    Keys sorted by (z, y, x) put a voxel's x-neighbours next to it and each neighbouring row's
-    three candidates side by side, so instead of looking up all 26 neighbours' keys
-    (26 binary searches over the occupied voxels) this does one search per neighbouring row,
-    and only for half of the eight rows: "u is in v's row +r" is "v is in u's row -r", so
-    the other half are counted from the pairs found (a bincount). Measured on the 343k voxels
-    of the simulator's whole room (no workspace hint): 73 ms against 480 ms for 26 searches.
+    Keys sorted by (z, y, x) put a voxel's x-neighbours next to it and each neighbouring
+    row's three candidates side by side; the sorted keys of a neighbouring row's start
+    (key + row offset - 1) rise with the key, so one pointer per row offset walks the keys
+    once: nine merge walks instead of a search per voxel and row (measured on the 343k
+    voxels of the simulator's whole room: 18 ms, where binary searches took 62 ms).
     """
     # The voxel grid's output is already sorted and unique (one point per voxel, ordered by
     # voxel index): no sort then.
@@ -327,26 +326,28 @@ def _sparse_neighbour_counts(key: np.ndarray, row: int, plane: int) -> np.ndarra
         keys, inverse = key, None
     else:
         keys, inverse, _ = _group(key, int(key.max()) + 1)
-    m = len(keys)
-    # Same row: a neighbour at x - 1 / x + 1 is the previous / next key.
-    step = keys[1:] - keys[:-1] == 1
-    counts = np.zeros(m, np.int64)
-    counts[1:] += step
-    counts[:-1] += step
-    # Sentinels past the end: every candidate position below can be read unguarded.
-    padded = np.concatenate([keys, np.full(3, np.iinfo(np.int64).max, np.int64)])
-    for offset in (row, plane - row, plane, plane + row):  # (dy, dz) = (1, 0), (-1, 1), (0, 1), (1, 1)
-        low = keys + (offset - 1)
-        # Keys are distinct integers, so at most the three from the first one >= low are
-        # within [low, low + 2], the neighbour row's x - 1 .. x + 1.
-        first = np.searchsorted(keys, low)
-        for k in range(3):
-            candidate = first + k
-            hit = padded[candidate] <= low + 2
-            counts += hit
-            # The same pairs seen from the other side: the rows (-dy, -dz).
-            counts += np.bincount(candidate[hit], minlength=m)
+    offsets = np.array([dz * plane + dy * row for dz in (-1, 0, 1) for dy in (-1, 0, 1)], np.int64)
+    counts = _merge_neighbour_counts(np.ascontiguousarray(keys, np.int64), offsets)
     return counts if inverse is None else counts[inverse]
+
+
+@njit(cache=True, nogil=True)
+def _merge_neighbour_counts(keys, offsets):
+    """For each of the sorted, distinct ``keys``: how many keys lie within 1 of key + offset
+    for some row offset (the voxel's own key not counted)."""
+    m = keys.shape[0]
+    counts = np.full(m, -1, np.int64)  # the voxel itself is met in the offset-0 row
+    for offset in offsets:
+        j = 0
+        for i in range(m):
+            start = keys[i] + offset - 1
+            while j < m and keys[j] < start:
+                j += 1
+            k = j
+            while k < m and keys[k] <= start + 2:
+                counts[i] += 1
+                k += 1
+    return counts
 
 
 def voxel_outlier_mask(cloud: Cloud, leaf: float, min_neighbours: int) -> np.ndarray:
