@@ -11,8 +11,9 @@ frames after a warm-up, in two ways:
           before each frame (untimed, as a pick-place's thread would), so
           every frame is rendered
 Each frame is timed as tabletop_sim makes it: Simulator.capture (noise on),
-Simulator.ground_truth(frame) and pr2_perception.ros.pointcloud2.cloud_to_msg
-of the whole cloud; frames/s is 1 / the median. A rendered frame is also
+Simulator.ground_truth(frame) and the PointCloud2 of the whole cloud, encoded as
+the node does (RepeatedHeadEncoder: the camera points once per render, the haze
+every frame); frames/s is 1 / the median. A rendered frame is also
 split by stage:
   snapshot      RGBDCamera.update: mjv_updateScene and the camera pose
   render        RGBDCamera.draw: the lit colour pass (multisampled, shadows on)
@@ -66,8 +67,9 @@ def swing_arm(sim, frame_index: int, home) -> None:
 
 def timed_frames(sim, frames: int, moving: bool):
     """Per frame seconds of what tabletop_sim does with it ({stage: [s]}), and point counts."""
-    from pr2_perception.ros.pointcloud2 import cloud_to_msg
+    from pr2_perception.ros.pointcloud2 import RepeatedHeadEncoder
 
+    encoder = RepeatedHeadEncoder()
     seconds = {stage: [] for stage in FRAME_STAGES}
     counts = []
     home = sim.arm_joints("right")
@@ -79,13 +81,12 @@ def timed_frames(sim, frames: int, moving: bool):
         captured = time.perf_counter()
         sim.ground_truth(frame)
         truth = time.perf_counter()
-        cloud_to_msg(frame.cloud, frame_id="world")
+        encoder.encode(frame.view.cloud, frame.haze, frame_id="world")
         done = time.perf_counter()
         seconds["capture"].append(captured - start)
         seconds["ground truth"].append(truth - captured)
         seconds["to ROS msg"].append(done - truth)
-        counts.append((frame.n_camera_points, len(frame.cloud) - frame.n_camera_points,
-                       len(frame.cloud)))
+        counts.append((frame.n_camera_points, len(frame.haze), frame.n_camera_points + len(frame.haze)))
     return seconds, counts
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import mujoco
 import numpy as np
@@ -251,37 +252,42 @@ class View:
     def frame(self, time: float, object_names: list[str], rng: np.random.Generator | None) -> "Frame":
         """A frame of this view at ``time``: the camera points and, unless ``rng`` is None,
         a freshly displaced haze (so no two noisy frames are the same)."""
-        n = len(self.cloud)
         if rng is None:
-            return Frame(self, self.cloud, self.object_ids, list(object_names), time)
+            return Frame(self, Cloud.empty(), list(object_names), time)
         voxels = self.haze_voxels
-        # Fill one buffer instead of concatenating: the camera part is copied once, the
-        # haze is drawn straight into its rows.
-        xyz = np.empty((n + len(voxels), 3), np.float32)
-        rgb = np.empty((n + len(voxels), 3), np.uint8)
-        xyz[:n], rgb[:n], rgb[n:] = self.cloud.xyz, self.cloud.rgb, voxels.rgb
-        displaced(voxels.xyz, rng, NOISE_SIGMA, out=xyz[n:])
-        ids = np.empty(n + len(voxels), np.int32)
-        ids[:n], ids[n:] = self.object_ids, HAZE
-        return Frame(self, Cloud(xyz, rgb), ids, list(object_names), time)
+        haze = Cloud(displaced(voxels.xyz, rng, NOISE_SIGMA), voxels.rgb)
+        return Frame(self, haze, list(object_names), time)
 
 
 @dataclass
 class Frame:
-    """One camera frame.
+    """One camera frame: the ``view``'s camera points and this frame's ``haze``.
 
     ``cloud`` is in the world frame: first the ``n_camera_points`` camera points (row-major
     pixel order), then the noise model's haze points. ``object_ids`` gives per point the
     index of the object in ``object_names`` it belongs to (from the segmentation render),
-    NOT_AN_OBJECT for furniture/floor/robot and HAZE for noise points. The image, depth,
-    pixels and pose are the ``view``'s: frames of a scene that did not move share them.
+    NOT_AN_OBJECT for furniture/floor/robot and HAZE for noise points. Both are joined on
+    first use only: the simulator node sends the view's points and the haze as they are
+    (a 10 MB copy a frame saved). The image, depth, pixels and pose are the ``view``'s:
+    frames of a scene that did not move share them.
     """
 
     view: View
-    cloud: Cloud
-    object_ids: np.ndarray
+    haze: Cloud
     object_names: list[str]
     time: float
+
+    @cached_property
+    def cloud(self) -> Cloud:
+        if not len(self.haze):
+            return self.view.cloud
+        return Cloud.concatenate([self.view.cloud, self.haze])
+
+    @cached_property
+    def object_ids(self) -> np.ndarray:
+        if not len(self.haze):
+            return self.view.object_ids
+        return np.concatenate([self.view.object_ids, np.full(len(self.haze), HAZE, np.int32)])
 
     @property
     def n_camera_points(self) -> int:
@@ -310,8 +316,8 @@ class Frame:
 
     @property
     def camera_cloud(self) -> Cloud:
-        """The camera points without the haze."""
-        return self.cloud.select(slice(0, self.n_camera_points))
+        """The camera points without the haze (the view's read-only arrays)."""
+        return self.view.cloud
 
 
 class RGBDCamera:

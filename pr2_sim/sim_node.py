@@ -242,8 +242,7 @@ class TabletopSimNode(Node):
         self.joint_pub.publish(joint_state_msg(*self.sim.joint_state(), stamp))
         cloud_frame = CLOUD_FRAMES[settings["cloud_frame"]]
         if cloud_frame == FRAME_ID:  # the view's camera points encoded once, the haze each frame
-            haze = frame.cloud.select(slice(frame.n_camera_points, None))
-            cloud_msg = self.cloud_encoder.encode(frame.view.cloud, haze, frame_id=cloud_frame,
+            cloud_msg = self.cloud_encoder.encode(frame.view.cloud, frame.haze, frame_id=cloud_frame,
                                                   stamp=stamp)
         else:
             cloud_msg = cloud_to_msg(transform_cloud(frame.cloud, invert(world_from_optical)),
@@ -268,8 +267,7 @@ class TabletopSimNode(Node):
             # A new render or a grasp: the objects' clouds are cut out again (8 selections
             # of the 576k camera points and their encoding; while nothing moves they are
             # the same, only restamped).
-            camera_ids = frame.object_ids[:frame.n_camera_points]
-            camera = frame.camera_cloud
+            camera_ids, camera = frame.view.object_ids, frame.camera_cloud
             objects = []
             for item in items:
                 if item.centroid is None:  # on the table but hidden

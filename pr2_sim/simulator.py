@@ -337,8 +337,7 @@ class Simulator:
         cached_view, cached_welds, cached = self._truth
         if still and cached_view is frame.view and np.array_equal(cached_welds, welds):
             return list(cached)
-        camera_ids = frame.object_ids[:frame.n_camera_points]
-        xyz = frame.cloud.xyz[:frame.n_camera_points]
+        camera_ids, xyz = frame.view.object_ids, frame.view.cloud.xyz
         # The objects' points picked out once, then every object's count and coordinate sums
         # by bincount, instead of a mask of all the camera points per object: ~1.5 ms instead
         # of 13 for scene 3's 532k camera points (the objects' are a tenth of them).

@@ -157,8 +157,9 @@ def test_a_repeated_head_is_encoded_once_and_every_message_equals_cloud_to_msg()
 
     encoder = RepeatedHeadEncoder()
     head, other_head = cloud(500), cloud(300, nan=True)
-    for current, tail in [(head, cloud(40)), (head, cloud(35)), (other_head, cloud(20)),
-                          (other_head, Cloud.empty()), (head, cloud(1))]:
+    # Same head and tail length (the buffer reused), a shorter tail, another head, no tail.
+    for current, tail in [(head, cloud(40)), (head, cloud(40)), (head, cloud(35)),
+                          (other_head, cloud(20)), (other_head, Cloud.empty()), (head, cloud(1))]:
         msg = encoder.encode(current, tail, frame_id="world")
         expected = cloud_to_msg(Cloud.concatenate([current, tail]), frame_id="world")
         assert bytes(msg.data) == bytes(expected.data)

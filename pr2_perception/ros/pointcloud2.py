@@ -386,7 +386,6 @@ def arrays_to_msg(xyz, rgb=None, *, frame_id: str = "world", stamp=None,
     data = array.array("B", [0]) * (n * columns * 4)
     block = np.frombuffer(data, np.float32).reshape(n, columns) if n else \
         np.empty((0, columns), np.float32)
-    byte_column(block, 0, 12)[:] = np.ascontiguousarray(xyz.reshape(n, 3)).view("V12").reshape(n)
     if weight is not None:
         from sensor_msgs.msg import PointField
 
@@ -395,23 +394,10 @@ def arrays_to_msg(xyz, rgb=None, *, frame_id: str = "world", stamp=None,
             raise ValueError(f"weight must have one value per point ({n},), got {weight.shape}")
         block[:, -1] = weight
         fields.append(PointField(name=WEIGHT_FIELD, offset=4 * (columns - 1), datatype=FLOAT32, count=1))
-    if with_colour:
-        if rgb is None:
-            rgb = np.broadcast_to(np.asarray(DEFAULT_GREY, np.uint8), (n, 3))
-        rgb = np.asarray(rgb)
-        if rgb.reshape(-1, 3).shape != (n, 3):
-            raise ValueError(f"rgb must match xyz's points ({n}, 3), got {rgb.shape}")
-        # The packed colour's bytes (B, G, R, A in little-endian memory) put together in a
-        # contiguous (N, 4) block, then copied in as one 4-byte item per point: 1.1 ms for
-        # 576k points, against 3.4 ms writing the bytes into the message one column apiece.
-        rgb = rgb.reshape(n, 3)
-        a = np.uint8(alpha & 0xFF) if colour_field == "rgba" else np.uint8(0)
-        packed = np.empty((n, 4), np.uint8)
-        if sys.byteorder == "little":
-            packed[:, 0], packed[:, 1], packed[:, 2], packed[:, 3] = rgb[:, 2], rgb[:, 1], rgb[:, 0], a
-        else:
-            packed[:, 0], packed[:, 1], packed[:, 2], packed[:, 3] = a, rgb[:, 0], rgb[:, 1], rgb[:, 2]
-        byte_column(block, 12, 4)[:] = packed.view("V4").reshape(n)
+    if with_colour and rgb is None:
+        rgb = np.broadcast_to(np.asarray(DEFAULT_GREY, np.uint8), (n, 3))
+    _write_points(block, xyz.reshape(n, 3), rgb if with_colour else None,
+                  alpha if colour_field == "rgba" else 0)
     # With its field checks on, the message's data setter keeps an array.array('B') as it
     # is; with them off (the default) it copies it. Measured for 9 MB (577k points): 1.3 ms
     # per copy, and the former frombytes-then-set made two.
@@ -429,6 +415,29 @@ def arrays_to_msg(xyz, rgb=None, *, frame_id: str = "world", stamp=None,
     return msg
 
 
+def _write_points(block: np.ndarray, xyz: np.ndarray, rgb, alpha: int) -> None:
+    """x, y, z into the first three float32 columns of the (N, columns) ``block`` and, when
+    ``rgb`` is given, the packed colour (``alpha`` in its top byte) into the fourth."""
+    n = len(block)
+    byte_column(block, 0, 12)[:] = np.ascontiguousarray(xyz).view("V12").reshape(n)
+    if rgb is None:
+        return
+    rgb = np.asarray(rgb)
+    if rgb.reshape(-1, 3).shape != (n, 3):
+        raise ValueError(f"rgb must match xyz's points ({n}, 3), got {rgb.shape}")
+    # The packed colour's bytes (B, G, R, A in little-endian memory) put together in a
+    # contiguous (N, 4) block, then copied in as one 4-byte item per point: 1.1 ms for
+    # 576k points, against 3.4 ms writing the bytes into the message one column apiece.
+    rgb = rgb.reshape(n, 3)
+    a = np.uint8(alpha & 0xFF)
+    packed = np.empty((n, 4), np.uint8)
+    if sys.byteorder == "little":
+        packed[:, 0], packed[:, 1], packed[:, 2], packed[:, 3] = rgb[:, 2], rgb[:, 1], rgb[:, 0], a
+    else:
+        packed[:, 0], packed[:, 1], packed[:, 2], packed[:, 3] = a, rgb[:, 0], rgb[:, 1], rgb[:, 2]
+    byte_column(block, 12, 4)[:] = packed.view("V4").reshape(n)
+
+
 def cloud_to_msg(cloud: Cloud, *, frame_id: str = "world", stamp=None,
                  colour_field: str = "rgb", alpha: int = 255):
     """An unorganised PointCloud2 (height 1) of ``cloud``."""
@@ -439,32 +448,34 @@ def cloud_to_msg(cloud: Cloud, *, frame_id: str = "world", stamp=None,
 class RepeatedHeadEncoder:
     """PointCloud2 messages of clouds made of a head that repeats from one message to the
     next and a fresh tail: the simulator's camera points, unchanged while nothing moves,
-    and each frame's new haze. The head is encoded once and copied in (a memcpy) until a
-    different one comes; every message is byte for byte ``cloud_to_msg`` of head + tail.
-    Measured on 20 frames of scene 3 (532k camera points, 41k haze): 1.3 ms a frame instead
-    of 4.0 ms.
+    and each frame's new haze. Every message is byte for byte ``cloud_to_msg`` of head +
+    tail. The head is encoded once into a buffer that the following messages reuse while
+    the head and the tail's length stay the same, so a frame only writes its tail (41k haze
+    points) instead of filling and copying 9 MB: rclpy copies a message's data when it
+    publishes, so **a message is valid until the next** ``encode``: publish it first.
     """
 
     def __init__(self):
         self._head: Cloud | None = None  # identity: the caller's head object, kept alive here
-        self._rows: np.ndarray | None = None
+        self._data: array.array | None = None  # head rows, then the last tail's
         self._head_dense = True
 
     def encode(self, head: Cloud, tail: Cloud, *, frame_id: str = "world", stamp=None):
         if head.weight is not None or tail.weight is not None:  # not the camera's layout
             return cloud_to_msg(Cloud.concatenate([head, tail]), frame_id=frame_id, stamp=stamp)
-        if head is not self._head:
-            encoded = cloud_to_msg(head)
-            self._rows = np.frombuffer(encoded.data, np.float32).reshape(len(head), 4).copy()
-            self._head, self._head_dense = head, encoded.is_dense
         msg = cloud_to_msg(tail, frame_id=frame_id, stamp=stamp)
         n, total = len(head), len(head) + len(tail)
-        data = array.array("B", [0]) * (total * msg.point_step)
-        rows = np.frombuffer(data, np.float32).reshape(total, 4) if total else np.empty((0, 4), np.float32)
-        rows[:n] = self._rows
+        if head is not self._head or len(self._data) != total * msg.point_step:
+            # The head written straight into the new buffer (a moving scene: every frame).
+            self._data = array.array("B", [0]) * (total * msg.point_step)
+            if n:
+                _write_points(np.frombuffer(self._data, np.float32, count=4 * n).reshape(n, 4),
+                              head.xyz, head.rgb, 0)
+            self._head, self._head_dense = head, bool(np.isfinite(head.xyz.reshape(-1)).all())
         if len(tail):
+            rows = np.frombuffer(self._data, np.float32).reshape(total, 4)
             rows[n:] = np.frombuffer(msg.data, np.float32).reshape(len(tail), 4)
         msg.width, msg.row_step = total, total * msg.point_step
         msg.is_dense = self._head_dense and msg.is_dense
-        msg.data = data  # the message keeps the array.array as it is (see arrays_to_msg)
+        msg.data = self._data  # the message keeps the array.array as it is (see arrays_to_msg)
         return msg
