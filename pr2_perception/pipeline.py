@@ -305,8 +305,8 @@ def _filter_params(params) -> FilterParams:
 
 def warm_up() -> None:
     """Import the lazily imported libraries (Open3D: ~1 s) and load the compiled kernels
-    (:mod:`.neighbours`, the voxel grid), so a node's first frame and the stage times do not pay for
-    them. Call once at start-up."""
+    (:mod:`.neighbours`, the filters, the features), so a node's first frame and the stage
+    times do not pay for them. Call once at start-up."""
     import open3d  # noqa: F401
 
     from .neighbours import compile_kernels
@@ -317,6 +317,7 @@ def warm_up() -> None:
     clean = remove_voxel_outliers(voxel_downsample(plate, 0.01), 0.01, 1)
     surfaces, _, _ = find_surfaces(clean, 0.005, 10, max_angle_deg=10.0, min_points=50, patch_gap=0.02)
     points_above(clean, surfaces, min_height=0.01, max_height=0.1, edge_margin=0.0)
+    compute_features(plate, FeatureConfig())
 
 
 @dataclass(frozen=True)

@@ -101,3 +101,17 @@ def test_feature_config_differences_and_validation():
         FeatureConfig.from_dict(old)
     with pytest.raises(ValueError, match="empty"):
         compute_features(Cloud.empty(), a)
+
+
+@pytest.mark.parametrize("bins", [32, 7])
+def test_compiled_hsv_bins_equal_the_numpy_formulation_for_every_colour(bins):
+    from pr2_perception.features import _histograms, colour_histograms, hsv_bin_indices
+    code = np.arange(1 << 24, dtype=np.uint32)
+    every = np.stack([(code >> 16) & 255, (code >> 8) & 255, code & 255], axis=1).astype(np.uint8)
+    for part in np.array_split(every, 8):
+        expected = np.clip(np.floor(rgb_to_hsv(part) * (bins / 1.0)).astype(np.int64), 0, bins - 1)
+        assert np.array_equal(hsv_bin_indices(part, bins), expected)
+    # ... and the histograms built from them are the NumPy histograms.
+    config = FeatureConfig(colour_bins=bins)
+    sample = every[np.random.default_rng(0).integers(0, len(every), 5000)]
+    assert np.array_equal(colour_histograms(sample, config), _histograms(rgb_to_hsv(sample), bins, 0.0, 1.0))
