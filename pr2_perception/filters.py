@@ -176,8 +176,7 @@ def voxel_downsample(cloud: Cloud, leaf: float) -> Cloud:
         # O(N + cells) and avoids sorting the keys.
         inverse, m = _dense_inverse(key, n_cells)
     else:
-        _, inverse, counts = _group(key, n_cells)
-        m = len(counts)
+        inverse, m = _sparse_inverse(key, n_cells)
     weight = np.empty(0) if cloud.weight is None else cloud.weight.astype(np.float64)
     xyz, rgb, total = voxel_means(inverse, m, columns, np.ascontiguousarray(cloud.rgb.T), weight)
     return Cloud(xyz, rgb, total.astype(np.float32))
@@ -205,8 +204,7 @@ def voxel_means(inverse, m, columns, colours, weight):
     """Per voxel (``inverse``: each point's voxel, 0..m-1): the mean position (float32) and
     rounded mean colour of (3, N) ``columns`` and ``colours``, weighted by ``weight`` (by 1
     when it is empty), and the voxel's total weight (float64). The sums run in point order
-    in float64, as np.bincount's did, so the result is the NumPy formulation's bit for bit
-    (pr2_sim.camera.voxel_copy relies on that)."""
+    in float64, as np.bincount's did, so the result is the NumPy formulation's bit for bit."""
     sums = np.zeros((m, 7))
     weighted = weight.shape[0] > 0
     for i in range(inverse.shape[0]):
@@ -223,6 +221,31 @@ def voxel_means(inverse, m, columns, colours, weight):
             xyz[v, row] = sums[v, row] / sums[v, 6]
             rgb[v, row] = np.uint8(np.rint(sums[v, 3 + row] / sums[v, 6]))
     return xyz, rgb, sums[:, 6].copy()
+
+
+def _sparse_inverse(key: np.ndarray, key_range: int) -> tuple[np.ndarray, int]:
+    """Each point's voxel (0..m-1, in key order) and m, for keys spread too wide for a dense
+    grid. Only the keys of runs of equal consecutive keys are sorted: a camera cloud in
+    pixel order has runs of a few points per voxel (neighbouring pixels share one), so
+    the sort is several times shorter (the simulator's whole room at 2 cm: 577k points,
+    ~110k runs); any other order costs one extra pass."""
+    run_keys, starts = _runs(key)
+    _, run_voxel, counts = _group(run_keys, key_range)
+    lengths = np.diff(np.append(starts, len(key)))
+    return np.repeat(run_voxel.astype(np.int32), lengths), len(counts)
+
+
+@njit(cache=True, nogil=True)
+def _runs(key):
+    """The keys of the runs of equal consecutive ``key`` values, and the runs' first indices."""
+    run_keys = np.empty(key.shape[0], np.int64)
+    starts = np.empty(key.shape[0], np.int64)
+    runs = 0
+    for i in range(key.shape[0]):
+        if runs == 0 or key[i] != run_keys[runs - 1]:
+            run_keys[runs], starts[runs] = key[i], i
+            runs += 1
+    return run_keys[:runs].copy(), starts[:runs].copy()
 
 
 def _group(key: np.ndarray, key_range: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -21,7 +21,7 @@ import numpy as np
 from numba import njit
 
 from pr2_perception.cloud import Cloud
-from pr2_perception.filters import voxel_downsample, voxel_means
+from pr2_perception.filters import voxel_downsample
 
 WIDTH, HEIGHT = 1024, 576
 HORIZONTAL_FOV = 1.5
@@ -156,64 +156,19 @@ def reference_noise(cloud: Cloud, rng: np.random.Generator, voxel: float = NOISE
     voxel grid), each point displaced by N(0, sigma^2) on every axis, colours kept.
     Returned alone (callers append it). Haze points are single raw points to the
     perception stack, so they carry no voxel weights."""
-    voxels = voxel_downsample(cloud, voxel)
+    voxels = voxel_copy(cloud, voxel)
     return Cloud(displaced(voxels.xyz, rng, sigma), voxels.rgb)
 
 
 def voxel_copy(cloud: Cloud, voxel: float = NOISE_VOXEL) -> Cloud:
-    """The haze before its displacement: one point per occupied cube of edge ``voxel`` at the
-    mean of its points, with their rounded mean colour, in voxel-index order. Bit for bit
-    what pr2_perception.filters.voxel_downsample gives for an unweighted cloud (the same
-    grid, order, sums and rounding; test_sim_camera checks it), found faster for a camera
-    cloud, whose points are in pixel order: neighbouring pixels mostly share a voxel (about
-    five in a row at 1024x576), so the voxels come from sorting the keys of runs of equal
-    keys instead of every point's key or a dense grid of the whole room.
-
-    The sums stay per point, in point order (``voxel_means``, which voxel_downsample uses
-    too): a float sum depends on its order, and summing runs first would round differently."""
-    n = len(cloud)
-    if n == 0:
-        return Cloud.empty()
+    """The haze before its displacement: the perception core's voxel grid of the camera
+    cloud at ``voxel`` (one point per occupied cube at the mean of its points, with their
+    rounded mean colour, in voxel-index order), without weights: haze points are single
+    raw points to the perception stack."""
     if cloud.weight is not None:
         raise ValueError("voxel_copy is for camera clouds, which carry no weights")
-    columns = np.ascontiguousarray(cloud.xyz.T)
-    run_keys, starts = _voxel_runs(columns, np.float32(1.0 / voxel))
-    keys, run_voxel = np.unique(run_keys, return_inverse=True)
-    m = len(keys)
-    inverse = np.repeat(run_voxel.reshape(-1).astype(np.int32), np.diff(np.append(starts, n)))
-    xyz, rgb, _ = voxel_means(inverse, m, columns, np.ascontiguousarray(cloud.rgb.T), np.empty(0))
-    return Cloud(xyz, rgb)
-
-
-@njit(cache=True, nogil=True)
-def _voxel_runs(columns, scale):
-    """The voxel keys of the runs of equal keys in (3, N) float32 ``columns`` and the runs'
-    first points. A point's voxel is floor(coordinate * scale) per axis, in float32, and its
-    key voxel_downsample's: x fastest, then y, then z, counted from the cloud's lowest
-    voxel, so sorting the keys orders the voxels as voxel_downsample does. Two compiled
-    passes (the lowest voxel, then the keys) instead of five whole-array ones: 2 ms
-    where NumPy took 6 ms for 532k camera points."""
-    n = columns.shape[1]
-    cells = np.empty((3, n), np.int64)
-    low = np.empty(3, np.int64)
-    dims = np.empty(3, np.int64)
-    for axis in range(3):
-        smallest, largest = np.int64(2 ** 62), -np.int64(2 ** 62)
-        for i in range(n):
-            cell = np.int64(np.floor(columns[axis, i] * scale))
-            cells[axis, i] = cell
-            smallest, largest = min(smallest, cell), max(largest, cell)
-        low[axis], dims[axis] = smallest, largest - smallest + 1
-    run_keys = np.empty(n, np.int64)
-    starts = np.empty(n, np.int64)
-    runs = 0
-    for i in range(n):
-        key = (((cells[2, i] - low[2]) * dims[1] + cells[1, i] - low[1]) * dims[0]
-               + cells[0, i] - low[0])
-        if runs == 0 or key != run_keys[runs - 1]:
-            run_keys[runs], starts[runs] = key, i
-            runs += 1
-    return run_keys[:runs].copy(), starts[:runs].copy()
+    voxels = voxel_downsample(cloud, voxel)
+    return Cloud(voxels.xyz, voxels.rgb)
 
 
 def displaced(xyz: np.ndarray, rng: np.random.Generator, sigma: float = NOISE_SIGMA,
