@@ -33,6 +33,7 @@ BENCHMARKS = [
     ("bench_sim", []),  # before the latency runs: the renderer is the most sensitive to load
     ("bench_latency", []),  # the simulator node publishing, as the goal is stated
     ("bench_latency", ["--source", "driver"]),  # the same without the simulator's own cost
+    ("bench_transport", []),  # the floor under those: one cloud between two processes
 ]
 # Distribution names to try for each library (open3d ships a CPU-only variant).
 LIBRARIES = {"numpy": ["numpy"], "open3d": ["open3d", "open3d-cpu"], "mujoco": ["mujoco"],
