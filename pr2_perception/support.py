@@ -112,11 +112,9 @@ def _surface(plane: np.ndarray, xyz: np.ndarray, min_width: float) -> Surface | 
     vertical face (a wall, a riser, a box side) is a strip one or two voxels wide, so a
     patch whose points spread less than ``min_width`` (standard deviation) across its
     narrow direction is not a surface."""
-    xy = xyz[:, :2].astype(np.float64)
-    centred = xy - xy.mean(axis=0)
-    covariance = centred.T @ centred / max(len(xy) - 1, 1)
-    if np.sqrt(max(np.linalg.eigvalsh(covariance)[0], 0.0)) < min_width:
+    if np.sqrt(max(np.linalg.eigvalsh(_xy_covariance(xyz))[0], 0.0)) < min_width:
         return None
+    xy = xyz[:, :2].astype(np.float64)
     try:
         hull = ConvexHull(_hull_candidates(xy))
     except QhullError:  # all points on a line: no polygon
@@ -124,6 +122,26 @@ def _surface(plane: np.ndarray, xyz: np.ndarray, min_width: float) -> Surface | 
     # qhull's facet equations are outward normals with offsets: inside is <= 0.
     return Surface(plane=plane, height=float(xyz[:, 2].mean()), edges=hull.equations.copy(),
                    points=len(xyz), area=float(hull.volume))
+
+
+@njit(cache=True, nogil=True)
+def _xy_covariance(xyz):
+    """The 2x2 sample covariance of the (N, 3) points' x and y, in two compiled passes
+    (0.3 -> 0.05 ms for a 15k-point table, ~3 -> 0.4 ms for the room's floor)."""
+    n = xyz.shape[0]
+    mx = my = 0.0
+    for i in range(n):
+        mx += xyz[i, 0]
+        my += xyz[i, 1]
+    mx, my = mx / n, my / n
+    sxx = sxy = syy = 0.0
+    for i in range(n):
+        dx, dy = xyz[i, 0] - mx, xyz[i, 1] - my
+        sxx += dx * dx
+        sxy += dx * dy
+        syy += dy * dy
+    scale = 1.0 / max(n - 1, 1)
+    return np.array([[sxx * scale, sxy * scale], [sxy * scale, syy * scale]])
 
 
 def _hull_candidates(xy: np.ndarray) -> np.ndarray:

@@ -86,3 +86,20 @@ def test_clustering_rejects_bad_parameters(kwargs, name):
     args = {"tolerance": 0.01, "min_size": 1, "max_size": 100, **kwargs}
     with pytest.raises(ValueError, match=name):
         euclidean_clusters(Cloud.empty(), **args)
+
+
+def test_inlier_scatter_is_the_numpy_mean_and_scatter_of_the_inliers():
+    from pr2_perception.segmentation import _inlier_scatter
+    rng = np.random.default_rng(11)
+    xyz = np.vstack([np.c_[rng.uniform(-1, 1, (5000, 2)), rng.normal(0.3, 0.004, 5000)],
+                     rng.uniform(-1, 1, (3000, 3))])
+    normal = np.array([0.001, -0.002, 1.0]) / np.linalg.norm([0.001, -0.002, 1.0])
+    offset, threshold = -0.3, 0.006
+    count, centroid, scatter = _inlier_scatter(xyz, normal, offset, threshold)
+    members = xyz[np.abs(xyz @ normal + offset) <= threshold]
+    assert count == len(members) and 3000 < count < 5500
+    np.testing.assert_allclose(centroid, members.mean(axis=0), rtol=0, atol=1e-12)
+    centred = members - members.mean(axis=0)
+    np.testing.assert_allclose(scatter, centred.T @ centred, rtol=1e-10, atol=1e-12)
+    none = _inlier_scatter(xyz, normal, 50.0, threshold)  # a plane far from every point
+    assert none[0] == 0 and not none[2].any()

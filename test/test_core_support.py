@@ -33,3 +33,10 @@ def test_surface_polygon_is_the_full_hull():
     surface = _surface(np.array([0.0, 0.0, 1.0, -0.61]), xyz, min_width=0.01)
     full = ConvexHull(xyz[:, :2].astype(np.float64))
     assert np.array_equal(surface.edges, full.equations) and surface.area == full.volume
+
+
+def test_xy_covariance_is_numpys():
+    from pr2_perception.support import _xy_covariance
+    xyz = np.random.default_rng(12).normal([0.6, 0.0, 0.61], [0.2, 0.3, 0.01], (20000, 3)).astype(np.float32)
+    np.testing.assert_allclose(_xy_covariance(xyz), np.cov(xyz[:, :2].astype(np.float64).T),
+                               rtol=1e-10, atol=1e-14)
