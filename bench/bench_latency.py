@@ -383,11 +383,11 @@ def main(argv=None) -> int:
     parser.add_argument("--source", choices=["simulator", "driver"], default="simulator",
                         help="who publishes the clouds (see above)")
     parser.add_argument("--scene", default="test3", help="simulator scene (test1..test3)")
-    parser.add_argument("--model", default=str(ROOT / "models/classifier/model.skops"))
+    parser.add_argument("--model", default=str(ROOT / "pr2_perception/models/classifier/model.skops"))
     parser.add_argument("--executor", default=None, choices=["pipeline", "single", "multi"],
                         help="perception_container --executor (default: the container's)")
     parser.add_argument("--transport", default="large-data", choices=["large-data", "default"])
-    parser.add_argument("--params", default=str(ROOT / "config/perception.yaml"),
+    parser.add_argument("--params", default=str(ROOT / "pr2_perception/config/perception.yaml"),
                         help="the nodes' params file (default: the shipped one, whose workspace "
                              "hint is the simulator's front table); --model overrides its model_path")
     args = parser.parse_args(argv)
@@ -399,7 +399,7 @@ def main(argv=None) -> int:
 
     work = Path(tempfile.mkdtemp(prefix="bench_latency_"))
     if args.transport == "large-data":
-        profile = ROOT / "config" / "fastdds_large_data.xml"
+        profile = ROOT / "pr2_perception" / "config" / "fastdds_large_data.xml"
     else:  # a profile file without profiles: every process on the built-in transports
         profile = work / "builtin_transports.xml"
         profile.write_text('<?xml version="1.0"?>\n<profiles xmlns="http://www.eprosima.com/'

@@ -117,7 +117,7 @@ def main(argv=None) -> int:
     parser.add_argument("--rate", type=float, default=15.0)
     parser.add_argument("--subscribe", type=float, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(ROOT / "config" / "fastdds_large_data.xml")
+    os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(ROOT / "pr2_perception" / "config" / "fastdds_large_data.xml")
     keep_freed_memory()  # as every node does
     if args.subscribe is not None:
         subscribe(args.subscribe)

@@ -42,8 +42,9 @@ fi
 "$PY" scripts/fix_wheel_cmake_paths.py "$VENV"
 
 # 4. colcon build into the venv prefix: the interfaces as a normal install (so
-# nothing in the venv points into build/), this package with --symlink-install
+# nothing in the venv points into build/), our Python packages with --symlink-install
 # (a develop install: edits to the sources take effect without rebuilding).
+PACKAGES='pr2_perception pr2_pick_place pr2_sim pr2_tools ros2_subset'
 colcon_build() {
   (
     export AMENT_PREFIX_PATH=$VENV CMAKE_PREFIX_PATH=$VENV PATH=$VENV/bin:$PATH
@@ -66,16 +67,18 @@ if [ -e "$STAMPS/tf2_msgs" ] || ! (cd / && "$PY" -c "import tf2_msgs.msg") 2>/de
   INTERFACES="$INTERFACES interfaces/tf2_msgs"
   IMPORTS="$IMPORTS, tf2_msgs.msg"
 fi
-src_hash=$(cat package.xml setup.py setup.cfg \
+# shellcheck disable=SC2086  # one name per word
+src_hash=$(cat $(for p in $PACKAGES; do echo $p/package.xml $p/setup.py $p/setup.cfg; done) \
   $(for i in $INTERFACES; do find "$i" -type f | LC_ALL=C sort; done) | sha256sum | cut -c1-16)
 if [ "$(cat "$STAMPS/build" 2>/dev/null)" != "$src_hash" ] \
-   || ! (cd / && "$PY" -c "import $IMPORTS, pr2_perception.paths") 2>/dev/null; then
-  say "building interfaces ($INTERFACES) and package with colcon (log: build/colcon.log)"
+   || ! (cd / && "$PY" -c "import $IMPORTS, pr2_perception.paths, pr2_tools.demo") 2>/dev/null; then
+  say "building interfaces ($INTERFACES) and packages with colcon (log: build/colcon.log)"
   : > build/colcon.log
   # shellcheck disable=SC2086  # one path per word
   colcon_build --paths $INTERFACES
   case " $INTERFACES " in *" interfaces/tf2_msgs "*) touch "$STAMPS/tf2_msgs" ;; esac
-  colcon_build --symlink-install --paths .
+  # shellcheck disable=SC2086
+  colcon_build --symlink-install --paths $PACKAGES
   echo "$src_hash" > "$STAMPS/build"
 fi
 
@@ -83,10 +86,11 @@ fi
 # folder (links to our sources plus the package metadata, which the entry
 # points need) on PYTHONPATH; a .pth file does the same for the venv.
 SITE=$("$PY" -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")
-echo "$ROOT/build/pr2_perception" > "$SITE/pr2_perception_checkout.pth"
+
+for p in $PACKAGES; do echo "$ROOT/build/$p"; done > "$SITE/pr2_perception_checkout.pth"
 
 # 5. Our executables on PATH (ament puts them in lib/<package> for `ros2 run`).
-for exe in "$VENV"/lib/pr2_perception/*; do
+for exe in $(for p in $PACKAGES; do echo "$VENV/lib/$p/"*; done); do
   ln -sf "$exe" "$VENV/bin/$(basename "$exe")"
 done
 
@@ -104,7 +108,7 @@ fi
 # 7. Compile the perception kernels (Numba, cached next to their source) now, so the
 # first node or test started does not spend seconds compiling them. Numba's cache is
 # keyed by each source file's modification time and size, and so is this step's stamp.
-KERNEL_SOURCES="pr2_perception/neighbours.py pr2_perception/filters.py pr2_perception/ros/pointcloud2.py pr2_sim/camera.py"
+KERNEL_SOURCES=$(grep -rl --include='*.py' '@njit' pr2_perception/pr2_perception pr2_sim/pr2_sim | LC_ALL=C sort)
 # shellcheck disable=SC2086  # the list is split on purpose
 kernel_hash=$( (stat -c '%n %Y %s' $KERNEL_SOURCES; cat "$STAMPS/requirements") | sha256sum | cut -c1-16)
 if [ "$(cat "$STAMPS/kernels" 2>/dev/null)" != "$kernel_hash" ]; then

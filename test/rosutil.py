@@ -42,11 +42,11 @@ def overrides(**values):
 
 
 def shipped(name):
-    """parameter_overrides holding what `--params-file config/<name>` gives a node (read by
+    """parameter_overrides holding what `--params-file pr2_pick_place/config/<name>` gives a node (read by
     rclpy's own params-file parser)."""
     from rclpy.parameter import parameter_dict_from_yaml_file
 
     from pr2_perception.paths import config_dir
 
     return [Parameter.from_parameter_msg(msg)
-            for msg in parameter_dict_from_yaml_file(str(config_dir() / name)).values()]
+            for msg in parameter_dict_from_yaml_file(str(config_dir("pr2_pick_place") / name)).values()]

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import yaml
 
-from pr2_perception.collision_map import OBJECTS, SURFACES, CollisionMap, clear_grasp
+from pr2_pick_place.collision_map import OBJECTS, SURFACES, CollisionMap, clear_grasp
 from pr2_perception.pipeline import cluster_objects, filter_scene
 from pr2_sim.simulator import Simulator
 
@@ -241,7 +241,7 @@ def test_the_node_publishes_the_accumulated_map_latched_and_excludes_a_target(ro
     from rclpy.node import Node
     from sensor_msgs.msg import PointCloud2
 
-    from pr2_perception.nodes.collision_map_node import CollisionMapNode
+    from pr2_pick_place.nodes.collision_map_node import CollisionMapNode
     from pr2_perception.ros import qos
     from pr2_perception.ros.pointcloud2 import arrays_to_msg, msg_to_arrays
 
@@ -295,8 +295,8 @@ def test_the_mover_takes_the_target_out_of_the_map_before_it_asks(ros, tmp_path)
     from rclpy.node import Node
     from sensor_msgs.msg import PointCloud2
 
-    from pr2_perception.nodes.collision_map_node import CollisionMapNode
-    from pr2_perception.nodes.mover_node import MoverNode
+    from pr2_pick_place.nodes.collision_map_node import CollisionMapNode
+    from pr2_pick_place.nodes.mover_node import MoverNode
     from pr2_perception.ros import qos
     from pr2_perception.ros.pointcloud2 import arrays_to_msg, msg_to_arrays
     from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray

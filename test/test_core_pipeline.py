@@ -16,7 +16,7 @@ from pr2_perception.pipeline import (ClusterParams, FilterParams, PerceptionPara
 from pr2_sim.analytic import object_box, render, tabletop_scene
 from pr2_tools import detect_cloud
 
-CONFIG_FILE = Path(__file__).resolve().parents[1] / "config" / "perception.yaml"
+CONFIG_FILE = Path(__file__).resolve().parents[1] / "pr2_perception" / "config" / "perception.yaml"
 WIDTH, HEIGHT = 512, 288  # half the camera's resolution keeps the tests fast
 
 

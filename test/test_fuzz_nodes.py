@@ -10,7 +10,7 @@ from sensor_msgs.msg import PointCloud2, PointField
 from pr2_perception.nodes.classifier_node import ClassifierNode
 from pr2_perception.nodes.cluster_node import ClusterNode
 from pr2_perception.nodes.filter_node import FilterNode
-from pr2_perception.nodes.mover_node import MoverNode
+from pr2_pick_place.nodes.mover_node import MoverNode
 from pr2_perception.ros import qos
 from pr2_perception.ros.pointcloud2 import cloud_to_msg
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray

@@ -51,7 +51,7 @@ def test_the_safety_net_survives_a_warning_logged_before(ros, monkeypatch, capfd
 def test_unknown_parameter_names_are_warned_about_once_by_every_node(ros, capfd):
     from pr2_perception.nodes.classifier_node import ClassifierNode
     from pr2_perception.nodes.filter_node import FilterNode
-    from pr2_perception.nodes.mover_node import MoverNode
+    from pr2_pick_place.nodes.mover_node import MoverNode
 
     for node_class in (FilterNode, ClusterNode, ClassifierNode, MoverNode):
         ros.add(node_class(context=ros.context, parameter_overrides=overrides(
@@ -65,7 +65,7 @@ def test_unknown_parameter_names_are_warned_about_once_by_every_node(ros, capfd)
 
 
 def command(node):
-    """The node's console script, as `ros2 run pr2_perception <node>` starts it."""
+    """The node's console script, as `ros2 run <package> <node>` starts it."""
     from pathlib import Path
 
     return str(Path(sys.executable).parent / node)

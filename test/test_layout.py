@@ -10,11 +10,12 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("pr2_perception", "pr2_sim", "pr2_tools", "ros2_subset")
+# Each ament package is a folder of the repository holding a Python package of its name.
+PACKAGES = ("pr2_perception", "pr2_pick_place", "pr2_sim", "pr2_tools", "ros2_subset")
 
 
 def module_name(path: Path) -> str:
-    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)[1:]
     if parts[-1] == "__init__":
         parts.pop()
     return ".".join(parts)
@@ -40,7 +41,7 @@ def imported_modules(path: Path) -> set[str]:
     return {name for name in found if name.split(".")[0] in PACKAGES and name in MODULES}
 
 
-MODULES = {module_name(p): p for package in PACKAGES for p in (ROOT / package).rglob("*.py")}
+MODULES = {module_name(p): p for package in PACKAGES for p in (ROOT / package / package).rglob("*.py")}
 GRAPH = {name: imported_modules(path) - {name} for name, path in MODULES.items()}
 
 
@@ -76,21 +77,24 @@ def test_the_module_graph_has_no_cycle():
 
 
 @pytest.mark.parametrize("lower, forbidden", [
-    ("pr2_perception", ("pr2_sim", "pr2_tools", "ros2_subset")),
-    ("pr2_sim", ("pr2_perception.nodes", "pr2_tools", "ros2_subset")),
+    ("pr2_perception", ("pr2_pick_place", "pr2_sim", "pr2_tools", "ros2_subset")),
+    ("pr2_pick_place", ("pr2_perception.nodes", "pr2_sim", "pr2_tools", "ros2_subset")),
+    ("pr2_sim", ("pr2_perception.nodes", "pr2_pick_place.nodes", "pr2_tools", "ros2_subset")),
     ("pr2_perception.ros", ("pr2_perception.nodes",)),
-    ("ros2_subset", ("pr2_perception", "pr2_sim", "pr2_tools")),
+    ("ros2_subset", ("pr2_perception", "pr2_pick_place", "pr2_sim", "pr2_tools")),
 ])
 def test_imports_point_down_only(lower, forbidden):
     wrong = sorted(f"{a} imports {b}" for a, b in imports_of(lower) if under(b, *forbidden))
     assert not wrong, "\n".join(wrong)
 
 
-def test_the_core_is_ros_free():
-    """The perception core runs without ROS: only pr2_perception.ros and .nodes touch rclpy."""
+def test_the_cores_are_ros_free():
+    """The perception and pick-and-place cores run without ROS: only pr2_perception.ros and
+    the packages' nodes touch rclpy."""
     wrong = []
     for name, path in MODULES.items():
-        if under(name, "pr2_perception") and not under(name, "pr2_perception.ros", "pr2_perception.nodes"):
+        if (under(name, "pr2_perception", "pr2_pick_place")
+                and not under(name, "pr2_perception.ros", "pr2_perception.nodes", "pr2_pick_place.nodes")):
             text = path.read_text()
             for banned in ("rclpy", "sensor_msgs", "pr2_perception_interfaces", "pr2_perception.ros"):
                 if f"import {banned}" in text or f"from {banned}" in text:
@@ -103,6 +107,7 @@ def test_the_graph_is_read_from_real_imports():
     assert "pr2_perception.cloud" in GRAPH["pr2_perception.filters"]
     assert "pr2_perception.ros.params" in GRAPH["pr2_perception.nodes.filter_node"]
     assert any(under(t, "pr2_sim") for t in GRAPH["pr2_tools.capture_features"])
+    assert "pr2_pick_place.pick_plan" in GRAPH["pr2_pick_place.nodes.mover_node"]
 
 
 def test_no_test_module_imports_another():

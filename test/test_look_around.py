@@ -1,9 +1,9 @@
-"""Turning to look (pr2_perception.look_around): views taken only after arriving, closed when
+"""Turning to look (pr2_pick_place.look_around): views taken only after arriving, closed when
 stable or after look_frames, merged in the world frame."""
 import pytest
 
-from pr2_perception.look_around import LookAround, View, merge_views
-from pr2_perception.pick_plan import Detection
+from pr2_pick_place.look_around import LookAround, View, merge_views
+from pr2_pick_place.pick_plan import Detection
 
 
 def det(label, x, y=0.0, confidence=0.6):
@@ -82,7 +82,7 @@ def test_the_mover_turns_left_right_and_back_then_picks_what_it_saw(ros, tmp_pat
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
 
-    from pr2_perception.nodes.mover_node import MoverNode
+    from pr2_pick_place.nodes.mover_node import MoverNode
     from pr2_perception.ros import qos
     from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
     from pr2_perception_interfaces.srv import PickPlace

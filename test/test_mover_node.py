@@ -5,7 +5,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from pr2_perception.ros import qos
-from pr2_perception.nodes.mover_node import MoverNode
+from pr2_pick_place.nodes.mover_node import MoverNode
 from pr2_perception.ros.params import ParameterError
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
 from pr2_perception_interfaces.srv import PickPlace
@@ -135,7 +135,7 @@ def test_a_bad_params_file_stops_the_node_with_one_clear_line(tmp_path, content)
     path = tmp_path / "pick_list.yaml"
     if content is not None:
         path.write_text(content)
-    run = subprocess.run([sys.executable, "-m", "pr2_perception.nodes.mover_node", "--ros-args",
+    run = subprocess.run([sys.executable, "-m", "pr2_pick_place.nodes.mover_node", "--ros-args",
                           "--params-file", str(path), "-p", f"output_dir:={tmp_path}"],
                          capture_output=True, text=True, timeout=60)
     assert run.returncode == 1
@@ -148,7 +148,7 @@ def test_a_bad_parameter_value_stops_the_node_with_one_clear_line(tmp_path):
     import subprocess
     import sys
 
-    run = subprocess.run([sys.executable, "-m", "pr2_perception.nodes.mover_node", "--ros-args",
+    run = subprocess.run([sys.executable, "-m", "pr2_pick_place.nodes.mover_node", "--ros-args",
                           "-p", "pick_timeout:=0.0", "-p", f"output_dir:={tmp_path}"],
                          capture_output=True, text=True, timeout=60)
     assert run.returncode == 1

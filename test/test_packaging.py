@@ -1,19 +1,26 @@
-"""The packaging tells the truth: package.xml, setup.py, LICENSE and constraints.txt.
+"""The packaging tells the truth: each package's package.xml and setup.cfg, LICENSE and
+constraints.txt.
 
 Imports are read from the source with `ast` (top level and inside functions), so
 a lazy import of a library still has to be declared.
 """
 import ast
+import configparser
 import importlib.metadata
 import re
 import sys
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
+import pytest
 from catkin_pkg.package import parse_package
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("pr2_perception", "pr2_sim", "pr2_tools", "ros2_subset")
+# Our ament_python packages: each a folder of the repository with its Python package inside.
+PACKAGES = ("pr2_perception", "pr2_pick_place", "pr2_sim", "pr2_tools", "ros2_subset")
+INTERFACES = ("pr2_perception_interfaces", "tf2_msgs")
+# Packages a package starts the executables of, or reads the data of, without importing them.
+RUN_NOT_IMPORTED = {"pr2_tools": {"pr2_pick_place"}}
 
 # Top-level module -> the rosdep key that provides it. ROS packages are their own
 # keys; the Python libraries' keys are the ones ros/rosdistro's rosdep/python.yaml
@@ -31,6 +38,7 @@ MODULE_KEYS = {
     "tf2_msgs": "tf2_msgs",
     "builtin_interfaces": "builtin_interfaces",
     "pr2_perception_interfaces": "pr2_perception_interfaces",
+    **{package: package for package in PACKAGES},
     "numpy": "python3-numpy",
     "scipy": "python3-scipy",
     "numba": "python3-numba",
@@ -63,7 +71,7 @@ NOT_DEPENDENCIES = {
 def third_party_imports(paths, local=()):
     """{top-level module: [files importing it]} for imports outside the standard
     library, this repository's packages and the `local` module names."""
-    ours = set(PACKAGES) | set(local)
+    ours = set(local)
     found = {}
     for path in paths:
         for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
@@ -85,10 +93,26 @@ def source_files(*folders):
                   if "__pycache__" not in p.parts)
 
 
-def declared(*kinds):
-    """The keys package.xml lists in elements of the given kinds."""
-    root = ElementTree.parse(ROOT / "package.xml").getroot()
+def manifest(package):
+    folder = ROOT / "interfaces" / package if package in INTERFACES else ROOT / package
+    return folder / "package.xml"
+
+
+def declared(package, *kinds):
+    """The keys ``package``'s package.xml lists in elements of the given kinds."""
+    root = ElementTree.parse(manifest(package)).getroot()
     return {element.text.strip() for kind in kinds for element in root.iter(kind)}
+
+
+def closure(package):
+    """Every key ``package`` pulls in at run time, through our own packages' manifests."""
+    found, todo = set(), [package]
+    while todo:
+        for key in declared(todo.pop(), "depend", "exec_depend") - found:
+            found.add(key)
+            if key in PACKAGES or key in INTERFACES:
+                todo.append(key)
+    return found
 
 
 def keys_for(imports):
@@ -100,56 +124,67 @@ def keys_for(imports):
     return {MODULE_KEYS[m] for m in imports if m in MODULE_KEYS}
 
 
-def test_package_xml_is_a_valid_format_3_manifest():
-    package = parse_package(ROOT / "package.xml")
-    package.validate()
-    assert package.package_format == 3
-    assert package.get_build_type() == "ament_python"
+@pytest.mark.parametrize("package", PACKAGES)
+def test_package_xml_is_a_valid_format_3_manifest(package):
+    parsed = parse_package(manifest(package))
+    parsed.validate()
+    assert parsed.name == package
+    assert parsed.package_format == 3
+    assert parsed.get_build_type() == "ament_python"
 
 
-def test_every_runtime_import_is_declared_and_every_declaration_imported():
-    needed = keys_for(third_party_imports(source_files(*PACKAGES)))
-    runtime = declared("depend", "exec_depend")
+@pytest.mark.parametrize("package", PACKAGES)
+def test_every_runtime_import_is_declared_and_every_declaration_imported(package):
+    needed = keys_for(third_party_imports(source_files(f"{package}/{package}"))) - {package}
+    needed |= RUN_NOT_IMPORTED.get(package, set())
+    runtime = declared(package, "depend", "exec_depend")
     assert sorted(needed - runtime) == [], "imported by the code but not in package.xml"
     assert sorted(runtime - needed) == [], "in package.xml but imported by no code"
 
 
 def test_every_test_import_is_declared():
+    """The tests at the repository's root exercise every package: what they import is a
+    dependency of some package (their own libraries are pr2_tools' test_depend)."""
     tests = source_files("test")
     local = {path.stem for path in tests}  # conftest helpers, peers, fixtures
     needed = keys_for(third_party_imports(tests, local))
-    missing = needed - declared("depend", "exec_depend", "test_depend")
-    assert sorted(missing) == [], "imported by the tests but not in package.xml"
+    everything = set().union(*(declared(p, "depend", "exec_depend", "test_depend") for p in PACKAGES))
+    assert sorted(needed - everything - set(PACKAGES)) == [], "imported by the tests but declared nowhere"
 
 
-def setup_keywords():
-    """The keyword arguments of setup.py's setup() call that are literals."""
-    tree = ast.parse((ROOT / "setup.py").read_text())
-    constants = {target.id: node.value.value for node in tree.body
-                 if isinstance(node, ast.Assign) and isinstance(node.value, ast.Constant)
-                 for target in node.targets if isinstance(target, ast.Name)}
-    call = next(node for node in ast.walk(tree) if isinstance(node, ast.Call)
-                and getattr(node.func, "id", None) == "setup")
-    keywords = {}
-    for keyword in call.keywords:
-        if isinstance(keyword.value, ast.Constant):
-            keywords[keyword.arg] = keyword.value.value
-        elif isinstance(keyword.value, ast.Name) and keyword.value.id in constants:
-            keywords[keyword.arg] = constants[keyword.value.id]
-    return keywords
+@pytest.mark.parametrize("package, banned", [
+    ("pr2_perception", {"python3-mujoco-pip", "python3-websockets", "python3-mcap-pip",
+                        "python3-mcap-ros2-support-pip", "pr2_sim", "pr2_tools", "pr2_pick_place",
+                        "python3-matplotlib", "python3-tqdm"}),
+    ("pr2_pick_place", {"python3-mujoco-pip", "python3-websockets", "python3-mcap-pip", "pr2_sim",
+                        "pr2_tools"}),
+])
+def test_a_robot_installs_no_simulator_browser_or_bag_library_with_perception(package, banned):
+    assert sorted(closure(package) & banned) == []
 
 
-def test_setup_py_and_package_xml_agree():
-    package = parse_package(ROOT / "package.xml")
-    setup = setup_keywords()
-    assert setup["name"] == package.name
-    assert setup["version"] == package.version
-    assert setup["description"] == package.description
+def test_the_closure_follows_our_manifests():
+    """Guard against a closure that finds nothing (and so passes the test above trivially):
+    the tools pull in MuJoCo through pr2_sim, and open3d through pr2_perception."""
+    assert {"pr2_sim", "python3-mujoco-pip", "python3-open3d-pip", "rclpy"} <= closure("pr2_tools")
+    assert "python3-open3d-pip" not in declared("pr2_tools", "exec_depend")
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_setup_cfg_and_package_xml_agree(package):
+    parsed = parse_package(manifest(package))
+    config = configparser.ConfigParser(interpolation=None)
+    config.read(ROOT / package / "setup.cfg")
+    setup = config["metadata"]
+    assert setup["name"] == parsed.name
+    assert setup["version"] == parsed.version
+    assert setup["description"] == parsed.description
     assert setup["license"] == "MIT"
-    assert [str(licence) for licence in package.licenses] == ["MIT"]
-    maintainer = package.maintainers[0]
-    assert (setup["maintainer"], setup["maintainer_email"]) == (maintainer.name,
-                                                                maintainer.email)
+    assert [str(licence) for licence in parsed.licenses] == ["MIT"]
+    maintainer = parsed.maintainers[0]
+    assert (setup["maintainer"], setup["maintainer_email"]) == (maintainer.name, maintainer.email)
+    # ament's `ros2 run <package> <executable>` looks in lib/<package>.
+    assert config["develop"]["script_dir"] == config["install"]["install_scripts"] == f"$base/lib/{package}"
 
 
 def test_licence_file_matches_the_declared_licence():

@@ -12,7 +12,7 @@ import yaml
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_dict_from_yaml_file
 
-from pr2_perception.nodes import mover_node
+from pr2_pick_place.nodes import mover_node
 from pr2_perception.paths import config_dir
 from pr2_perception.pipeline import NODE_NAMES
 from pr2_perception.ros.params import ParameterError, core_parameters, declare_all
@@ -22,7 +22,9 @@ pytestmark = pytest.mark.dds
 NODES = {**{name: core_parameters(name) for name in NODE_NAMES},
          "mover_node": (mover_node.PARAMETERS, dict),
          "tabletop_sim": (sim_node.PARAMETERS, dict)}
-SHIPPED = sorted(config_dir().glob("*.yaml"))  # not config/scenes: scene files are no params files
+TASK = config_dir("pr2_pick_place")
+# Not pr2_sim's config/scenes: scene files are no params files.
+SHIPPED = sorted([*config_dir().glob("*.yaml"), *TASK.glob("*.yaml")])
 
 
 def names(node):
@@ -55,11 +57,13 @@ def problems(ros, path) -> list[str]:
     return found
 
 
-def test_the_config_folder_has_the_expected_files():
-    assert [path.name for path in SHIPPED] == [
-        "dropbox.yaml", "dropbox_challenge.yaml", "mover.yaml", "perception.yaml",
-        "perception_challenge.yaml", "pick_list_1.yaml", "pick_list_2.yaml", "pick_list_3.yaml",
-        "pick_list_4.yaml"]
+def test_the_config_folders_have_the_expected_files():
+    assert [path.relative_to(path.parents[2]).as_posix() for path in SHIPPED] == [
+        "pr2_perception/config/perception.yaml", "pr2_perception/config/perception_challenge.yaml",
+        "pr2_pick_place/config/dropbox.yaml", "pr2_pick_place/config/dropbox_challenge.yaml",
+        "pr2_pick_place/config/mover.yaml", "pr2_pick_place/config/pick_list_1.yaml",
+        "pr2_pick_place/config/pick_list_2.yaml", "pr2_pick_place/config/pick_list_3.yaml",
+        "pr2_pick_place/config/pick_list_4.yaml"]
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda path: path.name)
@@ -71,13 +75,13 @@ def test_the_shipped_files_give_every_parameter():
     perception = config_dir() / "perception.yaml"
     for node in NODE_NAMES:
         assert keys(perception, node) == names(node), node
-    settings = keys(config_dir() / "mover.yaml", "mover_node") | keys(config_dir() / "dropbox.yaml", "mover_node")
+    settings = keys(TASK / "mover.yaml", "mover_node") | keys(TASK / "dropbox.yaml", "mover_node")
     for number in (1, 2, 3):
-        assert settings | keys(config_dir() / f"pick_list_{number}.yaml", "mover_node") == names("mover_node")
+        assert settings | keys(TASK / f"pick_list_{number}.yaml", "mover_node") == names("mover_node")
 
 
 def test_mover_yaml_writes_out_the_code_defaults():
-    given = parameter_dict_from_yaml_file(str(config_dir() / "mover.yaml"), target_nodes=["mover_node"])
+    given = parameter_dict_from_yaml_file(str(TASK / "mover.yaml"), target_nodes=["mover_node"])
     defaults = {spec.name: spec.default for spec in mover_node.PARAMETERS}
     from pr2_perception.ros.params import plain_value  # number lists come back as array.array
 

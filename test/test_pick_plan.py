@@ -4,14 +4,14 @@ import pytest
 import yaml
 
 from pr2_perception import paths
-from pr2_perception.pick_plan import (
+from pr2_pick_place.pick_plan import (
     Detection, PickJournal, StableLabels, check_pick_list, implausible, make_dropboxes, make_pick_list,
     merge_requests, plan_picks, read_output, write_output,
 )
 
 
 def shipped(name):
-    with open(paths.config_dir() / name) as stream:
+    with open(paths.config_dir("pr2_pick_place") / name) as stream:
         return yaml.safe_load(stream)["mover_node"]["ros__parameters"]
 
 

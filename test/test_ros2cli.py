@@ -612,9 +612,9 @@ def test_echo_field_of_a_nested_field_without_dds():
 @dds
 def test_service_call_runs_a_real_mover(tmp_path):
     """`ros2 service call /mover_node/run std_srvs/srv/Trigger`, against a mover process."""
-    mover = subprocess.Popen([sys.executable, "-m", "pr2_perception.nodes.mover_node",
-                              "--ros-args", "--params-file", str(REPO / "config" / "pick_list_1.yaml"),
-                              "--params-file", str(REPO / "config" / "dropbox.yaml"),
+    mover = subprocess.Popen([sys.executable, "-m", "pr2_pick_place.nodes.mover_node",
+                              "--ros-args", "--params-file", str(REPO / "pr2_pick_place" / "config" / "pick_list_1.yaml"),
+                              "--params-file", str(REPO / "pr2_pick_place" / "config" / "dropbox.yaml"),
                               "-p", f"output_dir:={tmp_path}"], env=cli_env(),
                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:

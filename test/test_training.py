@@ -25,7 +25,7 @@ PER_OBJECT = 6
 
 
 def _capture_args(own_models, output, seed=3, per_object=PER_OBJECT, objects="soap,dice"):
-    return ["--models-dir", str(models_dir() / "objects"), "--models-dir", str(own_models),
+    return ["--models-dir", str(models_dir("pr2_sim") / "objects"), "--models-dir", str(own_models),
             "--objects", objects, "--per-object", str(per_object), "--seed", str(seed),
             "--width", str(WIDTH), "--height", str(HEIGHT), "--jobs", "1", "--quiet",
             "--output", str(output)]
@@ -78,7 +78,7 @@ def test_train_writes_model_and_confusion_matrices_and_it_recognises_a_fresh_cap
 
     from pr2_sim.capture import TableCaptureStation
 
-    catalogue = select_catalogue([str(models_dir() / "objects"), str(own_models)], "soap,dice")
+    catalogue = select_catalogue([str(models_dir("pr2_sim") / "objects"), str(own_models)], "soap,dice")
     station = TableCaptureStation(catalogue, WIDTH, HEIGHT)
     try:
         for name in ("soap", "dice"):

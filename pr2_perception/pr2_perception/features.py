@@ -1,0 +1,196 @@
+"""Object features: colour histograms + surface-normal histograms.
+
+The feature vector of a cluster is the concatenation of
+
+* one histogram per colour channel (HSV by default, ``colour_bins`` each; H, S
+  and V are each binned over [0, 1]), and
+* one histogram per normal component (nx, ny, nz, ``normal_bins`` each,
+  binned over [-1, 1]: a unit normal's components live there; the course
+  code's (0, 256) range put every normal into the first bin or two).
+
+Every histogram is divided by the number of points, so it is a distribution
+and a cluster's point count does not change the vector. The whole
+computation is described by a :class:`FeatureConfig`, which is stored with a
+trained model so a model is never fed features computed differently.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .checks import check_cloud, check_float, check_int
+from .cloud import Cloud
+from .neighbours import radius_normals
+
+# Bump when the feature computation changes in a way the fields below do not
+# describe; a model trained with another version is then refused.
+# Version 2: normals from every point within normal_radius (was: Open3D's up-to-30 nearest).
+FEATURE_VERSION = 2
+COLOUR_SPACES = ("hsv", "rgb")
+
+
+@dataclass(frozen=True)
+class FeatureConfig:
+    """How a feature vector is computed (stored with, and checked against, a trained model).
+
+    ``normal_radius`` is the neighbourhood of the normal estimate: every point
+    within that many metres.
+    """
+
+    colour_space: str = "hsv"
+    colour_bins: int = 32
+    normal_bins: int = 32
+    normal_radius: float = 0.0125
+    use_normals: bool = True
+    version: int = FEATURE_VERSION
+
+    def __post_init__(self):
+        if self.colour_space not in COLOUR_SPACES:
+            raise ValueError(
+                f"colour_space must be one of {COLOUR_SPACES}, got {self.colour_space!r}"
+            )
+        check_int(self.colour_bins, "colour_bins", 2, 256)
+        check_int(self.normal_bins, "normal_bins", 2, 256)
+        check_float(self.normal_radius, "normal_radius", 0.0, 1.0, low_open=True)
+        if not isinstance(self.use_normals, bool):
+            raise ValueError(f"use_normals must be a bool, got {self.use_normals!r}")
+        check_int(self.version, "version", 1)
+
+    @property
+    def length(self) -> int:
+        """Number of entries of a feature vector."""
+        return 3 * self.colour_bins + (3 * self.normal_bins if self.use_normals else 0)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict) -> "FeatureConfig":
+        if values.get("version") != FEATURE_VERSION:
+            raise ValueError(
+                f"features of version {values.get('version')!r}; this code computes version "
+                f"{FEATURE_VERSION} (surface normals from every point within normal_radius): "
+                "retrain the model (capture_features --train)")
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown FeatureConfig fields {unknown}; known: {sorted(known)}")
+        return cls(**values)
+
+    def differences(self, other: "FeatureConfig") -> dict[str, tuple]:
+        """``{field: (self's value, other's value)}`` for every field that differs."""
+        mine, theirs = self.to_dict(), other.to_dict()
+        return {k: (mine[k], theirs[k]) for k in mine if mine[k] != theirs[k]}
+
+
+def rgb_to_hsv(rgb: np.ndarray) -> np.ndarray:
+    """(N, 3) uint8 RGB to (N, 3) float HSV, every channel in [0, 1] (hue 0 for greys)."""
+    rgb = np.asarray(rgb, np.float32) / 255.0
+    maximum = rgb.max(axis=1)
+    minimum = rgb.min(axis=1)
+    chroma = maximum - minimum
+    safe_chroma = np.where(chroma > 0, chroma, 1.0)
+    r, g, b = rgb[:, 0], rgb[:, 1], rgb[:, 2]
+    hue = np.where(
+        maximum == r,
+        ((g - b) / safe_chroma) % 6.0,
+        np.where(maximum == g, (b - r) / safe_chroma + 2.0, (r - g) / safe_chroma + 4.0),
+    )
+    hue = np.where(chroma > 0, hue / 6.0, 0.0)
+    saturation = np.where(maximum > 0, chroma / np.where(maximum > 0, maximum, 1.0), 0.0)
+    return np.stack([hue, saturation, maximum], axis=1)
+
+
+def estimate_normals(cloud: Cloud, radius: float, viewpoint=None) -> np.ndarray:
+    """Unit surface normals (N, 3) float32 from a local PCA of each point's neighbourhood.
+
+    The neighbourhood is every point within ``radius`` (see :mod:`.neighbours`). With
+    ``viewpoint`` (the sensor position, in the cloud's frame) each normal is flipped to
+    face it, as PCL does; without one the sign is arbitrary, so always pass one for
+    features.
+    """
+    check_cloud(cloud)
+    radius = check_float(radius, "radius", 0.0, 10.0, low_open=True)
+    if viewpoint is not None:
+        viewpoint = np.asarray(viewpoint, np.float64)
+        if viewpoint.shape != (3,) or not np.isfinite(viewpoint).all():
+            raise ValueError(f"viewpoint must be a finite 3-vector, got {viewpoint!r}")
+    return radius_normals(cloud.xyz, radius, viewpoint)
+
+
+def _histograms(values: np.ndarray, bins: int, low: float, high: float) -> np.ndarray:
+    """Per-column histograms of (N, C) ``values`` over [low, high], concatenated, each / N."""
+    n, columns = values.shape
+    index = np.floor((values - low) * (bins / (high - low))).astype(np.int64)
+    np.clip(index, 0, bins - 1, out=index)
+    index += np.arange(columns) * bins
+    return np.bincount(index.ravel(), minlength=columns * bins) / float(n)
+
+
+def colour_histograms(rgb: np.ndarray, config: FeatureConfig) -> np.ndarray:
+    bins = config.colour_bins
+    if config.colour_space != "hsv":
+        return _histograms(np.asarray(rgb) / 255.0, bins, 0.0, 1.0)
+    rgb = np.ascontiguousarray(rgb, np.uint8).reshape(-1, 3)
+    index = hsv_bin_indices(rgb, bins) + np.arange(3) * bins
+    return np.bincount(index.ravel(), minlength=3 * bins) / float(len(rgb))
+
+
+@njit(cache=True, nogil=True)
+def hsv_bin_indices(rgb, bins):
+    """(N, 3) histogram bins (0..bins-1) of H, S and V of (N, 3) uint8 ``rgb``: what
+    :func:`rgb_to_hsv` and :func:`_histograms` give, in one compiled pass with the same
+    float32 arithmetic (tested equal on all 2^24 colours); 0.1 ms instead of 1.5 ms for
+    scene 3's eight clusters."""
+    index = np.empty((rgb.shape[0], 3), np.int64)
+    scale = np.float32(bins)
+    for i in range(rgb.shape[0]):
+        r = np.float32(rgb[i, 0]) / np.float32(255.0)
+        g = np.float32(rgb[i, 1]) / np.float32(255.0)
+        b = np.float32(rgb[i, 2]) / np.float32(255.0)
+        maximum = max(r, max(g, b))
+        chroma = maximum - min(r, min(g, b))
+        hue = np.float32(0.0)
+        if chroma > 0:
+            if maximum == r:
+                hue = ((g - b) / chroma) % np.float32(6.0)
+            elif maximum == g:
+                hue = (b - r) / chroma + np.float32(2.0)
+            else:
+                hue = (r - g) / chroma + np.float32(4.0)
+            hue = hue / np.float32(6.0)
+        saturation = chroma / maximum if maximum > 0 else np.float32(0.0)
+        index[i, 0] = min(max(np.int64(np.floor(hue * scale)), 0), bins - 1)
+        index[i, 1] = min(max(np.int64(np.floor(saturation * scale)), 0), bins - 1)
+        index[i, 2] = min(max(np.int64(np.floor(maximum * scale)), 0), bins - 1)
+    return index
+
+
+def normal_histograms(normals: np.ndarray, config: FeatureConfig) -> np.ndarray:
+    return _histograms(np.asarray(normals), config.normal_bins, -1.0, 1.0)
+
+
+def compute_features(cloud: Cloud, config: FeatureConfig, viewpoint=None,
+                     normals: np.ndarray | None = None) -> np.ndarray:
+    """The feature vector (``config.length``,) float64 of one object's cloud.
+
+    ``normals`` may be passed when already known; otherwise they are
+    estimated with the config's neighbourhood and oriented towards
+    ``viewpoint`` (see :func:`estimate_normals`).
+    """
+    check_cloud(cloud)
+    if not isinstance(config, FeatureConfig):
+        raise TypeError(f"config must be a FeatureConfig, got {type(config).__name__}")
+    if len(cloud) == 0:
+        raise ValueError("cannot compute features of an empty cloud")
+    parts = [colour_histograms(cloud.rgb, config)]
+    if config.use_normals:
+        if normals is None:
+            normals = estimate_normals(cloud, config.normal_radius, viewpoint)
+        elif np.shape(normals) != cloud.xyz.shape:
+            raise ValueError(f"normals must have shape {cloud.xyz.shape}, got {np.shape(normals)}")
+        parts.append(normal_histograms(normals, config))
+    return np.concatenate(parts)

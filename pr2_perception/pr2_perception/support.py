@@ -1,0 +1,206 @@
+"""Support surfaces found in a gravity-aligned cloud, and the points standing on them.
+
+PCL's tabletop recipe (SACSegmentation -> ConvexHull -> ExtractPolygonalPrismData),
+extended to several surfaces at different heights (the challenge table's steps):
+
+1. RANSAC for the near-horizontal plane with most inliers among the points left;
+2. its inliers split into connected patches on a 2-D grid (one plane through
+   two steps of equal height is two tables, not one polygon spanning the gap);
+3. every patch of at least ``min_points`` points is a surface: its height, and
+   the 2-D convex hull of its points; smaller patches go back to the pool;
+4. repeat while a surface is found.
+
+An object point is a point of no surface that lies above a surface's
+polygon, between ``min_height`` and ``max_height`` above its plane.
+
+Risers (the vertical face from a lower step up to a higher one) stand on the
+lower step's edge, so each polygon is shrunk by ``edge_margin`` before the
+test. The alternative, dropping points of vertical planes, would also drop the
+flat sides of box-shaped objects, which are vertical planes too.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from scipy import ndimage
+from scipy.spatial import ConvexHull, QhullError
+
+from .checks import check_cloud, check_float, check_int
+from .cloud import Cloud
+from .segmentation import fit_plane
+
+MAX_SURFACES = 8  # bounds the time spent on clutter; the challenge table has 6 tops
+
+
+@dataclass(frozen=True)
+class Surface:
+    """One support surface in the working frame.
+
+    ``plane``: (a, b, c, d) with the unit normal pointing up (c > 0).
+    ``edges``: (E, 3) rows (p, q, r) of the polygon's edge lines, a point
+    (x, y) being inside when ``p x + q y + r <= 0`` for every row.
+    """
+
+    plane: np.ndarray
+    height: float
+    edges: np.ndarray
+    points: int
+    area: float
+
+
+def find_surfaces(cloud: Cloud, distance_threshold: float, iterations: int, *, max_angle_deg: float,
+                  min_points: int, patch_gap: float, seed: int = 0
+                  ) -> tuple[list[Surface], np.ndarray, int]:
+    """``(surfaces largest first, mask of their points, largest patch seen)`` of a z-up cloud.
+
+    ``patch_gap``: the grid cell (m) of the connected-patch split; two parts of
+    a plane are one surface when they come within about this distance.
+    """
+    check_cloud(cloud)
+    min_points = check_int(min_points, "min_points", 3)
+    patch_gap = check_float(patch_gap, "patch_gap", 0.0, 10.0, low_open=True)
+    on_surface = np.zeros(len(cloud), bool)
+    surfaces: list[Surface] = []
+    largest_seen = 0
+    pool = np.arange(len(cloud))
+    for attempt in range(MAX_SURFACES):
+        if len(pool) < max(3, min_points):
+            break
+        candidates = cloud.select(pool)
+        plane, inliers = fit_plane(candidates, distance_threshold, iterations,
+                                   max_angle_deg=max_angle_deg, seed=seed + attempt)
+        if inliers.sum() < min_points:
+            largest_seen = max(largest_seen, int(inliers.sum()))
+            break
+        if plane[2] < 0:
+            plane = -plane
+        members = pool[inliers]
+        patch = _patches(cloud.xyz[members, :2], patch_gap)
+        sizes = np.bincount(patch)
+        largest_seen = max(largest_seen, int(sizes.max()))
+        accepted = np.flatnonzero(sizes >= min_points)
+        if len(accepted) == 0:
+            break
+        for label in accepted[np.argsort(-sizes[accepted], kind="stable")]:
+            points = members[patch == label]
+            surface = _surface(plane, cloud.xyz[points], min_width=2 * patch_gap)
+            if surface is not None:
+                surfaces.append(surface)
+                on_surface[points] = True
+        pool = pool[~on_surface[pool]]
+    surfaces.sort(key=lambda s: -s.points)
+    return surfaces, on_surface, largest_seen
+
+
+def _patches(xy: np.ndarray, cell: float) -> np.ndarray:
+    """Connected-patch label (0..K-1) of each 2-D point: 8-connected occupied cells of a grid."""
+    # Contiguous (2, N) rows: min/max down the columns of an (N, 2) array are several
+    # times slower.
+    index = np.floor(np.ascontiguousarray(xy.T) / cell).astype(np.int64)
+    index -= index.min(axis=1, keepdims=True)
+    shape = tuple(int(s) for s in index.max(axis=1) + 1)
+    occupied = np.zeros(shape, bool)
+    occupied[index[0], index[1]] = True
+    labels, _ = ndimage.label(occupied, structure=np.ones((3, 3), bool))
+    return labels[index[0], index[1]] - 1
+
+
+def _surface(plane: np.ndarray, xyz: np.ndarray, min_width: float) -> Surface | None:
+    """The surface of a patch, or None when it is no plate: a horizontal slab through a
+    vertical face (a wall, a riser, a box side) is a strip one or two voxels wide, so a
+    patch whose points spread less than ``min_width`` (standard deviation) across its
+    narrow direction is not a surface."""
+    if np.sqrt(max(np.linalg.eigvalsh(_xy_covariance(xyz))[0], 0.0)) < min_width:
+        return None
+    xy = xyz[:, :2].astype(np.float64)
+    try:
+        hull = ConvexHull(_hull_candidates(xy))
+    except QhullError:  # all points on a line: no polygon
+        return None
+    # qhull's facet equations are outward normals with offsets: inside is <= 0.
+    return Surface(plane=plane, height=float(xyz[:, 2].mean()), edges=hull.equations.copy(),
+                   points=len(xyz), area=float(hull.volume))
+
+
+@njit(cache=True, nogil=True)
+def _xy_covariance(xyz):
+    """The 2x2 sample covariance of the (N, 3) points' x and y, in two compiled passes
+    (0.3 -> 0.05 ms for a 15k-point table, ~3 -> 0.4 ms for the room's floor)."""
+    n = xyz.shape[0]
+    mx = my = 0.0
+    for i in range(n):
+        mx += xyz[i, 0]
+        my += xyz[i, 1]
+    mx, my = mx / n, my / n
+    sxx = sxy = syy = 0.0
+    for i in range(n):
+        dx, dy = xyz[i, 0] - mx, xyz[i, 1] - my
+        sxx += dx * dx
+        sxy += dx * dy
+        syy += dy * dy
+    scale = 1.0 / max(n - 1, 1)
+    return np.array([[sxx * scale, sxy * scale], [sxy * scale, syy * scale]])
+
+
+def _hull_candidates(xy: np.ndarray) -> np.ndarray:
+    """The points of ``xy`` that can be vertices of its convex hull, a superset (Akl-Toussaint):
+    the extreme points along x, y and both diagonals span a polygon inside the hull, and no
+    point strictly inside it is a vertex. Leaves ~500 of a 15k-point table and ~900 of a
+    140k-point floor, so filter + hull take 0.8 ms instead of 1.4 ms, 6 ms instead of 12 ms,
+    for the same hull (the same facet equations, bit for bit)."""
+    directions = np.stack([xy[:, 0], xy[:, 1], xy[:, 0] + xy[:, 1], xy[:, 0] - xy[:, 1]])
+    extremes = np.unique(np.concatenate([directions.argmin(axis=1), directions.argmax(axis=1)]))
+    try:
+        inner = ConvexHull(xy[extremes]).equations
+    except QhullError:  # the extremes are collinear (a thin patch): no shortcut
+        return xy
+    # A margin well below the data's resolution: a point on the polygon's edge is kept.
+    return xy[_outside_or_on(xy, inner, -1e-9)]
+
+
+@njit(cache=True, nogil=True)
+def _outside_or_on(xy, edges, margin):
+    """Mask of the (N, 2) points with ``p x + q y + r >= margin`` for some edge row (p, q, r)."""
+    keep = np.zeros(xy.shape[0], np.bool_)
+    for i in range(xy.shape[0]):
+        for e in range(edges.shape[0]):
+            if xy[i, 0] * edges[e, 0] + xy[i, 1] * edges[e, 1] + edges[e, 2] >= margin:
+                keep[i] = True
+                break
+    return keep
+
+
+def points_above(cloud: Cloud, surfaces: list[Surface], *, min_height: float, max_height: float,
+                 edge_margin: float) -> np.ndarray:
+    """Mask of the points inside a surface's polygon (shrunk by ``edge_margin``) and between
+    ``min_height`` and ``max_height`` above its plane."""
+    check_cloud(cloud)
+    keep = np.zeros(len(cloud), bool)
+    if not len(cloud):
+        return keep
+    for surface in surfaces:
+        _mark_standing(cloud.xyz, surface.plane, surface.edges, min_height, max_height,
+                       edge_margin, keep)
+    return keep
+
+
+@njit(cache=True, nogil=True)
+def _mark_standing(xyz, plane, edges, min_height, max_height, edge_margin, keep):
+    """Sets ``keep`` for the points between the heights above ``plane`` and inside every edge
+    of the polygon by ``edge_margin``; one compiled pass, in float64 (the height test first:
+    most points fail it), where the NumPy formulation's (N, edges) products took ~0.8 ms."""
+    for i in range(xyz.shape[0]):
+        if keep[i]:
+            continue
+        x, y, z = np.float64(xyz[i, 0]), np.float64(xyz[i, 1]), np.float64(xyz[i, 2])
+        above = x * plane[0] + y * plane[1] + z * plane[2] + plane[3]
+        if not (above >= min_height and above <= max_height):
+            continue
+        inside = True
+        for e in range(edges.shape[0]):
+            if x * edges[e, 0] + y * edges[e, 1] + edges[e, 2] > -edge_margin:
+                inside = False
+                break
+        keep[i] = inside

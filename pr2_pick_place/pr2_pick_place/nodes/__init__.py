@@ -1,0 +1,1 @@
+"""The pick-and-place nodes: the mover and the collision map."""

@@ -1,0 +1,318 @@
+"""bringup: start one scene's whole graph and keep it running (our stand-in for a launch file).
+
+    bringup scene:=test2 [seed:=0] [rate:=15.0] [noise:=true] [execute_picks:=true]
+            [width:=1024] [height:=576] [output_dir:=outputs] [composed:=true] [ns:=robot1]
+    bringup sim:=false cloud_topic:=/camera/depth/points [working_frame:=base_link]
+            [pick_list:=my_pick_list.yaml] [execute_picks:=false]
+
+Processes: tabletop_sim, perception_container (filter, cluster, classifier and the
+collision map in one process; composed:=false runs them as four processes), and for the
+test scenes the mover_node with config/pick_list_N.yaml and config/dropbox.yaml.
+On a real robot (sim:=false) there is no simulator: the filter reads the robot's
+own cloud topic (cloud_topic) and brings it into working_frame with the robot's
+tf; the mover runs with pick_list (default: the scene's) and calls the robot's
+/pick_place_routine unless execute_picks:=false.
+Ctrl-C stops them all. Then, in another terminal: `ros2 topic list`,
+`ros2 topic echo /pr2/detected_objects --once`, `ros2 param set /filter_node ...`.
+
+ns:=robot1 runs the whole graph under the namespace /robot1 (`-r __ns:=/robot1` for every
+process): /robot1/pr2/world/points, /robot1/pick_place_routine, /robot1/tf, /robot1/filter_node
+..., so a second robot's graph shares the domain without crossing the first one's.
+cloud_topic, when relative, resolves under the namespace too.
+"""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from pr2_perception.paths import config_dir
+from pr2_perception.ros.process import isolate_graph
+from .defaults import OUTPUT_DIR, SCENE_CONFIG, SCENE_NUMBERS, SEED, TEST_SCENES
+
+PICK_LISTS = SCENE_NUMBERS
+"""Scenes with a pick list (config/pick_list_N.yaml), hence a mover: the test scenes and the
+challenge (scene 4)."""
+DEFAULTS = {"scene": TEST_SCENES[0], "seed": str(SEED), "rate": "15.0", "noise": "true",
+            "execute_picks": "true", "width": "1024", "height": "576", "output_dir": OUTPUT_DIR,
+            "composed": "true", "sim": "true", "cloud_topic": "pr2/world/points",
+            "working_frame": "world", "pick_list": "", "ns": ""}
+PERCEPTION_NODES = ("filter", "cluster", "classifier", "collision_map")
+"""The perception graph's nodes: composable names, and executables with ``_node`` appended."""
+FILTER_INPUT = "pr2/world/points"
+"""The filter's input topic, relative (filter_node.INPUT_TOPIC; not imported: it would load the node)."""
+NAMESPACE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*")
+
+
+def parse_launch_args(argv) -> dict:
+    """`name:=value` arguments, as ros2 launch takes them; unknown names are errors."""
+    settings = dict(DEFAULTS)
+    for arg in argv:
+        name, sep, value = arg.partition(":=")
+        if not sep:
+            raise ValueError(f"arguments look like name:=value, got '{arg}'")
+        if name not in DEFAULTS:
+            raise ValueError(f"unknown argument '{name}'; known: {', '.join(DEFAULTS)}")
+        settings[name] = value
+    return settings
+
+
+def check_scene(scene: str) -> None:
+    from pr2_sim.scenes import list_scenes
+
+    if scene != "random" and scene not in list_scenes() and not os.path.isfile(scene):
+        raise ValueError(f"unknown scene '{scene}'; choose one of {', '.join(list_scenes() + ['random'])} "
+                         "or give a path to a scene YAML")
+
+
+EXECUTABLE_PACKAGES = {"tabletop_sim": "pr2_sim", "mover_node": "pr2_pick_place",
+                       "collision_map_node": "pr2_pick_place", "filter_node": "pr2_perception",
+                       "cluster_node": "pr2_perception", "classifier_node": "pr2_perception",
+                       "perception_container": "pr2_perception"}
+"""The package each executable the graph starts belongs to (`ros2 run <package> <name>`)."""
+
+
+def executable(name: str) -> str:
+    """The path of one of our executables.
+
+    In the venv they are all linked beside the running script (bin/) and the interpreter,
+    so `.venv/bin/bringup` works without the venv being activated; in a colcon install
+    each is in lib/<its package>/ of the package's prefix, which is not on PATH. PATH is
+    the last resort.
+    """
+    directories = [Path(sys.argv[0]).absolute().parent, Path(sys.executable).parent]
+    if name in EXECUTABLE_PACKAGES:
+        from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+        try:
+            package = EXECUTABLE_PACKAGES[name]
+            directories.append(Path(get_package_prefix(package)) / "lib" / package)
+        except PackageNotFoundError:
+            pass
+    for directory in directories:
+        candidate = directory / name
+        if candidate.is_file() and os.access(candidate, os.X_OK):
+            return str(candidate)
+    return shutil.which(name) or name
+
+
+def true(settings: dict, name: str) -> bool:
+    value = settings[name].lower()
+    if value not in ("true", "false"):
+        raise ValueError(f"{name} must be true or false, got '{settings[name]}'")
+    return value == "true"
+
+
+def namespace(settings: dict) -> str:
+    """The graph's namespace without slashes ('' = the root); ValueError for an invalid one."""
+    ns = settings["ns"].strip("/")
+    if ns and not NAMESPACE.fullmatch(ns):
+        raise ValueError(f"ns must be a ROS namespace like robot1 or fleet/robot1, got '{settings['ns']}'")
+    return ns
+
+
+class ParamsFiles:
+    """Params files as the processes of a graph under ``ns`` take them.
+
+    rcl matches a file's ``filter_node:`` only to /filter_node (and ``-p filter_node:name:=``
+    likewise), never to /robot1/filter_node; so under a namespace each file is copied into
+    ``folder`` with its nodes nested under the namespace key (what nav2's
+    ``RewrittenYaml(root_key=namespace)`` does), which rcl reads as /robot1/filter_node.
+    At the root the files are used as they are.
+    """
+
+    def __init__(self, ns: str, folder: Path | None):
+        self.ns, self.folder = ns, folder
+        if ns and folder is None:
+            raise ValueError("a graph under a namespace needs a folder for its params files")
+
+    def file(self, path) -> list[str]:
+        if not self.ns:
+            return ["--params-file", str(path)]
+        return self._write(Path(path).name, yaml.safe_load(Path(path).read_text()) or {})
+
+    def node_values(self, node: str, values: dict) -> list[str]:
+        """Parameters for one node of a process (the others neither get nor warn about them)."""
+        if not self.ns:
+            return [arg for name, value in values.items() for arg in ("-p", f"{node}:{name}:={value}")]
+        return self._write(f"{node}_overrides.yaml", {node: {"ros__parameters": values}})
+
+    def _write(self, name: str, content: dict) -> list[str]:
+        nested = content
+        for part in reversed(self.ns.split("/")):
+            nested = {part: nested}
+        path = self.folder / name
+        path.write_text(yaml.safe_dump(nested, sort_keys=False))
+        return ["--params-file", str(path)]
+
+
+def graph_commands(settings: dict, params_dir: Path | None = None) -> list[list[str]]:
+    """The command line of each process of the graph; under a namespace (ns) the params files
+    it rewrites go to ``params_dir``, which must live as long as the graph runs."""
+    simulated = true(settings, "sim")
+    if simulated or not settings["pick_list"]:
+        check_scene(settings["scene"])
+    ns = namespace(settings)
+    files = ParamsFiles(ns, params_dir)
+    config, task_config = config_dir(), config_dir("pr2_pick_place")
+    # The filter's own arguments, prefixed with its name so that, in the container, the
+    # other nodes neither get the parameter (they would warn about it) nor the remapping.
+    scene_config = SCENE_CONFIG.get(settings["scene"], {}) if simulated else {}
+    perception_params = ["--ros-args", *files.file(config / "perception.yaml"),
+                         *(files.file(config / scene_config["perception"]) if "perception" in scene_config else []),
+                         *files.node_values("filter_node", {"working_frame": settings["working_frame"]})]
+    filter_input = f"/{ns}/{FILTER_INPUT}" if ns else f"/{FILTER_INPUT}"
+    if settings["cloud_topic"] not in (FILTER_INPUT, filter_input):
+        # The rule names the input as it resolves (remap rules match fully qualified names).
+        perception_params += ["-r", f"filter_node:{filter_input}:={settings['cloud_topic']}"]
+    if true(settings, "composed"):
+        perception = [[executable("perception_container"), "--nodes", ",".join(PERCEPTION_NODES)]
+                      + perception_params]
+    else:
+        perception = [[executable(f"{name}_node")] + perception_params for name in PERCEPTION_NODES]
+    commands = perception
+    if simulated:
+        commands = [[executable("tabletop_sim"), "--ros-args"] + [
+            arg for name in ("scene", "seed", "rate", "noise", "width", "height")
+            for arg in ("-p", f"{name}:={settings[name]}")]] + perception
+    number = PICK_LISTS.get(settings["scene"])
+    pick_list = settings["pick_list"] or (number is not None and str(task_config / f"pick_list_{number}.yaml"))
+    if pick_list:
+        if not os.path.isfile(pick_list):
+            raise ValueError(f"pick list not found: {pick_list}")
+        commands.append([
+            executable("mover_node"), "--ros-args",
+            *files.file(pick_list),
+            *files.file(task_config / scene_config.get("dropboxes", "dropbox.yaml")),
+            "-p", f"output_dir:={settings['output_dir']}",
+            "-p", f"execute_picks:={settings['execute_picks']}",
+        ])
+    if ns:  # every command has its --ros-args section already: the rule joins it
+        commands = [command + ["-r", f"__ns:=/{ns}"] for command in commands]
+    return commands
+
+
+@dataclass
+class Graph:
+    """The running processes of a scene's graph."""
+
+    processes: list = field(default_factory=list)
+
+    @classmethod
+    def start_commands(cls, commands, **popen_kwargs) -> "Graph":
+        graph = cls()
+        for command in commands:
+            graph.add(command, **popen_kwargs)
+        return graph
+
+    def add(self, command, **popen_kwargs) -> None:
+        """Start one more process of the graph."""
+        try:
+            self.processes.append(subprocess.Popen(command, **popen_kwargs))
+        except BaseException:
+            # A missing executable (or Ctrl-C) half-way: stop what already runs.
+            self.stop()
+            raise
+
+    def poll_failed(self):
+        """The first process that has exited, or None while all run."""
+        return next((p for p in self.processes if p.poll() is not None), None)
+
+    def stop(self, timeout_s: float = 10.0) -> None:
+        for process in self.processes:
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + timeout_s
+        for process in self.processes:
+            try:
+                process.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+
+
+def _raise_keyboard_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def _handle_stop_signals() -> dict:
+    """SIGINT, SIGTERM and SIGHUP all stop the graph; returns the handlers they replace.
+
+    SIGINT is installed explicitly: a shell starting bringup in the
+    background (`bringup ... &` in a script) makes it inherit SIGINT as
+    ignored, and Python then leaves it ignored. SIGTERM and SIGHUP would
+    otherwise end bringup at once and leave every child running.
+    """
+    previous = {signum: signal.getsignal(signum) for signum in STOP_SIGNALS}
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, _raise_keyboard_interrupt)
+    return previous
+
+
+def _ignore_stop_signals() -> None:
+    """While stopping: a second Ctrl-C must not cut the clean-up short (it is bounded)."""
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
+
+
+def main(argv=None) -> int:
+    isolate_graph()  # localhost-only, off domain 0, unless the user chose
+    argv = sys.argv[1:] if argv is None else argv
+    if any(arg in ("-h", "--help") for arg in argv):
+        print(__doc__)
+        return 0
+    # The namespaced copies of the params files live as long as the graph.
+    with tempfile.TemporaryDirectory(prefix="bringup_") as params_dir:
+        try:
+            settings = parse_launch_args(argv)
+            commands = graph_commands(settings, Path(params_dir))
+        except ValueError as error:
+            print(f"bringup: {error}", file=sys.stderr)
+            return 2
+        return run(settings, commands)
+
+
+def run(settings: dict, commands) -> int:
+    """Start the graph's processes, wait until one exits or a stop signal comes, stop them all."""
+    previous_handlers = _handle_stop_signals()
+    graph = None
+    try:
+        graph = Graph.start_commands(commands)
+        what = f"scene {settings['scene']}" if settings["sim"].lower() == "true" else \
+            f"perception on {settings['cloud_topic']} (frame {settings['working_frame']}), no simulator"
+        where = f" in namespace /{namespace(settings)}" if namespace(settings) else ""
+        print(f"bringup: {what} running{where} ({len(commands)} processes); Ctrl-C stops", file=sys.stderr)
+        while (failed := graph.poll_failed()) is None:
+            time.sleep(0.5)
+        print(f"bringup: '{os.path.basename(failed.args[0])}' exited with code {failed.returncode}; "
+              "stopping", file=sys.stderr)
+        return 1
+    except OSError as error:
+        print(f"bringup: cannot start {error.filename or 'a process'}: {error.strerror or error}",
+              file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        _ignore_stop_signals()
+        if graph is not None:
+            graph.stop()
+        for signum, handler in previous_handlers.items():
+            signal.signal(signum, handler)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
