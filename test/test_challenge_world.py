@@ -154,12 +154,12 @@ def test_perception_finds_all_eight_objects_turned_to_each_wing():
         sim.close()
 
 
-@pytest.mark.dds
-@pytest.mark.slow
 def entries_names(entries):
     return [entry["object_name"] for entry in entries]
 
 
+@pytest.mark.dds
+@pytest.mark.slow
 def test_scene_4_end_to_end(tmp_path):
     """`demo --scenes 4`: the robot turns to each wing and back, recognises all eight objects,
     writes output_4.yaml in the course's format, and picks what its arms reach."""
@@ -189,6 +189,8 @@ def test_scene_4_end_to_end(tmp_path):
     assert cells[1] == "8/8" and cells[2].startswith("PASS"), card
     mean_error, max_error = (float(v) for v in cells[3].split("/"))
     assert max_error < 2.0, card
+    numbers = yaml.safe_load((tmp_path / "scorecard_4.yaml").read_text())
+    assert (numbers["recognised"], numbers["passed"]) == (8, True), numbers
     # Every pick either lands or is refused with its reason, and the scorecard counts exactly the
     # landed ones. Glue and soap stand free in the arms' top-down reach and always land; four
     # objects (behind the shoulders or at the upper steps' far side) are out of reach, and the

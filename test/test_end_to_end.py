@@ -31,6 +31,8 @@ def test_scene_1_end_to_end(tmp_path):
     row = next(line for line in card.splitlines() if line.startswith("| 1 |"))
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert cells[1] == "3/3" and cells[2].startswith("PASS") and cells[4] == "3/3", card
+    numbers = yaml.safe_load((tmp_path / "scorecard_1.yaml").read_text())
+    assert (numbers["recognised"], numbers["picks_ok"], numbers["passed"]) == (3, 3, True), numbers
     for picture in ("scene_1_labels.png", "scene_1_clusters.png"):
         path = tmp_path / picture
         assert path.exists(), f"no {picture}; demo said:\n{demo.stdout[-2000:]}"

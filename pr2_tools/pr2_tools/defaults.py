@@ -45,7 +45,7 @@ SCENE_CONFIG = {"challenge": {"perception": "perception_challenge.yaml", "dropbo
 then this file over it; config/dropbox.yaml replaced): the challenge's stepped table and bins."""
 
 OUTPUT_DIR = "outputs"
-"""Where the mover's output_N.yaml files (and the demo's pictures and scorecard) go."""
+"""Where the mover's output_N.yaml files (and the demo's pictures and scorecards) go."""
 
 # A voxel centroid lies within half a voxel diagonal (4.3 mm at 5 mm) of a camera point
 # of its own object; 1 cm leaves room for the haze the outlier filter keeps.

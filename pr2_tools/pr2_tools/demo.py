@@ -7,9 +7,12 @@ scores the result against the simulator's ground truth:
 recognised / total (a pick-list object counts when its pick pose lies within
 RECOGNISED_WITHIN of that object's true centroid), pass/fail against the
 course bar, centroid error, picks that ended in the right bin, and the
-perception time per frame. Pictures go to outputs/scene_N_labels.png and
-outputs/scene_N_clusters.png. On a terminal one status line shows how the running scene is
-getting on (kept out of logs and pipes).
+perception time per frame. Everything a scene writes is that scene's own:
+outputs/scorecard_N.md and scorecard_N.yaml (the same numbers, for programs; see
+scorecard.py), scene_N_labels.png, scene_N_clusters.png and logs/scene_N.log. After each
+scene outputs/scorecard.md is rebuilt from every scene's scorecard in the folder, so runs of
+different scenes add up; each row says when and on what machine it ran. On a terminal one
+status line shows how the running scene is getting on (kept out of logs and pipes).
 
 Scene 4 is the course's challenge world: the robot turns to each wing and back before it
 plans (config/pick_list_4.yaml), so the ground truth of an object is taken from the frame
@@ -20,44 +23,25 @@ that showed most of it before the output was written; the bar is all eight recog
 from __future__ import annotations
 
 import argparse
+import io
 import shutil
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from datetime import datetime
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from pr2_perception.atomic import write_bytes_atomic
 from pr2_perception.machine import describe as describe_machine
 from pr2_perception.ros.process import isolate_graph
 from .bringup import DEFAULTS, Graph, graph_commands
-from .defaults import CHALLENGE_SCENE_NUMBER, OUTPUT_DIR, TEST_SCENE_NUMBERS, scene_name
+from .defaults import OUTPUT_DIR, TEST_SCENE_NUMBERS, scene_name
+from .scorecard import COURSE_BAR, SceneScore, local_time, rebuild_index, table, this_machine, write_scene
 
-# The course's passing bars; its challenge world's goal is every object recognised.
-COURSE_BAR = {1: 3, 2: 4, 3: 6, CHALLENGE_SCENE_NUMBER: 8}
 RECOGNISED_WITHIN = 0.05  # m; a mislabel puts the pick pose on another object, further away
-
-
-@dataclass
-class SceneScore:
-    scene: int
-    total: int
-    recognised: int = 0
-    errors_cm: list = field(default_factory=list)
-    picks_ok: int = 0
-    picks: int = 0
-    arm_contacts: int | None = None
-    """Arm contacts with anything but the targets over the scene's picks (None: not reported)."""
-    perception_ms: float = float("nan")
-    latency_ms: float = float("nan")
-    wall_s: float = 0.0
-    problem: str | None = None
-
-    @property
-    def passed(self) -> bool:
-        return self.problem is None and self.recognised >= COURSE_BAR.get(self.scene, self.total)
 
 
 def score_output(output: dict, truth: dict[str, np.ndarray]) -> tuple[int, list[float]]:
@@ -209,10 +193,14 @@ def run_scene(number: int, context, executor, observer: Observer, output_dir: Pa
               log_dir: Path, status: StatusLine | None = None) -> SceneScore:
     observer.reset()
     output = output_dir / f"output_{number}.yaml"
-    output.unlink(missing_ok=True)
+    # The loop waits for this run's output to appear, and an older run's pictures would
+    # pass for this run's if this one draws none.
+    for stale in (output, *picture_paths(number, output_dir)):
+        stale.unlink(missing_ok=True)
     settings = dict(DEFAULTS, scene=scene_name(number), output_dir=str(output_dir))
     *perception, mover = graph_commands(settings)
     log_path = log_dir / f"scene_{number}.log"
+    ran_at = local_time(datetime.now())
     started = time.monotonic()
     deadline = started + timeout_s
     status = status or StatusLine()
@@ -246,7 +234,8 @@ def run_scene(number: int, context, executor, observer: Observer, output_dir: Pa
             graph.stop()
     from pr2_sim.scenes import load_scene
 
-    score = SceneScore(number, total=len(load_scene(settings["scene"]).objects))
+    score = SceneScore(number, total=len(load_scene(settings["scene"]).objects), ran_at=ran_at,
+                       machine=this_machine())
     score.wall_s = time.monotonic() - started
     report = observer.report or {}
     if not output.exists():
@@ -268,8 +257,20 @@ def run_scene(number: int, context, executor, observer: Observer, output_dir: Pa
     return score
 
 
-def save_pictures(number, output_dir: Path, detections, image, clusters, info, pose) -> None:
+def picture_paths(number, output_dir: Path) -> tuple[Path, Path]:
     """outputs/scene_N_labels.png (camera view + labels) and scene_N_clusters.png."""
+    return output_dir / f"scene_{number}_labels.png", output_dir / f"scene_{number}_clusters.png"
+
+
+def save_png_atomic(picture, path: Path) -> None:
+    # Whole or not at all: a viewer may open the picture while the demo writes it.
+    buffer = io.BytesIO()
+    picture.save(buffer, format="PNG")
+    write_bytes_atomic(path, buffer.getvalue())
+
+
+def save_pictures(number, output_dir: Path, detections, image, clusters, info, pose) -> None:
+    """The scene's pictures (see picture_paths) of the frame the output was written from."""
     missing = [name for name, msg in (("camera image", image), ("camera_info", info), ("camera pose", pose),
                                       ("detections", detections), ("cluster points", clusters)) if msg is None]
     if missing:
@@ -280,28 +281,11 @@ def save_pictures(number, output_dir: Path, detections, image, clusters, info, p
     from .pictures import draw_clusters, draw_labels, image_array
 
     rgb = image_array(image)
+    labels, clusters_png = picture_paths(number, output_dir)
     if detections is not None:
-        draw_labels(rgb, detections, info, pose).save(output_dir / f"scene_{number}_labels.png")
+        save_png_atomic(draw_labels(rgb, detections, info, pose), labels)
     if clusters is not None:
-        draw_clusters(rgb, msg_to_cloud(clusters), info, pose).save(output_dir / f"scene_{number}_clusters.png")
-
-
-def scorecard(scores) -> str:
-    lines = [
-        "| scene | recognised | course bar | centroid error mean / max (cm) | in the right bin | arm contacts | "
-        "perception per frame (ms) | cloud->detections (ms) | wall time (s) |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for s in scores:
-        errors = f"{np.mean(s.errors_cm):.2f} / {np.max(s.errors_cm):.2f}" if s.errors_cm else "-"
-        bar = f"{'PASS' if s.passed else 'FAIL'} (>= {COURSE_BAR[s.scene]}/{s.total})"
-        lines.append(f"| {s.scene} | {s.recognised}/{s.total} | {bar} | {errors} | {s.picks_ok}/{s.picks} | "
-                     f"{'-' if s.arm_contacts is None else s.arm_contacts} | "
-                     f"{s.perception_ms:.0f} | {s.latency_ms:.0f} | {s.wall_s:.0f} |")
-    for s in scores:
-        if s.problem:
-            lines.append(f"scene {s.scene}: {s.problem}")
-    return "\n".join(lines)
+        save_png_atomic(draw_clusters(rgb, msg_to_cloud(clusters), info, pose), clusters_png)
 
 
 def main(argv=None) -> int:
@@ -337,6 +321,9 @@ def main(argv=None) -> int:
             print(f"demo: scene {number} ...", flush=True)
             scores.append(run_scene(number, context, executor, observer, output_dir, options.timeout, log_dir))
             s = scores[-1]
+            # Each scene as it ends: an interrupted or crashed run still keeps the scenes it scored.
+            write_scene(output_dir, s)
+            rebuild_index(output_dir)
             print(f"demo: scene {number}: {s.recognised}/{s.total} recognised, {s.picks_ok}/{s.picks} picks "
                   f"in the right bin ({s.wall_s:.0f} s)", flush=True)
     except KeyboardInterrupt:
@@ -345,10 +332,8 @@ def main(argv=None) -> int:
         observer.node.destroy_node()
         executor.shutdown()
         rclpy.shutdown(context=context)
-    card = scorecard(scores)
     total = time.monotonic() - started
-    print("\n" + card + f"\n\ndemo took {total:.0f} s on {describe_machine()}; outputs in {output_dir}")
-    (output_dir / "scorecard.md").write_text(card + f"\n\nTotal {total:.0f} s on {describe_machine()}\n")
+    print("\n" + table(scores) + f"\n\ndemo took {total:.0f} s on {describe_machine()}; outputs in {output_dir}")
     return 0 if scores and all(s.passed for s in scores) else 1
 
 
