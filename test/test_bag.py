@@ -374,3 +374,67 @@ def test_a_recorded_scene_replayed_into_perception_gives_the_live_detections(
             assert [label for label, _ in found] == [label for label, _ in live[second]]
             for (_, a), (_, b) in zip(found, live[second]):
                 np.testing.assert_allclose(a, b, atol=1e-6)
+
+
+def test_a_record_killed_outright_keeps_every_message_older_than_the_flush_period(ros, tmp_path):
+    """SIGKILL gives the recorder no chance to close the bag: what it had flushed (every
+    FLUSH_PERIOD) is all there is. 40 messages published, then more than a flush period
+    waited: all 40 are in the bag and in its metadata, and play sends all 40."""
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    from ros2_subset._rosbag2 import FLUSH_PERIOD
+
+    node = ros.add(Node("bag_kill_talker", context=ros.context))
+    publisher = node.create_publisher(String, CHATTER, _reliable(depth=100))
+    bag = tmp_path / "killed"
+    process = start_recording(ros, [CHATTER], bag)
+    try:
+        assert ros.spin_until(lambda: publisher.get_subscription_count() > 0, timeout_s=10)
+        for count in range(40):
+            publisher.publish(String(data=f"kept {count}"))
+            ros.spin_for(0.02)
+        ros.spin_for(2.5 * FLUSH_PERIOD)  # at least one flush after the last arrival
+    finally:
+        process.kill()
+        process.communicate(timeout=COMMAND_TIMEOUT)
+    assert yaml.safe_load((bag / "metadata.yaml").read_text())[
+        "rosbag2_bagfile_information"]["message_count"] == 40
+    listener = Listener(ros, [CHATTER])
+    out = listener.play(str(bag), "--wait-for-subscribers", "15",
+                        until=lambda: len(listener.got[CHATTER]) == 40)
+    assert [m.data for m in decoded([d for _, d in listener.got[CHATTER]], CHATTER)] == [
+        f"kept {count}" for count in range(40)]
+    assert "ends early" in out and "Traceback" not in out
+
+
+def test_play_of_a_cut_bag_plays_the_complete_messages_and_says_so(ros, tmp_path):
+    """A file cut in the middle of a chunk: the 30 messages of the chunks before the cut are
+    played, one warning names the file, and there is no traceback."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    from ros2_subset._rosbag2 import BagWriter
+    from ros2_subset.interface import message_definition
+
+    bag = tmp_path / "cut"
+    writer = BagWriter(str(bag))
+    writer.add_topic(CHATTER, "std_msgs/msg/String", message_definition("std_msgs/msg/String"),
+                     [yaml.safe_load(yaml.safe_dump({"reliability": "reliable", "depth": 100}))])
+    start = time.time_ns()
+    for count in range(60):
+        writer.write(CHATTER, serialize_message(String(data=f"m {count}")), start + count * 10**7)
+        if count == 29:
+            writer.flush()
+            flushed = (bag / "cut_0.mcap").stat().st_size
+    writer.close()
+    with open(bag / "cut_0.mcap", "r+b") as handle:  # the cut: inside the second chunk
+        handle.truncate(flushed + 40)
+    listener = Listener(ros, [CHATTER])
+    out = listener.play(str(bag), "--wait-for-subscribers", "15",
+                        until=lambda: len(listener.got[CHATTER]) == 30)
+    ros.spin_for(0.3)
+    assert [m.data for m in decoded([d for _, d in listener.got[CHATTER]], CHATTER)] == [
+        f"m {count}" for count in range(30)]
+    assert "cut_0.mcap ends early" in out and "played the 30 complete messages" in out
+    assert "Traceback" not in out

@@ -5,8 +5,16 @@ read: the MCAP `ros2` profile (CDR messages, `ros2msg` schemas with every
 nested definition embedded, each channel's `offered_qos_profiles` in its
 metadata) and rosbag2's metadata file at version 9, the version Jazzy writes
 (QoS profiles as a YAML list, `ros_distro`, `custom_data`).
+
+Crash safety: the writer is flushed at least every FLUSH_PERIOD while recording (the
+chunk in progress is closed and written, metadata.yaml rewritten atomically), so a
+recorder killed outright (SIGKILL, power loss of the process) loses at most the messages
+of the last FLUSH_PERIOD. Such a bag has no MCAP summary; the reader then reads it
+front to back and stops at the first incomplete record.
 """
 import os
+import struct
+import tempfile
 
 import yaml
 
@@ -15,6 +23,8 @@ METADATA_VERSION = 9
 STORAGE_ID = 'mcap'
 SERIALIZATION_FORMAT = 'cdr'
 ROS_DISTRO = 'jazzy'
+#: The longest a received message stays only in the recorder's memory (s).
+FLUSH_PERIOD = 1.0
 #: rmw's "infinite" duration (RMW_DURATION_INFINITE), as rosbag2 writes it.
 INFINITE = {'sec': 9223372036, 'nsec': 854775807}
 
@@ -92,6 +102,7 @@ class BagWriter:
         self._mcap = self._ros2._writer  # raw CDR bytes go straight to the container
         self.topics = {}  # name -> {'type', 'qos', 'channel', 'count'}
         self.start_ns = self.end_ns = None
+        self.flush()
 
     def add_topic(self, name, type_name, definition, offered_qos):
         schema = self._ros2.register_msgdef(type_name, definition)
@@ -109,6 +120,12 @@ class BagWriter:
         entry['count'] += 1
         self.start_ns = time_ns if self.start_ns is None else min(self.start_ns, time_ns)
         self.end_ns = time_ns if self.end_ns is None else max(self.end_ns, time_ns)
+
+    def flush(self):
+        """Make everything written so far survive the process: the open chunk goes to the
+        file, and the metadata counts what the file holds."""
+        self._mcap.flush()
+        write_metadata(self.bag_dir, self.metadata())
 
     def close(self):
         self._ros2.finish()
@@ -145,9 +162,16 @@ class BagWriter:
 
 
 def write_metadata(bag_dir, metadata):
-    with open(os.path.join(bag_dir, METADATA_FILE), 'w', encoding='utf-8') as handle:
-        yaml.safe_dump({'rosbag2_bagfile_information': metadata}, handle, sort_keys=False,
-                       default_flow_style=False)
+    """Atomically: a reader (or a crash) sees the previous file or this one, never half."""
+    handle, temporary = tempfile.mkstemp(dir=bag_dir, prefix='.' + METADATA_FILE)
+    try:
+        with os.fdopen(handle, 'w', encoding='utf-8') as stream:
+            yaml.safe_dump({'rosbag2_bagfile_information': metadata}, stream, sort_keys=False,
+                           default_flow_style=False)
+        os.replace(temporary, os.path.join(bag_dir, METADATA_FILE))
+    except BaseException:
+        os.unlink(temporary)
+        raise
 
 
 def read_metadata(bag_dir):
@@ -164,13 +188,46 @@ def read_metadata(bag_dir):
     return metadata
 
 
-def iter_messages(bag_dir, metadata, topics=None):
-    """(topic, CDR bytes, log time in ns) in recorded order, across the bag's files."""
-    from mcap.reader import make_reader
+class CutBag(Exception):
+    """A bag file ends inside a record (its recorder was killed, or the file was cut)."""
+
+
+def iter_messages(bag_dir, metadata, topics=None, on_cut=None):
+    """(topic, CDR bytes, log time in ns) in recorded order, across the bag's files.
+
+    A file without its summary (an unclosed or cut recording) is read front to back: its
+    complete messages are yielded, then ``on_cut(file name, messages read)`` is called
+    (or CutBag raised when there is no ``on_cut``).
+    """
+    from mcap.exceptions import McapError
+    from mcap.reader import NonSeekingReader, make_reader
+
+    # What the mcap library raises at a record cut short, by where the cut falls.
+    truncated = (McapError, EOFError, ValueError, struct.error)
 
     for relative in metadata['relative_file_paths']:
-        with open(os.path.join(bag_dir, relative), 'rb') as handle:
+        path = os.path.join(bag_dir, relative)
+        with open(path, 'rb') as handle:
             reader = make_reader(handle)
-            for _, channel, message in reader.iter_messages(topics=topics,
-                                                            log_time_order=True):
-                yield channel.topic, message.data, message.log_time
+            try:
+                complete = reader.get_summary() is not None  # None: never closed
+            except truncated:
+                complete = False
+            if complete:
+                for _, channel, message in reader.iter_messages(topics=topics,
+                                                                log_time_order=True):
+                    yield channel.topic, message.data, message.log_time
+                continue
+            handle.seek(0)
+            count = 0
+            try:
+                stream = NonSeekingReader(handle).iter_messages(topics=topics,
+                                                                log_time_order=False)
+                for _, channel, message in stream:
+                    yield channel.topic, message.data, message.log_time
+                    count += 1
+            except truncated:
+                pass  # the cut: everything before it has been yielded
+            if on_cut is None:
+                raise CutBag(f"{relative} ends early after {count} messages")
+            on_cut(relative, count)

@@ -6,7 +6,8 @@ import time
 
 from ._graph import (CliError, GraphNode, absolute_name, choose_qos, import_interface,
                      is_hidden_name)
-from ._rosbag2 import BagWriter, iter_messages, playback_qos, qos_to_dict, read_metadata
+from ._rosbag2 import (FLUSH_PERIOD, BagWriter, iter_messages, playback_qos, qos_to_dict,
+                       read_metadata)
 
 DESCRIPTION = 'Various rosbag related sub-commands'
 #: How often `record -a` looks for topics that appeared since it started.
@@ -136,11 +137,15 @@ def record_main(args):
             _log(f"Listening for topics... (bag '{bag_dir}')")
             _log('Recording...')
             start = time.monotonic()
-            next_discovery = start
+            next_discovery = next_flush = start
             while args.max_duration is None or time.monotonic() - start < args.max_duration:
-                if time.monotonic() >= next_discovery and not recorder.all_wanted_subscribed():
+                now = time.monotonic()
+                if now >= next_discovery and not recorder.all_wanted_subscribed():
                     recorder.subscribe_new_topics()
-                    next_discovery = time.monotonic() + DISCOVERY_PERIOD
+                    next_discovery = now + DISCOVERY_PERIOD
+                if now >= next_flush:  # what a kill can lose: the last FLUSH_PERIOD
+                    writer.flush()
+                    next_flush = now + FLUSH_PERIOD
                 graph.spin_once(0.05)
     except KeyboardInterrupt:
         pass  # Ctrl-C is how recording ends: the bag is closed below all the same
@@ -209,8 +214,13 @@ def _play_once(graph, args, metadata, publishers, clock):
                 return
             graph.pause(min(due - now, (next_clock - now) if clock else due - now, 0.05))
 
-    for topic, data, log_time in iter_messages(args.bag_path, metadata,
-                                                         list(publishers)):
+    def cut(file_name, count):
+        print(f"[WARN] [rosbag2_player]: {file_name} ends early (its recording was killed or "
+              f"the file cut): played the {count} complete messages before the cut",
+              file=sys.stderr, flush=True)
+
+    for topic, data, log_time in iter_messages(args.bag_path, metadata, list(publishers),
+                                               on_cut=cut):
         wait_until(log_time)
         publishers[topic].publish(data)  # bytes: published as they were recorded
 
