@@ -108,17 +108,18 @@ def test_ply_round_trip(tmp_path, binary):
     assert np.array_equal(back.xyz, cloud.xyz) and np.array_equal(back.rgb, cloud.rgb)
 
 
-@pytest.mark.parametrize("binary", [True, False])
-def test_ply_with_faces_float_colours_and_nan_vertices(tmp_path, binary):
+@pytest.mark.parametrize("encoding", ["binary_little_endian", "binary_big_endian", "ascii"])
+def test_ply_with_faces_float_colours_and_nan_vertices(tmp_path, encoding):
+    order = ">" if encoding == "binary_big_endian" else "<"
     vertices = np.array([(0.1, 0.2, 0.3, 1.0, 0.0, 0.5), (np.nan, 0, 0, 0, 0, 0), (1, 2, 3, 0.2, 0.4, 0.6)],
-                        [(n, "<f4") for n in ("x", "y", "z", "r", "g", "b")])
+                        [(n, order + "f4") for n in ("x", "y", "z", "r", "g", "b")])
     header = ("ply\nformat {} 1.0\ncomment made by hand\nelement vertex 3\n"
               + "".join(f"property float {n}\n" for n in "xyzrgb")
               + "element face 1\nproperty list uchar int vertex_indices\nend_header\n")
     path = tmp_path / "m.ply"
-    if binary:
-        faces = np.array([3], "u1").tobytes() + np.array([0, 1, 2], "<i4").tobytes()
-        path.write_bytes(header.format("binary_little_endian").encode() + vertices.tobytes() + faces)
+    if encoding != "ascii":
+        faces = np.array([3], "u1").tobytes() + np.array([0, 1, 2], order + "i4").tobytes()
+        path.write_bytes(header.format(encoding).encode() + vertices.tobytes() + faces)
     else:
         rows = "".join(" ".join(f"{v:.9g}" for v in row) + "\n" for row in vertices.tolist())
         path.write_text(header.format("ascii") + rows + "3 0 1 2\n")

@@ -9,7 +9,7 @@ read), ``rgba`` (uint32 0xAARRGGBB) or separate ``r``, ``g``, ``b`` fields;
 other fields are ignored. ``binary_compressed`` files are read through
 Open3D's reader.
 
-PLY: ``ascii`` or ``binary_little_endian``; the ``vertex`` element's x y z
+PLY: ``ascii``, ``binary_little_endian`` or ``binary_big_endian``; the ``vertex`` element's x y z
 and, if present, ``red green blue`` (or ``r g b``); other elements are skipped.
 
 Points with a NaN coordinate (an organised cloud's pixels without depth) are
@@ -304,6 +304,9 @@ _PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short":
               "float64": "f8"}
 
 
+_PLY_BYTE_ORDERS = {"binary_little_endian": "<", "binary_big_endian": ">"}
+
+
 def _ply_header(raw: bytes, path):
     """``(format, [(element, count, [(property, dtype) or None for a list])], data start)``."""
     if not raw.startswith(b"ply"):
@@ -330,8 +333,9 @@ def _ply_header(raw: bytes, path):
                 raise CloudFileError(f"{path}: unsupported PLY property line {line!r}")
         else:
             raise CloudFileError(f"{path}: unexpected PLY header line {line!r}")
-    if fmt not in ("ascii", "binary_little_endian"):
-        raise CloudFileError(f"{path}: PLY format must be ascii or binary_little_endian, got {fmt!r}")
+    if fmt not in ("ascii", *_PLY_BYTE_ORDERS):
+        raise CloudFileError(f"{path}: PLY format must be ascii, binary_little_endian or "
+                             f"binary_big_endian, got {fmt!r}")
     return fmt, elements, start
 
 
@@ -357,9 +361,10 @@ def read_ply_arrays(path):
     if any(kind is None for _, n, props in before if n for _, kind in props) or \
             any(kind is None for _, kind in properties):
         raise CloudFileError(f"{path}: PLY list properties are supported only after the vertices")
-    if fmt == "binary_little_endian":
-        dtype = np.dtype([(name, "<" + kind) for name, kind in properties])
-        offset = start + sum(n * np.dtype([(q, "<" + k) for q, k in props]).itemsize
+    if fmt in _PLY_BYTE_ORDERS:
+        order = _PLY_BYTE_ORDERS[fmt]
+        dtype = np.dtype([(name, order + kind) for name, kind in properties])
+        offset = start + sum(n * np.dtype([(q, order + k) for q, k in props]).itemsize
                              for _, n, props in before)
         if len(raw) < offset + count * dtype.itemsize:
             raise CloudFileError(f"{path}: binary PLY data is shorter than its {count} vertices of "
