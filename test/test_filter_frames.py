@@ -168,3 +168,37 @@ def test_the_simulators_camera_frame_cloud_and_tf_give_the_world_frame_detection
     np.testing.assert_allclose(cluster_centroids(from_camera), world, atol=0.005)
     refused = sim.set_parameters([Parameter("cloud_frame", value="head")])[0]
     assert not refused.successful and "cloud_frame must be one of ['camera', 'world']" in refused.reason
+
+
+def test_the_tf_listener_thread_ends_quietly_when_ctrl_c_shuts_the_context_mid_wait():
+    """Ctrl-C shuts the context down from the signal handler; if that lands between the
+    listener's check and the executor's wait, rclpy raises "context is not valid". The
+    thread must take that as the shutdown it is, not print a traceback."""
+    import threading
+
+    import rclpy
+    from rclpy._rclpy_pybind11 import RCLError
+
+    from pr2_perception.ros.tf_listener import TransformListener
+    from pr2_perception.transforms import TransformBuffer
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = Node("tf_shutdown_probe", context=context)
+    uncaught = []
+    hook, threading.excepthook = threading.excepthook, lambda args: uncaught.append(args.exc_value)
+    try:
+        listener = TransformListener(node, TransformBuffer())
+
+        def shut_down_then_wait(timeout_sec=None):
+            rclpy.shutdown(context=context)
+            raise RCLError("failed to create wait set: the given context is not valid")
+
+        listener._executor.spin_once = shut_down_then_wait
+        listener._thread.join(timeout=5.0)
+        assert not listener._thread.is_alive()
+    finally:
+        threading.excepthook = hook
+        if context.ok():
+            rclpy.shutdown(context=context)
+    assert uncaught == []

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import threading
 
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from tf2_msgs.msg import TFMessage
 
@@ -57,11 +57,18 @@ class TransformListener:
         self._thread.start()
 
     def _spin(self) -> None:
+        from rclpy._rclpy_pybind11 import RCLError
+
         try:
             while not self._stop.is_set() and self.node.context.ok():
                 self._executor.spin_once(timeout_sec=0.1)
-        except ExternalShutdownException:
+        except (ExternalShutdownException, ShutdownException):
             pass
+        except RCLError:
+            # Ctrl-C shuts the context down from the signal handler, between the loop's
+            # check and the executor's wait: "context is not valid" then is the shutdown.
+            if self.node.context.ok() and not self._stop.is_set():
+                raise
 
     def add(self, msg: TFMessage, static: bool) -> None:
         for transform in msg.transforms:
