@@ -5,9 +5,11 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import PointCloud2, PointField
 
+import reference
+
 from pr2_perception.cloud import Cloud
-from pr2_perception.ros.pointcloud2 import (arrays_to_msg, cloud_to_msg, has_colour, msg_to_arrays,
-                                        msg_to_cloud)
+from pr2_perception.ros.pointcloud2 import (_box_bounds, _crop_decode, _inside_box, arrays_to_msg,
+                                        cloud_to_msg, has_colour, msg_to_arrays, msg_to_cloud)
 
 
 def _cloud(n=500, seed=0):
@@ -115,6 +117,25 @@ def test_empty_cloud_round_trips():
     assert msg.width == 0 and len(msg_to_cloud(msg)) == 0
 
 
+@pytest.mark.parametrize("box", [{"x": (0.0, 1.0)}, {"x": (0.0, 1.0), "z": (0.5, 1.0)}])
+def test_an_empty_cloud_cropped_while_decoding_is_an_empty_cloud(box):
+    """The filter crops while decoding when a workspace hint is set: an empty camera frame
+    must come out as an empty scene, not a malformed message."""
+    for msg in (cloud_to_msg(Cloud.empty()), cloud_to_msg(Cloud.empty(), colour_field=None)):
+        cloud = msg_to_cloud(msg, box=box)
+        assert cloud.xyz.shape == (0, 3) and cloud.rgb.shape == (0, 3)
+
+
+@pytest.mark.parametrize("name", ["x", "z", "rgb"])
+def test_a_coordinate_or_colour_field_with_a_count_above_one_is_named(name):
+    msg = cloud_to_msg(_cloud(10))
+    fields = [PointField(name=f.name, offset=f.offset, datatype=f.datatype,
+                         count=3 if f.name == name else 1) for f in msg.fields]
+    with pytest.raises(ValueError, match=f"field '{name}' has count 3; a coordinate or colour "
+                                         r"field holds one value per point \(count 1\)"):
+        msg_to_cloud(_msg(fields, 16, bytes(msg.data), 10))
+
+
 def test_native_byte_order_flag():
     assert cloud_to_msg(_cloud(2)).is_bigendian == (sys.byteorder == "big")
 
@@ -211,6 +232,24 @@ def test_cropping_while_decoding_keeps_what_a_crop_after_decoding_keeps(box, col
     kept_all, _ = msg_to_arrays(msg, box=box, drop_invalid=False)
     assert len(kept_all) >= keep.sum()
     assert (len(kept_all) > keep.sum()) == ("y" not in box)
+
+
+@pytest.mark.parametrize("box", BOXES)
+def test_the_compiled_box_test_and_crop_decode_are_numpys(box):
+    xyz, rgb = _box_test_cloud()
+    words = np.frombuffer(arrays_to_msg(xyz, rgb).data, np.float32).reshape(-1, 4)
+    box_words = np.array(["xyz".index(axis) for axis in box], np.int64)
+    low, high = _box_bounds(box)
+    inside = _inside_box(words, box_words, low, high)
+    assert np.array_equal(inside, reference.inside_box(words, box_words, low, high))
+    assert 100 < len(inside) < len(words) - 100
+    xyz_words = np.arange(3, dtype=np.int64)
+    for colour_word in (3, -1):
+        for drop_invalid in (True, False):
+            args = words, xyz_words, box_words, low, high, colour_word, drop_invalid
+            (got_xyz, got_rgb), (want_xyz, want_rgb) = _crop_decode(*args), reference.crop_decode(*args)
+            assert np.array_equal(got_xyz, want_xyz, equal_nan=True)
+            assert want_rgb is None or np.array_equal(got_rgb, want_rgb)
 
 
 def test_cropping_while_decoding_other_layouts_matches_too():

@@ -30,6 +30,10 @@ COLOUR_FIELDS = ("rgb", "rgba")
 WEIGHT_FIELD = "weight"
 
 
+SINGLE_VALUE_FIELDS = ("x", "y", "z", *COLOUR_FIELDS)
+"""Fields read as one number per point: a count above 1 is a malformed message."""
+
+
 def fields_dtype(fields, point_step: int, is_bigendian: bool) -> np.dtype:
     """The structured dtype of one point described by PointFields.
 
@@ -50,6 +54,9 @@ def fields_dtype(fields, point_step: int, is_bigendian: bool) -> np.dtype:
             base = "u4"
         fmt = np.dtype(order + base)
         count = max(int(f.count), 1)
+        if count > 1 and f.name in SINGLE_VALUE_FIELDS:
+            raise ValueError(f"malformed PointCloud2: field {f.name!r} has count {count}; a "
+                             "coordinate or colour field holds one value per point (count 1)")
         if count > 1:
             fmt = np.dtype((fmt, (count,)))
         if f.name in names:
@@ -251,14 +258,14 @@ def msg_to_arrays(msg, *, drop_invalid: bool = True, box=None, with_weight: bool
     or None when the cloud has none.
     """
     points = np.ascontiguousarray(msg_to_structured(msg).reshape(-1))
-    if box and (not with_weight or WEIGHT_FIELD not in points.dtype.names):
+    if box and len(points) and (not with_weight or WEIGHT_FIELD not in points.dtype.names):
         words = _crop_words(points.dtype, box)
         if words is not None:
             xyz, rgb = _crop_decode(points.view(np.float32).reshape(len(points), -1),
                                     *words[:2], *_box_bounds(box), words[2], drop_invalid)
             rgb = rgb if words[2] >= 0 else None
             return (xyz, rgb, None) if with_weight else (xyz, rgb)
-    if box is not None:
+    if box and len(points):
         points = points.take(box_index(points, box))
     n = len(points)
     dtype = points.dtype
