@@ -107,8 +107,11 @@ fi
 
 # 7. Compile the perception kernels (Numba, cached next to their source) now, so the
 # first node or test started does not spend seconds compiling them. Numba's cache is
-# keyed by each source file's modification time and size, and so is this step's stamp.
-KERNEL_SOURCES=$(grep -rl --include='*.py' '@njit' pr2_perception/pr2_perception pr2_sim/pr2_sim | LC_ALL=C sort)
+# keyed by each source file's modification time and size, and so is this step's stamp;
+# the stamp covers the warm-up functions' files too, since they decide what is compiled
+# (test_kernels checks that these calls compile every kernel).
+KERNEL_SOURCES=$(grep -rlE --include='*.py' '@njit|^def (warm_up|compile_kernels|compile_decoder)\(' \
+  pr2_perception/pr2_perception pr2_sim/pr2_sim | LC_ALL=C sort)
 # shellcheck disable=SC2086  # the list is split on purpose
 kernel_hash=$( (stat -c '%n %Y %s' $KERNEL_SOURCES; cat "$STAMPS/requirements") | sha256sum | cut -c1-16)
 if [ "$(cat "$STAMPS/kernels" 2>/dev/null)" != "$kernel_hash" ]; then

@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+import reference
 from pr2_perception.cloud import Cloud
 from pr2_perception.features import (FeatureConfig, compute_features, estimate_normals,
                                      rgb_to_hsv)
@@ -109,8 +110,7 @@ def test_compiled_hsv_bins_equal_the_numpy_formulation_for_every_colour(bins):
     code = np.arange(1 << 24, dtype=np.uint32)
     every = np.stack([(code >> 16) & 255, (code >> 8) & 255, code & 255], axis=1).astype(np.uint8)
     for part in np.array_split(every, 8):
-        expected = np.clip(np.floor(rgb_to_hsv(part) * (bins / 1.0)).astype(np.int64), 0, bins - 1)
-        assert np.array_equal(hsv_bin_indices(part, bins), expected)
+        assert np.array_equal(hsv_bin_indices(part, bins), reference.hsv_bin_indices(part, bins))
     # ... and the histograms built from them are the NumPy histograms.
     config = FeatureConfig(colour_bins=bins)
     sample = every[np.random.default_rng(0).integers(0, len(every), 5000)]

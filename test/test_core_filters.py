@@ -2,10 +2,12 @@
 import numpy as np
 import pytest
 
+import reference
 from pr2_perception.cloud import Cloud
-from pr2_perception.filters import (TABLE_CROP_LIMITS, crop_box, crop_pass_through,
+from pr2_perception.filters import (TABLE_CROP_LIMITS, _cell_keys, _cell_range, _dense_inverse,
+                                    _runs, crop_box, crop_pass_through,
                                     remove_statistical_outliers, remove_voxel_outliers,
-                                    statistical_outlier_mask, voxel_downsample,
+                                    statistical_outlier_mask, voxel_downsample, voxel_means,
                                     voxel_neighbour_counts, voxel_outlier_mask)
 from pr2_perception.synthetic import box_surface, plane_grid
 
@@ -173,14 +175,6 @@ def test_voxel_weights_keep_the_centroid_of_the_camera_points():
     assert half.weight.sum() == pytest.approx(1000, abs=60)
 
 
-def _brute_force_neighbour_counts(cloud, leaf):
-    """Reference: for each point, the occupied voxels at Chebyshev distance 1 from its own."""
-    cell = np.floor(cloud.xyz.astype(np.float64) / leaf).astype(np.int64)
-    occupied = np.unique(cell, axis=0)
-    distance = np.abs(cell[:, None, :] - occupied[None, :, :]).max(axis=2)
-    return (distance == 1).sum(axis=1)
-
-
 @pytest.mark.parametrize("order", ["voxel grid output", "shuffled with repeats"])
 def test_spread_out_neighbour_counts_match_a_brute_force_count(order):
     # ~40 % of a 10^3 block occupied, plus a point 1 km away: the grid would not fit, so
@@ -195,7 +189,7 @@ def test_spread_out_neighbour_counts_match_a_brute_force_count(order):
     if order == "voxel grid output":
         block = voxel_downsample(block, leaf)
     far = Cloud(np.vstack([block.xyz, [[1000.0, 0.0, 0.0]]]), np.zeros((len(block) + 1, 3), np.uint8))
-    expected = _brute_force_neighbour_counts(block, leaf)
+    expected = reference.voxel_neighbour_counts(block, leaf)
     assert expected.max() > 15 and (expected < 5).any()  # a mix of dense and sparse voxels
     assert np.array_equal(voxel_neighbour_counts(block, leaf), expected)  # dense grid
     sparse = voxel_neighbour_counts(far, leaf)
@@ -220,3 +214,51 @@ def test_sparse_voxel_grid_groups_like_unique():
     assert len(voxels) == len(unique)
     assert np.array_equal(voxels.weight, counts.astype(np.float32))
     assert np.array_equal(np.floor(voxels.xyz.astype(np.float64) / 0.01).astype(np.int64), unique[:, ::-1])
+
+
+def _table_columns(seed, n=20000):
+    """(3, N) float32 coordinate rows of a seeded table-sized block, as the voxel grid
+    gets them."""
+    rng = np.random.default_rng(seed)
+    return np.ascontiguousarray(rng.uniform([0.33, -0.46, 0.6], [0.87, 0.46, 0.9], (n, 3)).T,
+                                np.float32)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_voxel_cell_range_and_keys_are_numpys(seed):
+    columns, scale = _table_columns(seed), np.float32(1 / 0.005)
+    low, high, finite = _cell_range(columns, scale)
+    want_low, want_high, want_finite = reference.cell_range(columns, scale)
+    assert np.array_equal(low, want_low) and np.array_equal(high, want_high) and finite is want_finite
+    origin, dims = low.astype(np.int64) - 1, (high - low).astype(np.int64) + 3  # a free cell around
+    assert np.array_equal(_cell_keys(columns, scale, origin, dims),
+                          reference.cell_keys(columns, scale, origin, dims))
+    for bad in (np.nan, np.inf):
+        spoilt = columns.copy()
+        spoilt[seed, 7] = bad
+        assert _cell_range(spoilt, scale)[2] is reference.cell_range(spoilt, scale)[2] is False
+
+
+def test_voxel_inverse_and_runs_are_numpys():
+    rng = np.random.default_rng(2)
+    # Pixel-ordered keys: runs of a few equal keys, a key coming back after others.
+    key = np.repeat(rng.integers(0, 5000, 4000), rng.integers(1, 5, 4000)).astype(np.int64)
+    inverse, m = _dense_inverse(key, 5000)
+    want_inverse, want_m = reference.dense_inverse(key, 5000)
+    assert np.array_equal(inverse, want_inverse) and inverse.dtype == np.int32 and m == want_m
+    for keys in (key, key[:1], key[:0]):
+        for got, want in zip(_runs(keys), reference.runs(keys)):
+            assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("weighted", [False, True])
+def test_voxel_means_are_numpys_bit_for_bit(weighted):
+    rng = np.random.default_rng(3)
+    columns = _table_columns(3)
+    n, m = columns.shape[1], 3000
+    inverse = rng.permutation(np.concatenate([np.arange(m), rng.integers(0, m, n - m)])).astype(np.int32)
+    colours = rng.integers(0, 256, (3, n)).astype(np.uint8)
+    weight = rng.uniform(1, 9, n).astype(np.float32).astype(np.float64) if weighted else np.empty(0)
+    for got, want in zip(voxel_means(inverse, m, columns, colours, weight),
+                         reference.voxel_means(inverse, m, columns, colours, weight)):
+        assert got.dtype == want.dtype and np.array_equal(got, want)

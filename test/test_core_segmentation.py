@@ -2,8 +2,10 @@
 import numpy as np
 import pytest
 
+import reference
 from pr2_perception.cloud import Cloud
-from pr2_perception.segmentation import euclidean_clusters, fit_plane, segment_plane
+from pr2_perception.segmentation import (_inlier_counts, _inlier_scatter, euclidean_clusters,
+                                         fit_plane, segment_plane)
 from pr2_perception.synthetic import box_surface, plane_grid
 
 
@@ -88,18 +90,33 @@ def test_clustering_rejects_bad_parameters(kwargs, name):
         euclidean_clusters(Cloud.empty(), **args)
 
 
+def _table_and_clutter(seed):
+    """(N, 3) points of a noisy plane at z = 0.3 and of clutter around it."""
+    rng = np.random.default_rng(seed)
+    return np.vstack([np.c_[rng.uniform(-1, 1, (5000, 2)), rng.normal(0.3, 0.004, 5000)],
+                      rng.uniform(-1, 1, (3000, 3))]), rng
+
+
 def test_inlier_scatter_is_the_numpy_mean_and_scatter_of_the_inliers():
-    from pr2_perception.segmentation import _inlier_scatter
-    rng = np.random.default_rng(11)
-    xyz = np.vstack([np.c_[rng.uniform(-1, 1, (5000, 2)), rng.normal(0.3, 0.004, 5000)],
-                     rng.uniform(-1, 1, (3000, 3))])
+    xyz, _ = _table_and_clutter(11)
     normal = np.array([0.001, -0.002, 1.0]) / np.linalg.norm([0.001, -0.002, 1.0])
     offset, threshold = -0.3, 0.006
     count, centroid, scatter = _inlier_scatter(xyz, normal, offset, threshold)
-    members = xyz[np.abs(xyz @ normal + offset) <= threshold]
-    assert count == len(members) and 3000 < count < 5500
-    np.testing.assert_allclose(centroid, members.mean(axis=0), rtol=0, atol=1e-12)
-    centred = members - members.mean(axis=0)
-    np.testing.assert_allclose(scatter, centred.T @ centred, rtol=1e-10, atol=1e-12)
+    want_count, want_centroid, want_scatter = reference.inlier_scatter(xyz, normal, offset, threshold)
+    assert count == want_count and 3000 < count < 5500
+    np.testing.assert_allclose(centroid, want_centroid, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(scatter, want_scatter, rtol=1e-10, atol=1e-12)
     none = _inlier_scatter(xyz, normal, 50.0, threshold)  # a plane far from every point
     assert none[0] == 0 and not none[2].any()
+
+
+def test_ransac_inlier_counts_are_numpys():
+    xyz, rng = _table_and_clutter(12)
+    # 200 hypotheses near the table's plane, as RANSAC draws them from its points.
+    normals = rng.normal([0.0, 0.0, 1.0], 0.05, (200, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    offsets = -0.3 * normals[:, 2] + rng.normal(0.0, 0.01, 200)
+    columns = np.ascontiguousarray(xyz.T)
+    counts = _inlier_counts(columns, normals, offsets, 0.01)
+    assert np.array_equal(counts, reference.inlier_counts(columns, normals, offsets, 0.01))
+    assert counts.min() < 3000 < counts.max()

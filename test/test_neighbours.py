@@ -1,34 +1,10 @@
 """The compiled fixed-radius kernels against brute-force references."""
 import numpy as np
 import pytest
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
+import reference
 from pr2_perception import neighbours
 from pr2_perception.neighbours import radius_components, radius_normals
-
-
-def reference_components(xyz, tolerance):
-    """Components of the within-tolerance graph, each labelled by its lowest index."""
-    n = len(xyz)
-    pairs = cKDTree(xyz).query_pairs(tolerance, output_type="ndarray")
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
-    lowest = np.full(labels.max() + 1, n)
-    np.minimum.at(lowest, labels, np.arange(n))
-    return lowest[labels]
-
-
-def reference_normals(xyz, radius):
-    """Smallest principal axis of each point's within-radius neighbourhood (numpy eigh)."""
-    distances = np.linalg.norm(xyz[:, None] - xyz[None], axis=2)
-    normals = []
-    for row in distances <= radius:
-        members = xyz[row]
-        centred = members - members.mean(axis=0)
-        normals.append(np.linalg.eigh(centred.T @ centred)[1][:, 0])
-    return np.array(normals)
 
 
 @pytest.mark.parametrize("seed,n,spread,tolerance", [
@@ -36,7 +12,7 @@ def reference_normals(xyz, radius):
 ])
 def test_components_equal_the_kd_tree_graph(seed, n, spread, tolerance):
     xyz = np.random.default_rng(seed).uniform(0, spread, (n, 3))
-    assert np.array_equal(radius_components(xyz, tolerance), reference_components(xyz, tolerance))
+    assert np.array_equal(radius_components(xyz, tolerance), reference.radius_components(xyz, tolerance))
 
 
 def test_a_pair_exactly_at_the_tolerance_is_linked_and_duplicates_join():
@@ -49,18 +25,17 @@ def test_a_cloud_wider_than_the_cell_table_still_finds_every_link(monkeypatch):
     # must coarsen its cells; the links inside each group must survive that.
     rng = np.random.default_rng(4)
     xyz = np.concatenate([rng.uniform(0, 0.05, (300, 3)), rng.uniform(0, 0.05, (300, 3)) + 100.0])
-    assert np.array_equal(radius_components(xyz, 0.01), reference_components(xyz, 0.01))
+    assert np.array_equal(radius_components(xyz, 0.01), reference.radius_components(xyz, 0.01))
 
 
-def test_the_grid_buckets_every_point_once_in_cell_order():
-    xyz = np.random.default_rng(5).uniform(-1, 1, (1000, 3))
-    ordered, cells, dims, order, starts = neighbours._cell_grid(xyz, 0.1)
-    assert sorted(order.tolist()) == list(range(1000))
-    assert np.array_equal(ordered, xyz[order])
-    key = (cells[:, 0] * dims[1] + cells[:, 1]) * dims[2] + cells[:, 2]
-    assert np.all(np.diff(key) >= 0) and starts[-1] == 1000
-    assert np.array_equal(np.diff(starts), np.bincount(key, minlength=len(starts) - 1))
-    assert (cells >= 0).all() and (cells < dims).all()
+@pytest.mark.parametrize("spread", [1.0, 1000.0])  # 1000: ~10^13 cells of 0.1 m, so they grow
+def test_the_grid_is_a_stable_sort_of_the_points_by_cell(spread):
+    xyz = np.random.default_rng(5).uniform(-1, 1, (1000, 3)) * spread
+    xyz[::7] = xyz[0]  # many points in one cell: their order must be kept
+    found = neighbours._cell_grid(xyz, 0.1)
+    for got, want in zip(found, reference.cell_grid(xyz, 0.1)):
+        assert np.array_equal(got, want)
+    assert found[2].prod() <= neighbours.MAX_CELLS
 
 
 def test_normals_equal_a_brute_force_pca_on_a_curved_surface():
@@ -71,9 +46,34 @@ def test_normals_equal_a_brute_force_pca_on_a_curved_surface():
     directions /= np.linalg.norm(directions, axis=1, keepdims=True)
     xyz = 0.05 * directions + rng.normal(scale=0.0005, size=(800, 3))
     found = radius_normals(xyz, 0.012)
-    expected = reference_normals(xyz, 0.012)
+    expected = reference.radius_normals(xyz, 0.012)
     assert np.allclose(np.linalg.norm(found, axis=1), 1.0, atol=1e-5)
     assert np.abs(np.einsum("ij,ij->i", found, expected)).min() > 1 - 1e-5  # same axis, either sign
+
+
+def test_the_closed_form_eigenvector_is_numpys():
+    rng = np.random.default_rng(9)
+    for scale in (1.0, 1e-5):  # neighbourhood covariances are of order radius^2
+        for _ in range(300):
+            root = rng.normal(size=(3, 3))
+            matrix = root @ root.T * scale
+            entries = [matrix[row, column] for row, column in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))]
+            found = np.array(neighbours._smallest_eigenvector(*entries))
+            assert abs(found @ reference.smallest_eigenvector(*entries)) > 1 - 1e-6  # either sign
+
+
+def test_union_find_roots_are_the_forests_and_path_halving_keeps_them():
+    rng = np.random.default_rng(10)
+    n = 3000
+    # A forest (every parent at or below its child) of roots, long chains and bushy trees.
+    index, kind = np.arange(n), rng.random(n)
+    parent = np.where(kind < 0.03, index, np.where(kind < 0.7, np.maximum(index - 1, 0),
+                                                   (rng.random(n) * (index + 1)).astype(np.int64)))
+    expected = reference.roots(parent)
+    assert 20 < len(np.unique(expected)) < n / 10
+    for i in rng.permutation(n):
+        assert neighbours._root(parent, i) == expected[i]
+    assert np.array_equal(reference.roots(parent), expected)
 
 
 def test_normals_face_the_viewpoint():

@@ -4,10 +4,11 @@ import math
 import numpy as np
 import pytest
 
+import reference
 from pr2_perception.cloud import Cloud
 from pr2_perception.filters import voxel_downsample
-from pr2_sim.camera import (HAZE, NOISE_SIGMA, NOT_AN_OBJECT, Intrinsics, project,
-                            reference_noise, voxel_copy)
+from pr2_sim.camera import (HAZE, NOISE_SIGMA, NOT_AN_OBJECT, Intrinsics, _back_project,
+                            pixel_rays, project, ray_length_factor, reference_noise, voxel_copy)
 from pr2_sim import world
 from pr2_sim.robot import CAMERA_MOUNT_PITCH, CAMERA_MOUNT_POSITION
 from pr2_sim.scenes import Scene
@@ -339,6 +340,24 @@ def test_back_projection_is_the_pinhole_model(small_scene):
     expected = np.where(flat >= 0, sim.geom_to_object[np.maximum(flat, 0)], NOT_AN_OBJECT)
     assert np.array_equal(view.object_ids, expected)
     assert (view.object_ids >= 0).any() and (view.object_ids == NOT_AN_OBJECT).any()
+
+
+def test_the_compiled_back_projection_is_numpys_bit_for_bit():
+    rng = np.random.default_rng(16)
+    k = Intrinsics.from_fovy(96, 54, 58.0)
+    n = k.width * k.height
+    # Depths on both sides of the range limits, background pixels (geom -1) among the geoms.
+    depth = rng.uniform(0.2, 5.0, n).astype(np.float32)
+    geoms = rng.integers(-1, 12, n).astype(np.int32)
+    geom_objects = np.append(rng.integers(-1, 4, 12), NOT_AN_OBJECT).astype(np.int32)
+    rotation = np.linalg.qr(rng.normal(size=(3, 3)))[0].astype(np.float32)
+    args = (depth, ray_length_factor(k).reshape(-1), *pixel_rays(k),
+            rng.integers(0, 256, (n, 3)).astype(np.uint8), geoms, geom_objects, rotation,
+            rng.normal(size=3).astype(np.float32), np.float32(0.5), np.float32(4.5))
+    found = _back_project(*args)
+    for got, want in zip(found, reference.back_project(*args)):
+        assert got.dtype == want.dtype and np.array_equal(got, want)
+    assert n / 2 < len(found[0]) < n
 
 
 def test_segmentation_pass_on_a_single_sample_buffer_is_the_multisampled_one():

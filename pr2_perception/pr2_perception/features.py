@@ -143,8 +143,8 @@ def colour_histograms(rgb: np.ndarray, config: FeatureConfig) -> np.ndarray:
 def hsv_bin_indices(rgb, bins):
     """(N, 3) histogram bins (0..bins-1) of H, S and V of (N, 3) uint8 ``rgb``: what
     :func:`rgb_to_hsv` and :func:`_histograms` give, in one compiled pass with the same
-    float32 arithmetic (tested equal on all 2^24 colours); 0.1 ms instead of 1.5 ms for
-    scene 3's eight clusters."""
+    float32 arithmetic (tested equal on all 2^24 colours), without their whole-array
+    intermediates, which take fifteen times as long on scene 3's eight clusters."""
     index = np.empty((rgb.shape[0], 3), np.int64)
     scale = np.float32(bins)
     for i in range(rgb.shape[0]):

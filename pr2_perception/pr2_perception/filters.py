@@ -1,12 +1,11 @@
-"""Point-cloud filters: pass-through crops, voxel grid, statistical outlier removal.
+"""Point-cloud filters: pass-through crops, voxel grid, voxel and statistical outlier removal.
 
 All functions take and return :class:`~pr2_perception.cloud.Cloud` and work on
-whole arrays; the voxel grid's passes over the points (cell range, keys, occupied
-cells, means) and the voxel outlier count are compiled (Numba), bit for bit the NumPy
-formulation's results: 3.2 ms and 0.5 ms on scene 3's 150k table points (4.2 and 1.8 ms
-with only the voxel sums compiled). They are the
-first stage of the tabletop pipeline, whose order (crop, then voxel, then
-outliers) is chosen for speed; see ``pipeline.py``.
+whole arrays. The voxel grid's passes over the points (cell range, keys, occupied
+cells, means) and the voxel outlier count are compiled (Numba) loops: each gives the
+NumPy formulation's result bit for bit in one pass over the points, where NumPy makes
+several over whole arrays. They are the first stage of the tabletop pipeline, whose
+order (crop, then voxel, then outliers) is chosen for speed; see ``pipeline.py``.
 """
 from __future__ import annotations
 
@@ -123,8 +122,8 @@ def voxel_keys(columns: np.ndarray, leaf: float, pad: int = 0) -> tuple[np.ndarr
 def _cell_range(columns, scale):
     """Per axis, the lowest and highest voxel index of (3, N) ``columns`` (as float64), and
     whether every coordinate was finite: the extremes of the scaled coordinates, floored
-    once (floor is monotonic). One pass instead of NumPy's floor, min, max and conversion
-    over whole arrays: 0.5 ms instead of 1.5 ms for the table's 150k points."""
+    once (floor is monotonic), in one pass where NumPy's floor, min, max and conversion
+    make four over whole arrays."""
     low = np.empty(3)
     high = np.empty(3)
     finite = True
@@ -204,7 +203,8 @@ def voxel_means(inverse, m, columns, colours, weight):
     """Per voxel (``inverse``: each point's voxel, 0..m-1): the mean position (float32) and
     rounded mean colour of (3, N) ``columns`` and ``colours``, weighted by ``weight`` (by 1
     when it is empty), and the voxel's total weight (float64). The sums run in point order
-    in float64, as np.bincount's did, so the result is the NumPy formulation's bit for bit."""
+    in float64, as np.bincount's do, so the result is the NumPy formulation's (np.bincount
+    sums) bit for bit."""
     sums = np.zeros((m, 7))
     weighted = weight.shape[0] > 0
     for i in range(inverse.shape[0]):
@@ -250,8 +250,8 @@ def _runs(key):
 
 def _group(key: np.ndarray, key_range: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``np.unique(key, return_inverse=True, return_counts=True)`` of non-negative keys below
-    ``key_range``, about twice as fast: one argsort, of 32-bit keys when they fit (measured
-    on the 577k points of the simulator's whole room: 14 ms instead of 30 ms)."""
+    ``key_range`` in half its time (on the 577k points of the simulator's whole room): one
+    argsort, of 32-bit keys when they fit."""
     if key_range <= np.iinfo(np.int32).max:
         key = key.astype(np.int32)
     order = np.argsort(key)
@@ -316,8 +316,8 @@ def voxel_neighbour_counts(cloud: Cloud, leaf: float) -> np.ndarray:
 @njit(cache=True, nogil=True)
 def _dense_neighbour_counts(key, dims):
     """:func:`voxel_neighbour_counts` from keys of a grid with a free cell on every side:
-    26 look-ups per point in an occupancy grid (1 ms for the table's 25k voxels, where
-    box-summing the whole 1.2M-cell grid with NumPy took 2 ms)."""
+    26 look-ups per point in an occupancy grid, so the time follows the points rather than
+    the grid's cells (the table crop's 25k voxels lie in a grid of 1.2M cells)."""
     occupied = np.zeros(dims[0] * dims[1] * dims[2], np.uint8)
     for k in key:
         occupied[k] = 1
@@ -340,8 +340,8 @@ def _sparse_neighbour_counts(key: np.ndarray, row: int, plane: int) -> np.ndarra
     Keys sorted by (z, y, x) put a voxel's x-neighbours next to it and each neighbouring
     row's three candidates side by side; the sorted keys of a neighbouring row's start
     (key + row offset - 1) rise with the key, so one pointer per row offset walks the keys
-    once: nine merge walks instead of a search per voxel and row (measured on the 343k
-    voxels of the simulator's whole room: 18 ms, where binary searches took 62 ms).
+    once: nine merge walks rather than a search per voxel and row, which take three times
+    as long on the 343k voxels of the simulator's whole room.
     """
     # The voxel grid's output is already sorted and unique (one point per voxel, ordered by
     # voxel index): no sort then.
@@ -381,9 +381,9 @@ def voxel_outlier_mask(cloud: Cloud, leaf: float, min_neighbours: int) -> np.nda
     voxel). A surface sampled at ``leaf`` occupies 8 or more of a voxel's
     neighbours, 5 or more along its edges; the task's haze (a sparse 2 cm
     copy of the scene, displaced) occupies 0 to 2 away from the surfaces.
-    Measured on the test scenes against the statistical filter (k 10,
-    std_dev_mul 0.5) it replaced: 99 % of the same object points kept, the
-    same recognition, at ~0.5 ms instead of ~25 ms.
+    On the test scenes it keeps 99 % of the object points the statistical
+    filter (k 10, std_dev_mul 0.5) keeps, for the same recognition, in ~0.5 ms
+    where that filter takes ~25 ms: hence the pipeline's default.
     """
     min_neighbours = check_int(min_neighbours, "min_neighbours", 0, 26)
     return voxel_neighbour_counts(cloud, leaf) >= min_neighbours

@@ -3,13 +3,13 @@
 Both questions are "which points lie within ``radius`` of this one". The points are
 bucketed into cubic cells of edge >= ``radius`` (a counting sort), so every neighbour of a
 point lies in its own cell or one of the 26 around it; compiled loops (Numba) visit those
-cells' points and keep the ones truly within ``radius``. Measured on scene 3's 10k object
-points (2-core Xeon, one thread): the normals of all eight clusters in ~5 ms where
-Open3D's kd-tree search took 16-19 ms, the clusters in ~3.5 ms where a scipy kd-tree's
-pair list and a sparse graph's components took 15-19 ms. Whole-array NumPy did no better
-than Open3D here: the formulations tried (pair lists with sparse products, dense moment
-grids with summed-area tables, batched eigh) paid for arrays of all pairs or of empty
-cells, and ``np.linalg.eigh`` alone took 13 ms for 10k 3x3 matrices.
+cells' points and keep the ones truly within ``radius``. Compiled loops, because on scene
+3's 10k object points (2-core Xeon, one thread) they find the normals of all eight
+clusters in ~5 ms and the clusters in ~3.5 ms, where Open3D's kd-tree search takes
+16-19 ms and a scipy kd-tree's pair list with a sparse graph's components 15-19 ms.
+Whole-array NumPy is no faster than Open3D here: its formulations (pair lists with sparse
+products, dense moment grids with summed-area tables, batched eigh) pay for arrays of all
+pairs or of empty cells, and ``np.linalg.eigh`` alone takes 13 ms for 10k 3x3 matrices.
 
 The kernels are compiled on first use and cached on disk next to this file
 (``cache=True``); :func:`compile_kernels` does it up front, so a node's first frame does
@@ -228,3 +228,8 @@ def compile_kernels() -> None:
     xyz = np.array([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.0, 0.01, 0.0]])
     radius_normals(xyz, 0.02, (0.0, 0.0, 1.0))
     radius_components(xyz, 0.02)
+    # The kernels that only other kernels call: a caller loaded from the cache carries
+    # their code and leaves their own dispatchers empty, so a direct call (a test's) would
+    # still compile them. Loaded here with the argument types their callers pass.
+    _smallest_eigenvector(1.0, 0.0, 0.0, 1.0, 0.0, 1.0)
+    _root(np.arange(2), 1)

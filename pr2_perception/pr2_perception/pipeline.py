@@ -10,9 +10,9 @@ cloud plus a displaced 2 cm voxel copy, the "haze"). Its workspace hint (the
 front table's box, ``config/perception.yaml``; real clouds need none) is a
 handful of whole-array comparisons and leaves ~150k points; the voxel grid then brings
 the table region to ~27k points, one per 5 mm voxel. The outlier filter
-counts each voxel's occupied neighbours on that grid (about 2 ms; the
-statistical k-nearest-neighbour filter it replaced took ~25 ms, and with
-the voxel grid it was the costliest stage). It still runs before the surface
+counts each voxel's occupied neighbours on that grid (about 2 ms, where the
+statistical k-nearest-neighbour filter, still an option, takes ~25 ms and
+would be the costliest stage). It runs before the surface
 search, so the haze just above the table and around the objects is removed
 rather than being left in the objects' clusters. Measured numbers are in
 ``bench/bench_core.py``.
@@ -304,19 +304,27 @@ def _filter_params(params) -> FilterParams:
 
 
 def warm_up() -> None:
-    """Import the lazily imported libraries (Open3D: ~1 s) and load the compiled kernels
-    (:mod:`.neighbours`, the filters, the features), so a node's first frame and the stage
-    times do not pay for them. Call once at start-up."""
+    """Import the lazily imported libraries (Open3D: ~1 s) and compile, or load from Numba's
+    on-disk cache, every compiled kernel of the perception core on each path a frame can
+    take, so a node's first frame and the stage times do not pay for them. Call once at
+    start-up; ``ros.pointcloud2.compile_decoder`` does the same for the message decoder."""
     import open3d  # noqa: F401
 
     from .neighbours import compile_kernels
     compile_kernels()
-    # A 10 x 10 plate of 1 cm voxels and a point above it: every compiled filter stage runs.
-    grid = np.stack(np.meshgrid(np.arange(10), np.arange(10), [0]), -1).reshape(-1, 3) * 0.01
-    plate = Cloud(np.vstack([grid, [[0.05, 0.05, 0.02]]]).astype(np.float32), np.zeros((101, 3), np.uint8))
-    clean = remove_voxel_outliers(voxel_downsample(plate, 0.01), 0.01, 1)
-    surfaces, _, _ = find_surfaces(clean, 0.005, 10, max_angle_deg=10.0, min_points=50, patch_gap=0.02)
-    points_above(clean, surfaces, min_height=0.01, max_height=0.1, edge_margin=0.0)
+    # A 20 x 20 plate of 1 cm voxels and a point standing on it: the surface search finds
+    # the plate (its hull, polygon and standing-point tests run) and every filter stage
+    # runs. With a point 3 m away as well the voxel grid spans too many cells for a dense
+    # grid: the sparse paths a cloud without a workspace hint takes.
+    cells = np.stack(np.meshgrid(np.arange(20), np.arange(20), [0]), -1).reshape(-1, 3)
+    xyz = np.vstack([(cells + 0.5) * 0.01, [[0.105, 0.105, 0.015]]])
+    plate = Cloud(xyz, np.zeros(xyz.shape, np.uint8))
+    spread = Cloud(np.vstack([xyz, [[3.0, 3.0, 3.0]]]), np.zeros((len(xyz) + 1, 3), np.uint8))
+    for cloud in (plate, spread):
+        clean = remove_voxel_outliers(voxel_downsample(cloud, 0.01), 0.01, 1)
+        surfaces, _, _ = find_surfaces(clean, 0.005, 10, max_angle_deg=10.0, min_points=50,
+                                       patch_gap=0.01)
+        points_above(clean, surfaces, min_height=0.005, max_height=0.1, edge_margin=0.0)
     compute_features(plate, FeatureConfig())
 
 

@@ -78,8 +78,8 @@ def fit_plane(
 @njit(cache=True, nogil=True)
 def _inlier_counts(columns, normals, offsets, threshold):
     """How many of the (3, S) ``columns`` points lie within ``threshold`` of each plane
-    (``normals`` (H, 3), ``offsets`` (H,)). Compiled: 0.23 ms for 4096 points and 200
-    planes, where the (4096, 200) residual matrix took 2 ms with NumPy."""
+    (``normals`` (H, 3), ``offsets`` (H,)). Compiled, as NumPy's (S, H) matrix of residuals
+    takes about ten times as long for 4096 points and 200 planes."""
     x, y, z = columns[0], columns[1], columns[2]
     counts = np.zeros(normals.shape[0], np.int64)
     for h in range(normals.shape[0]):
@@ -95,10 +95,10 @@ def _inlier_counts(columns, normals, offsets, threshold):
 def _inlier_scatter(xyz, normal, offset, threshold):
     """``(count, centroid (3,), scatter (3, 3))`` of the (N, 3) points within ``threshold``
     of the plane: their mean and the sum of their centred outer products, in two compiled
-    passes instead of selecting them, then a mean and a matrix product in NumPy (0.2 ms
-    instead of 0.6 ms for a 15k-point table, 1 ms instead of 3 for the room's floor). Sums
-    in point order: the refined plane may differ from NumPy's pairwise sums in the last
-    bits (the same inliers and surfaces on every scene, tested)."""
+    passes without the copy of the inliers that selecting them for NumPy's mean and matrix
+    product makes (a third of NumPy's time on a table or on the room's floor). The sums run
+    in point order, so the refined plane may differ from one of NumPy's pairwise sums in
+    the last bits (the same inliers and surfaces on every scene, tested)."""
     a, b, c = normal[0], normal[1], normal[2]
     count = 0
     total = np.zeros(3)

@@ -127,7 +127,7 @@ def _surface(plane: np.ndarray, xyz: np.ndarray, min_width: float) -> Surface | 
 @njit(cache=True, nogil=True)
 def _xy_covariance(xyz):
     """The 2x2 sample covariance of the (N, 3) points' x and y, in two compiled passes
-    (0.3 -> 0.05 ms for a 15k-point table, ~3 -> 0.4 ms for the room's floor)."""
+    without the centred float64 copy of the points that np.cov makes."""
     n = xyz.shape[0]
     mx = my = 0.0
     for i in range(n):
@@ -148,8 +148,8 @@ def _hull_candidates(xy: np.ndarray) -> np.ndarray:
     """The points of ``xy`` that can be vertices of its convex hull, a superset (Akl-Toussaint):
     the extreme points along x, y and both diagonals span a polygon inside the hull, and no
     point strictly inside it is a vertex. Leaves ~500 of a 15k-point table and ~900 of a
-    140k-point floor, so filter + hull take 0.8 ms instead of 1.4 ms, 6 ms instead of 12 ms,
-    for the same hull (the same facet equations, bit for bit)."""
+    140k-point floor, so filter and hull take about half the time of the hull of all the
+    points, for the same hull (the same facet equations, bit for bit)."""
     directions = np.stack([xy[:, 0], xy[:, 1], xy[:, 0] + xy[:, 1], xy[:, 0] - xy[:, 1]])
     extremes = np.unique(np.concatenate([directions.argmin(axis=1), directions.argmax(axis=1)]))
     try:
@@ -189,8 +189,8 @@ def points_above(cloud: Cloud, surfaces: list[Surface], *, min_height: float, ma
 @njit(cache=True, nogil=True)
 def _mark_standing(xyz, plane, edges, min_height, max_height, edge_margin, keep):
     """Sets ``keep`` for the points between the heights above ``plane`` and inside every edge
-    of the polygon by ``edge_margin``; one compiled pass, in float64 (the height test first:
-    most points fail it), where the NumPy formulation's (N, edges) products took ~0.8 ms."""
+    of the polygon by ``edge_margin``: one compiled pass in float64, the height test first
+    (most points fail it), so no (N, edges) array of products is formed."""
     for i in range(xyz.shape[0]):
         if keep[i]:
             continue

@@ -3,7 +3,7 @@
 Each frame is rendered in two passes on one EGL context: a lit colour pass (shadows on,
 multisampled as the model asks) and a segmentation pass whose colour buffer holds geom ids
 and whose depth buffer gives the depth. Depth is back-projected to a world-frame XYZRGB
-cloud with whole-array numpy.
+cloud in a compiled (Numba) pass.
 A render and its back-projection make a ``View``; frames are made from a view with fresh
 haze each time, so a scene that did not move need not be rendered again.
 
@@ -108,10 +108,10 @@ def _back_project(depth, ray_factor, ray_x, ray_y, rgb, geoms, geom_objects, rot
                   min_range, max_range):
     """The kept pixels (range between ``min_range`` and ``max_range``) as world points: each
     pixel's cached ray times its planar depth, rotated and moved by the camera pose, with
-    its colour and object id. Flat (H * W,) inputs in pixel order; float32 throughout, as
-    the NumPy formulation computed it (test_sim_camera compares with the pinhole model).
-    One compiled pass to count, one to fill: 3 ms where the whole-array NumPy version,
-    gathering each column of the kept pixels separately, took 13 ms at 1024 x 576."""
+    its colour and object id. Flat (H * W,) inputs in pixel order; float32 throughout, the
+    whole-array NumPy formulation's result bit for bit. One pass counts the kept pixels,
+    one fills them in: NumPy, gathering each column of the kept pixels separately, takes
+    four times as long at 1024 x 576."""
     n = depth.shape[0]
     kept = 0
     for p in range(n):
@@ -147,7 +147,11 @@ def compile_kernels() -> None:
     _back_project(flat, flat, flat, flat, np.zeros((4, 3), np.uint8), np.zeros(4, np.int32),
                   np.zeros(1, np.int32), np.eye(3, dtype=np.float32), np.zeros(3, np.float32),
                   np.float32(0.0), np.float32(2.0))
-    voxel_copy(Cloud(np.zeros((2, 3), np.float32), np.zeros((2, 3), np.uint8)))
+    # The haze's voxel grid: dense for a small view, sparse for a whole room (more 2 cm
+    # cells than a dense grid holds), as two points 10 m apart are.
+    for far in (0.0, 10.0):
+        voxel_copy(Cloud(np.array([[0.0, 0.0, 0.0], [far, far, far]], np.float32),
+                         np.zeros((2, 3), np.uint8)))
 
 
 def reference_noise(cloud: Cloud, rng: np.random.Generator, voxel: float = NOISE_VOXEL,

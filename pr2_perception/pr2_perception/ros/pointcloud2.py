@@ -123,8 +123,8 @@ def box_index(points: np.ndarray, box) -> np.ndarray:
     included). NaN coordinates compare false, so invalid points are never inside.
 
     Native float32 coordinates at 4-byte offsets (every cloud this package and the usual
-    drivers publish) are tested in one compiled pass over the points: 1.4 ms for 577k
-    points where comparing whole columns took 2.8 ms. Other layouts compare column by
+    drivers publish) are tested in one compiled pass over the points, in half the time of
+    comparing whole columns (577k points). Other layouts compare column by
     column: the first axis on every point, each later one only on the points still inside.
     Either way a bound is compared at the coordinates' own precision, as NumPy compares a
     float32 array with a Python float."""
@@ -234,8 +234,9 @@ def _crop_decode(words, xyz_words, box_words, low, high, colour_word, drop_inval
 
 
 def compile_decoder() -> None:
-    """Compile (or load from Numba's on-disk cache) the box tests, so a node's first cloud
-    does not wait for them."""
+    """Compile (or load from Numba's on-disk cache) the decoder's kernels, the box test and
+    the crop-and-decode of clouds with and without colour, so a node's first cloud does
+    not wait for them."""
     msg = arrays_to_msg(np.zeros((1, 3), np.float32), np.zeros((1, 3), np.uint8))
     for layout in (msg, arrays_to_msg(np.zeros((1, 3), np.float32), colour_field=None)):
         msg_to_arrays(layout, box={"x": (0.0, 1.0)})
@@ -406,8 +407,8 @@ def arrays_to_msg(xyz, rgb=None, *, frame_id: str = "world", stamp=None,
     _write_points(block, xyz.reshape(n, 3), rgb if with_colour else None,
                   alpha if colour_field == "rgba" else 0)
     # With its field checks on, the message's data setter keeps an array.array('B') as it
-    # is; with them off (the default) it copies it. Measured for 9 MB (577k points): 1.3 ms
-    # per copy, and the former frombytes-then-set made two.
+    # is; with them off (the default) it copies it, which takes 1.3 ms for 9 MB (577k
+    # points).
     msg = PointCloud2(check_fields=True)
     msg.header.frame_id = frame_id
     if stamp is not None:
