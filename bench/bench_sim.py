@@ -164,11 +164,11 @@ def bench_picks(width: int, height: int) -> None:
               f"(timestep {sim.model.opt.timestep * 1e3:g} ms) ==")
         for arm, name, place in PICKS:
             sim_start, start = sim.time, time.perf_counter()
-            ok, reason = sim.pick_place(name, arm, sim.object_centre(name), place)
+            result = sim.pick_place(name, arm, sim.object_centre(name), place)
             wall = time.perf_counter() - start
             simulated = sim.time - sim_start
             print(f"  {arm:5s} arm, {name:8s}: wall {wall:5.2f} s for {simulated:5.2f} s simulated "
-                  f"({simulated / wall:.1f}x real time); success {ok}: {reason}")
+                  f"({simulated / wall:.1f}x real time); success {result.success}: {result}")
     finally:
         sim.close()
 

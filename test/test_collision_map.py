@@ -4,6 +4,7 @@ import pytest
 import yaml
 
 from pr2_pick_place.collision_map import OBJECTS, SURFACES, CollisionMap, clear_grasp
+from pr2_pick_place.results import PickReason
 from pr2_perception.pipeline import cluster_objects, filter_scene
 from pr2_sim.simulator import Simulator
 
@@ -132,8 +133,9 @@ def tall_neighbour(tmp_path):
 def test_without_a_map_the_fingers_touch_the_tall_neighbour(tall_neighbour):
     # The scenario is real: planning that knows nothing of the neighbour hits it.
     sim = tall_neighbour()
-    _, reason = sim.pick_place("soda_can", "left", sim.object_centre("soda_can"), LEFT_BIN)
-    assert "arm contacts: 0" not in reason and "obj_snacks" in reason, reason
+    result = sim.pick_place("soda_can", "left", sim.object_centre("soda_can"), LEFT_BIN)
+    assert result.arm_contacts > 0 and "obj_snacks" in {other for _, other in result.touched}, result
+    assert "obj_snacks" in str(result)
 
 
 def test_with_the_perceived_map_a_pick_beside_a_tall_neighbour_does_not_touch_it(tall_neighbour):
@@ -143,9 +145,9 @@ def test_with_the_perceived_map_a_pick_beside_a_tall_neighbour_does_not_touch_it
     sim.set_collision_map(cmap.points())  # as the node does: the map, then without the target
     cmap.remove_cluster(target.xyz)
     sim.set_collision_map(cmap.points())
-    ok, reason = sim.pick_place("soda_can", "left", target.centroid(), LEFT_BIN)
-    assert ok, reason
-    assert reason.endswith("arm contacts: 0"), reason
+    result = sim.pick_place("soda_can", "left", target.centroid(), LEFT_BIN)
+    assert result.success, result
+    assert result.arm_contacts == 0, result
     assert sim.is_on_table("snacks")
 
 
@@ -156,9 +158,9 @@ def test_a_map_with_the_target_still_in_it_plans_the_grasp_between_its_voxels(sc
         cmap, clusters = perceived_map(sim)
         sim.set_collision_map(cmap.points())
         target = cluster_of(clusters, sim.object_centre("soap2"))
-        ok, reason = sim.pick_place("soap2", "left", target.centroid(), LEFT_BIN)
-        assert ok, reason
-        assert reason.endswith("arm contacts: 0"), reason
+        result = sim.pick_place("soap2", "left", target.centroid(), LEFT_BIN)
+        assert result.success, result
+        assert result.arm_contacts == 0, result
     finally:
         sim.close()
 
@@ -173,8 +175,9 @@ def test_a_blocked_descent_is_refused_with_a_reason_before_the_arm_moves():
         cmap.add(OBJECTS, wall)
         sim.set_collision_map(cmap.points())
         home = sim.arm_joints("left")
-        ok, reason = sim.pick_place("soap2", "left", soap2, LEFT_BIN)
-        assert not ok and reason.startswith("refused:") and "collision map" in reason, reason
+        result = sim.pick_place("soap2", "left", soap2, LEFT_BIN)
+        assert result.reason is PickReason.BLOCKED_BY_MAP, result
+        assert result.message.startswith("refused:") and "collision map" in result.message, result
         assert np.allclose(sim.arm_joints("left"), home)
         assert sim.is_on_table("soap2")
     finally:
@@ -203,9 +206,9 @@ def grasp_scene(name):
 def test_a_grasp_from_the_perceived_voxels_at_the_true_centroid_succeeds(name):
     sim, _ = grasp_scene(name)
     try:
-        ok, reason = sim.pick_place(name, "left", sim.object_centre(name), LEFT_BIN)
-        assert ok, reason
-        assert reason.endswith("arm contacts: 0"), reason
+        result = sim.pick_place(name, "left", sim.object_centre(name), LEFT_BIN)
+        assert result.success, result
+        assert result.arm_contacts == 0, result
     finally:
         sim.close()
 
@@ -217,8 +220,10 @@ def test_a_pick_4_cm_off_the_object_fails_honestly():
     sim, long_axis = grasp_scene("soap2")
     try:
         across = np.array([-long_axis[1], long_axis[0], 0.0])
-        ok, reason = sim.pick_place("soap2", "left", sim.object_centre("soap2") + 0.04 * across, LEFT_BIN)
-        assert not ok and reason.startswith("grasp failed"), reason
+        result = sim.pick_place("soap2", "left", sim.object_centre("soap2") + 0.04 * across, LEFT_BIN)
+        # Refused before the arm moves: the pose lies outside what the map shows of soap2.
+        assert result.reason is PickReason.POSE_OFF_OBJECT, result
+        assert result.message.startswith("grasp failed: the pick position"), result
         assert sim.is_on_table("soap2")
     finally:
         sim.close()
@@ -228,8 +233,9 @@ def test_a_pick_where_the_map_saw_nothing_is_refused():
     sim, _ = grasp_scene("soap2")
     try:
         home = sim.arm_joints("left")
-        ok, reason = sim.pick_place("soap2", "left", sim.object_centre("soap2") + (0.0, -0.12, 0.0), LEFT_BIN)
-        assert not ok and reason.startswith("refused:") and "no object" in reason, reason
+        result = sim.pick_place("soap2", "left", sim.object_centre("soap2") + (0.0, -0.12, 0.0), LEFT_BIN)
+        assert result.reason is PickReason.NO_OBJECT_IN_MAP, result
+        assert result.message.startswith("refused:") and "no object" in result.message, result
         assert np.allclose(sim.arm_joints("left"), home)
     finally:
         sim.close()
@@ -297,6 +303,7 @@ def test_the_mover_takes_the_target_out_of_the_map_before_it_asks(ros, tmp_path)
 
     from pr2_pick_place.nodes.collision_map_node import CollisionMapNode
     from pr2_pick_place.nodes.mover_node import MoverNode
+    from pr2_pick_place.pick_sequence import Phase
     from pr2_perception.ros import qos
     from pr2_perception.ros.pointcloud2 import arrays_to_msg, msg_to_arrays
     from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
@@ -338,6 +345,6 @@ def test_the_mover_takes_the_target_out_of_the_map_before_it_asks(ros, tmp_path)
     obj.centroid.x, obj.centroid.y, obj.centroid.z = (float(v) for v in centre)
     frame.objects.append(obj)
     detections_pub.publish(frame)
-    assert ros.spin_until(lambda: mover.state == "done", timeout_s=15)
+    assert ros.spin_until(lambda: mover.sequence.phase is Phase.DONE, timeout_s=15)
     assert asked == [("soap2", 0)]
     assert map_node.excluded == 1

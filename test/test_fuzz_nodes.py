@@ -11,6 +11,7 @@ from pr2_perception.nodes.classifier_node import ClassifierNode
 from pr2_perception.nodes.cluster_node import ClusterNode
 from pr2_perception.nodes.filter_node import FilterNode
 from pr2_pick_place.nodes.mover_node import MoverNode
+from pr2_pick_place.pick_sequence import Phase
 from pr2_perception.ros import qos
 from pr2_perception.ros.pointcloud2 import cloud_to_msg
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
@@ -120,7 +121,7 @@ def test_every_node_survives_corrupted_input_and_answers_a_good_message(ros, tmp
     # ... and the mover, started afresh (the fuzz may have given it stable frames), acts on good
     # detections: two stable frames, then output_1.yaml.
     (tmp_path / "output_1.yaml").unlink(missing_ok=True)
-    assert mover.on_run(None, Trigger.Response()).success and mover.state == "waiting"
+    assert mover.on_run(None, Trigger.Response()).success and mover.sequence.phase is Phase.WAITING_FOR_LABELS
     frame = DetectedObjectArray()
     frame.header.frame_id = "world"
     soap = DetectedObject(label="soap", confidence=0.9)
@@ -129,7 +130,7 @@ def test_every_node_survives_corrupted_input_and_answers_a_good_message(ros, tmp
     for _ in range(2):
         inputs["mover_node"].publish(frame)
         ros.spin_for(0.1)
-    assert ros.spin_until(lambda: mover.state == "done", timeout_s=10)
-    assert (tmp_path / "output_1.yaml").exists() and mover.missing == []
+    assert ros.spin_until(lambda: mover.sequence.phase is Phase.DONE, timeout_s=10)
+    assert (tmp_path / "output_1.yaml").exists() and mover.sequence.missing == []
     with capsys.disabled():
         print(f"\nfuzz: {sent} corrupted messages ({CASES_PER_INPUT} per node input) then one good one")

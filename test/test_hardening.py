@@ -12,6 +12,7 @@ from std_srvs.srv import Trigger
 from pr2_perception.cloud import Cloud
 from pr2_perception.nodes.cluster_node import ClusterNode
 from pr2_perception.ros.pointcloud2 import cloud_to_msg
+from pr2_pick_place.results import PickReason, PickResult
 from rosutil import overrides
 
 pytestmark = pytest.mark.dds
@@ -106,7 +107,7 @@ class SlowSim:
     def pick_place(self, name, arm, pick, place, real_time_factor=None):
         time.sleep(self.seconds)
         self.ran.append(name)
-        return True, "placed"
+        return PickResult(PickReason.PLACED, "placed")
 
 
 def test_a_request_that_waited_longer_than_max_request_age_is_refused_as_stale():
@@ -132,9 +133,9 @@ def test_a_request_that_waited_longer_than_max_request_age_is_refused_as_stale()
     assert finished.wait(5.0)
     picks.close()
     assert sim.ran == ["first", "late"]
-    assert answers["first"] == (True, "placed") and answers["late"] == (True, "placed")
-    assert answers["abandoned"][0] is False and "stale" in answers["abandoned"][1]
-    assert "max_request_age 0.2 s" in answers["abandoned"][1]
+    assert answers["first"].success and answers["late"].message == "placed"
+    assert answers["abandoned"].reason is PickReason.STALE and not answers["abandoned"].success
+    assert "max_request_age 0.2 s" in answers["abandoned"].message
 
 
 def test_run_service_works_from_another_process(ros, tmp_path):

@@ -83,6 +83,7 @@ def test_the_mover_turns_left_right_and_back_then_picks_what_it_saw(ros, tmp_pat
     from std_msgs.msg import Float64
 
     from pr2_pick_place.nodes.mover_node import MoverNode
+    from pr2_pick_place.pick_sequence import Phase
     from pr2_perception.ros import qos
     from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
     from pr2_perception_interfaces.srv import PickPlace
@@ -137,9 +138,9 @@ def test_the_mover_turns_left_right_and_back_then_picks_what_it_saw(ros, tmp_pat
         ros.spin_for(0.02)
         if commands and (not turns or turns[-1] != commands[-1]):
             turns.append(commands[-1])
-        if mover.state == "done":
+        if mover.sequence.phase is Phase.DONE:
             break
-    assert mover.state == "done"
+    assert mover.sequence.phase is Phase.DONE
     assert turns == [1.57, -1.57, 0.0] and yaw == pytest.approx(0.0)
     written = yaml.safe_load((tmp_path / "output_4.yaml").read_text())["object_list"]
     assert [(e["object_name"], e["arm_name"]) for e in written] == [("book", "left"), ("glue", "left"),
@@ -147,4 +148,4 @@ def test_the_mover_turns_left_right_and_back_then_picks_what_it_saw(ros, tmp_pat
     assert written[1]["pick_pose"]["position"] == {"x": -0.29, "y": 0.88, "z": 0.87}  # the first view's
     assert written[1]["place_pose"]["position"] == {"x": 0.475, "y": 0.25, "z": 0.556}
     assert asked == [("book", "left"), ("glue", "left"), ("soap", "right")]
-    assert sorted(mover.missing) == ["biscuits", "eraser", "snacks", "soap2", "sticky_notes"]
+    assert sorted(mover.sequence.missing) == ["biscuits", "eraser", "snacks", "soap2", "sticky_notes"]

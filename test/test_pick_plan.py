@@ -5,8 +5,8 @@ import yaml
 
 from pr2_perception import paths
 from pr2_pick_place.pick_plan import (
-    Detection, PickJournal, StableLabels, check_pick_list, implausible, make_dropboxes, make_pick_list,
-    merge_requests, plan_picks, read_output, write_output,
+    Detection, PickAnswer, PickJournal, StableLabels, check_pick_list, implausible, make_dropboxes,
+    make_pick_list, merge_requests, plan_picks, read_output, write_output,
 )
 
 
@@ -160,11 +160,12 @@ def test_a_resumed_output_never_shrinks_and_keeps_where_placed_objects_were(tmp_
 def test_the_journal_is_written_atomically_and_read_back(tmp_path):
     journal = PickJournal.for_output(tmp_path / "output_2.yaml", 2)
     assert journal.path == tmp_path / "output_2.picks.yaml" and not journal.load()
-    journal.record("soap", "right", True)
-    journal.record("book", "left", False)
-    journal.record("glue", "left", None)
+    journal.record(PickAnswer("soap", "right", True))
+    journal.record(PickAnswer("book", "left", False))
+    journal.record(PickAnswer("glue", "left", None))
     again = PickJournal.for_output(tmp_path / "output_2.yaml", 2)
     assert again.load() and again.picks == journal.picks and again.placed() == {"soap"}
+    assert again.picks[2] == PickAnswer("glue", "left", None)
     assert not list(tmp_path.glob(".*.tmp"))
     with pytest.raises(ValueError, match="of scene 2, not 3"):
         PickJournal.for_output(tmp_path / "output_2.yaml", 3).load()

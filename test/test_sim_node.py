@@ -6,9 +6,11 @@ from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
 from pr2_perception.ros import qos
 from pr2_perception.ros.pointcloud2 import msg_to_cloud
-from pr2_perception_interfaces.msg import DetectedObjectArray
+from pr2_perception_interfaces.msg import DetectedObjectArray, PickReport
 from pr2_perception_interfaces.srv import PickPlace
-from pr2_sim.sim_node import TabletopSimNode
+from pr2_pick_place.nodes.mover_node import pick_result_from_msg
+from pr2_pick_place.results import PickReason, PickResult
+from pr2_sim.sim_node import TabletopSimNode, pick_report_msg
 from rosutil import overrides
 
 pytestmark = pytest.mark.dds
@@ -22,7 +24,8 @@ def test_sim_node_publishes_and_picks(ros):
     ros.add(TabletopSimNode(context=ros.context, parameter_overrides=overrides(
         scene="test1", width=256, height=144, shadows=False, rate=10.0)))
     probe = ros.add(Node("probe", context=ros.context))
-    clouds, images, infos, truths = [], [], [], []
+    clouds, images, infos, truths, reports = [], [], [], [], []
+    probe.create_subscription(PickReport, "/pr2/sim/pick_report", reports.append, qos.DETECTIONS)
     probe.create_subscription(PointCloud2, "/pr2/world/points", clouds.append, qos.CLOUD)
     probe.create_subscription(Image, "/camera/rgb/image_raw", images.append, qos.CLOUD)
     probe.create_subscription(CameraInfo, "/camera/rgb/camera_info", infos.append, qos.LATCHED)
@@ -67,9 +70,39 @@ def test_sim_node_publishes_and_picks(ros):
     assert call("banana", "right", (0.5, 0.0, 0.7)) is False
     assert call("soap", "middle", (soap.x, soap.y, soap.z)) is False
     assert call("soap", "right", (soap.x, soap.y, soap.z)) is True
+    # Each answer's why beside it, on pr2/sim/pick_report.
+    assert ros.spin_until(lambda: len(reports) == 3, timeout_s=10)
+    assert [(r.object_name, r.arm_name, r.success, r.reason) for r in reports] == [
+        ("banana", "right", False, PickReport.UNKNOWN_OBJECT), ("soap", "middle", False, PickReport.UNKNOWN_ARM),
+        ("soap", "right", True, PickReport.PLACED)]
+    assert reports[0].message.startswith("unknown object 'banana'; objects in scene test1: ")
+    assert reports[2].message == "soap placed in the right (green) dropbox by the right arm"
+    assert reports[2].header.stamp.sec > 0
     truths.clear()
     assert ros.spin_until(lambda: truths and "soap" not in {o.label for o in truths[-1].objects}, timeout_s=10)
     assert sorted(o.label for o in truths[-1].objects) == ["biscuits", "soap2"]
+
+
+def test_the_pick_report_constants_are_the_pick_reasons():
+    constants = {name: getattr(PickReport, name) for name in dir(PickReport)
+                 if name.isupper() and name != "SLOT_TYPES"}
+    assert constants == {reason.name: reason.value for reason in PickReason}
+
+
+def test_a_pick_report_carries_a_pick_result_there_and_back():
+    result = PickResult(PickReason.GRASP_FAILED, "grasp failed: the left gripper closed without holding soap",
+                        (("l_gripper_l_finger_tip_link", "obj_book"), ("l_gripper_palm_link", "table")))
+    msg = pick_report_msg("soap", "left", result, stamp=PickReport().header.stamp)
+    assert (msg.object_name, msg.arm_name, msg.success, msg.reason) == ("soap", "left", False, 14)
+    assert list(msg.touched_other_bodies) == ["obj_book", "table"]
+    assert pick_result_from_msg(msg) == result
+    msg.touched_other_bodies = ["obj_book"]
+    with pytest.raises(ValueError, match="2 touched arm bodies but 1 other bodies"):
+        pick_result_from_msg(msg)
+    with pytest.raises(ValueError, match="is not a valid PickReason"):
+        pick_result_from_msg(PickReport(reason=200))
+    with pytest.raises(ValueError, match="success is True with reason GRASP_FAILED"):
+        pick_result_from_msg(PickReport(reason=PickReport.GRASP_FAILED, success=True))
 
 
 def test_unknown_scene_is_a_clear_error(ros):

@@ -202,14 +202,16 @@ def test_capture_features_models_dir_adds_to_the_catalogue_like_the_sim(tmp_path
 
 # --------------------------------------------------------------------------- shapes and the gripper
 
-@pytest.mark.parametrize("name, collision, reason", [
+@pytest.mark.parametrize("name, collision, code, reason", [
     # A puck lower than the fingers' reach above the table: they close over it.
-    ("puck", "{type: cylinder, radius: 0.039, height: 0.012}", "grasp failed: .* without holding puck"),
-    ("crate", "{type: box, size: [0.12, 0.12, 0.08], offset: [0, 0, 0.04]}", "wider than the gripper"),
+    ("puck", "{type: cylinder, radius: 0.039, height: 0.012}", "GRASP_FAILED",
+     "grasp failed: .* without holding puck"),
+    ("crate", "{type: box, size: [0.12, 0.12, 0.08], offset: [0, 0, 0.04]}", "TOO_WIDE", "wider than the gripper"),
 ])
-def test_a_shape_that_defeats_the_gripper_is_reported_not_faked(tmp_path, name, collision, reason):
+def test_a_shape_that_defeats_the_gripper_is_reported_not_faked(tmp_path, name, collision, code, reason):
     import re
 
+    from pr2_pick_place.results import PickReason
     from pr2_sim.scenes import scene_from_dict
     from pr2_sim.simulator import Simulator
 
@@ -220,8 +222,8 @@ def test_a_shape_that_defeats_the_gripper_is_reported_not_faked(tmp_path, name, 
                     shadows=False)
     try:
         start = sim.object_centre(name)
-        ok, message = sim.pick_place(name, "right", start, (0.0, -0.71, 0.605))
-        assert not ok and re.search(reason, message), message
+        result = sim.pick_place(name, "right", start, (0.0, -0.71, 0.605))
+        assert result.reason is PickReason[code] and re.search(reason, result.message), result
         assert sim.object_centre(name)[:2] == pytest.approx(start[:2], abs=0.03)  # still on the table
     finally:
         sim.close()

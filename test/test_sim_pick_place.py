@@ -5,6 +5,8 @@ import time
 import numpy as np
 import pytest
 
+from pr2_pick_place.results import PickReason
+from pr2_sim.pick_place import PickPhase
 from pr2_sim.simulator import Simulator
 
 LEFT_BIN, RIGHT_BIN = (0.0, 0.71, 0.605), (0.0, -0.71, 0.605)
@@ -19,11 +21,12 @@ def sim():
 
 def test_each_arm_drops_into_its_own_bin(sim):
     right_box, left_box = (next(b for b in sim.layout.dropboxes if b.arm == arm) for arm in ("right", "left"))
-    ok, reason = sim.pick_place("biscuits", "right", sim.object_centre("biscuits"), RIGHT_BIN)
-    assert ok, reason
+    result = sim.pick_place("biscuits", "right", sim.object_centre("biscuits"), RIGHT_BIN)
+    assert result.success and result.reason is PickReason.PLACED, result
+    assert result.message == "biscuits placed in the right (green) dropbox by the right arm"
     assert right_box.contains(sim.object_centre("biscuits"))
-    ok, reason = sim.pick_place("soap2", "left", sim.object_centre("soap2"), LEFT_BIN)
-    assert ok, reason
+    result = sim.pick_place("soap2", "left", sim.object_centre("soap2"), LEFT_BIN)
+    assert result.success, result
     assert left_box.contains(sim.object_centre("soap2"))
     assert sim.object_centre("soap2")[1] > 0 > sim.object_centre("biscuits")[1]
     assert [g.name for g in sim.ground_truth()] == ["soap"]
@@ -35,35 +38,38 @@ def test_each_arm_drops_into_its_own_bin(sim):
     assert (np.abs(table_points[picked, 1]) > 0.5).all()
 
 
-@pytest.mark.parametrize("name, arm, pick, place, message", [
-    ("soap", "middle", None, LEFT_BIN, "unknown arm"),
-    ("cake", "left", (0.5, 0.0, 0.7), LEFT_BIN, "unknown object"),
-    ("soap", "left", (0.5, 0.35, 0.7), LEFT_BIN, "from soap"),
-    ("soap", "left", "nowhere", LEFT_BIN, "must be"),
-    ("soap", "left", None, RIGHT_BIN, "unreachable"),
+@pytest.mark.parametrize("name, arm, pick, place, reason, message", [
+    ("soap", "middle", None, LEFT_BIN, PickReason.UNKNOWN_ARM, "unknown arm"),
+    ("cake", "left", (0.5, 0.0, 0.7), LEFT_BIN, PickReason.UNKNOWN_OBJECT, "unknown object"),
+    ("soap", "left", (0.5, 0.35, 0.7), LEFT_BIN, PickReason.POSE_TOO_FAR, "from soap"),
+    ("soap", "left", "nowhere", LEFT_BIN, PickReason.BAD_REQUEST, "must be"),
+    ("soap", "left", (0.5, float("nan"), 0.7), LEFT_BIN, PickReason.BAD_REQUEST, "must be finite"),
+    ("soap", "left", None, RIGHT_BIN, PickReason.UNREACHABLE, "the place position is unreachable"),
 ])
-def test_bad_requests_return_false_with_a_reason(sim, name, arm, pick, place, message):
+def test_bad_requests_are_refused_with_a_reason(sim, name, arm, pick, place, reason, message):
     pick = sim.object_centre("soap") if pick is None else pick
-    ok, reason = sim.pick_place(name, arm, pick, place)
-    assert not ok and message in reason
+    result = sim.pick_place(name, arm, pick, place)
+    assert not result.success and result.reason is reason and message in result.message, result
+    # Refused before the arm moved: nothing touched, and no contact count in the line.
+    assert result.touched == () and str(result) == result.message
     assert sim.is_on_table("soap")
 
 
 def test_an_object_already_in_a_bin_cannot_be_picked_again(sim):
-    assert sim.pick_place("soap", "right", sim.object_centre("soap"), RIGHT_BIN)[0]
-    ok, reason = sim.pick_place("soap", "right", sim.object_centre("soap"), RIGHT_BIN)
-    assert not ok and "not on a table" in reason
+    assert sim.pick_place("soap", "right", sim.object_centre("soap"), RIGHT_BIN).success
+    result = sim.pick_place("soap", "right", sim.object_centre("soap"), RIGHT_BIN)
+    assert result.reason is PickReason.NOT_ON_TABLE and "not on a table" in result.message
 
 
 def test_camera_keeps_rendering_during_a_pick(sim):
     task = sim.start_pick_place("soap", "left", sim.object_centre("soap"), LEFT_BIN)
     lifted = None
     while task.step():
-        if task.phase == "carry" and lifted is None and sim.object_centre("soap")[2] > 0.8:
+        if task.phase is PickPhase.CARRY and lifted is None and sim.object_centre("soap")[2] > 0.8:
             frame = sim.capture()
             ids = frame.object_ids[:frame.n_camera_points]
             lifted = frame.cloud.xyz[:frame.n_camera_points][ids == sim.object_names.index("soap")]
-    assert task.result[0], task.result[1]
+    assert task.result.success, task.result
     # The frame taken mid-carry shows the soap, and shows it up in the air (the table top
     # is at 0.61 m), where the physics had carried it.
     assert lifted is not None and len(lifted) > 0
@@ -102,7 +108,7 @@ def test_pick_in_a_thread_while_capturing(unshadowed_sim):
         time.sleep(max(0.0, 1.0 / RATE - (time.monotonic() - started)))
     elapsed = time.monotonic() - start
     worker.join()
-    assert result["r"][0], result["r"][1]
+    assert result["r"].success, result["r"]
     # A frame renders in milliseconds, so the camera kept its rate all through the pick: at
     # least half the frames the rate allows (slack for a loaded machine), and never more
     # than it allows (the loop is paced).
@@ -123,8 +129,9 @@ def test_a_release_moves_off_an_object_sticking_out_of_the_bin():
     try:
         left_bin = next(box for box in sim.layout.dropboxes if box.arm == "left")
         for name in ("book", "soap2", "glue"):
-            ok, reason = sim.pick_place(name, "left", sim.object_centre(name), LEFT_BIN)
-            assert ok and reason.endswith("arm contacts: 0"), reason
+            result = sim.pick_place(name, "left", sim.object_centre(name), LEFT_BIN)
+            assert result.success and result.arm_contacts == 0, result
+            assert str(result).endswith("arm contacts: 0")
             assert sim.dropbox_containing(name) is left_bin
         assert sim.pile_top(left_bin, LEFT_BIN, 0.05) > left_bin.rim_height  # the book stands
         assert abs(sim.object_centre("soap2")[0] - LEFT_BIN[0]) > 0.1  # let go at an end

@@ -10,6 +10,7 @@ find_package(sensor_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/DetectedObject.msg"
   "msg/DetectedObjectArray.msg"
+  "msg/PickReport.msg"
   "msg/StageTimes.msg"
   "srv/PickPlace.srv"
   DEPENDENCIES std_msgs geometry_msgs sensor_msgs

@@ -43,6 +43,16 @@ class PickRequest:
     place_position: tuple[float, float, float]
 
 
+@dataclass(frozen=True)
+class PickAnswer:
+    """What the pick-place service answered to one request: ``success``, or None when no
+    answer came (none within the caller's timeout, or the request was never sent)."""
+
+    object_name: str
+    arm_name: str
+    success: bool | None
+
+
 def make_pick_list(objects: Sequence[str], groups: Sequence[str]) -> list[PickItem]:
     """Pair the parallel `pick_list.objects` / `pick_list.groups` arrays, checking them."""
     objects, groups = list(objects), list(groups)
@@ -180,7 +190,7 @@ class PickJournal:
 
     def __init__(self, path, scene: int):
         self.path, self.scene = Path(path), int(scene)
-        self.picks: list[tuple[str, str, bool | None]] = []
+        self.picks: list[PickAnswer] = []
 
     @classmethod
     def for_output(cls, output_path, scene: int) -> "PickJournal":
@@ -195,7 +205,8 @@ class PickJournal:
         try:
             document = yaml.safe_load(self.path.read_text())
             scene = int(document["test_scene_num"])
-            picks = [(str(p["object"]), str(p["arm"]), None if p["success"] is None else bool(p["success"]))
+            picks = [PickAnswer(str(p["object"]), str(p["arm"]),
+                                None if p["success"] is None else bool(p["success"]))
                      for p in document["picks"]]
         except (yaml.YAMLError, KeyError, TypeError, ValueError) as error:
             raise ValueError(f"damaged pick journal {self.path} ({error}); delete it to start afresh") from None
@@ -207,14 +218,14 @@ class PickJournal:
 
     def placed(self) -> set[str]:
         """Objects whose latest answer was a success."""
-        latest = {name: success for name, _, success in self.picks}
+        latest = {answer.object_name: answer.success for answer in self.picks}
         return {name for name, success in latest.items() if success}
 
-    def record(self, name: str, arm: str, success: bool | None) -> None:
-        self.picks.append((name, arm, success))
+    def record(self, answer: PickAnswer) -> None:
+        self.picks.append(answer)
         write_text_atomic(self.path, yaml.safe_dump({
             "test_scene_num": self.scene,
-            "picks": [{"object": n, "arm": a, "success": ok} for n, a, ok in self.picks],
+            "picks": [{"object": a.object_name, "arm": a.arm_name, "success": a.success} for a in self.picks],
         }, sort_keys=False))
 
     def remove(self) -> None:

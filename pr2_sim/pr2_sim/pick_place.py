@@ -4,6 +4,9 @@ The task drives a :class:`~pr2_sim.simulator.Simulator` through its public arm a
 API only (joint state, arm targets, gripper, contacts, the grasp weld, object poses,
 stepping), so planning and execution live here and the simulator stays the world.
 
+A pick-place ends in a :class:`~pr2_pick_place.results.PickResult`; a request refused before
+the arm moves is a :class:`~pr2_pick_place.results.PlanningFailure` on the way there.
+
 A pick-place advances in chunks of physics steps (``PickPlaceTask.step``); the simulator
 takes its physics lock per call, so a pick can be interleaved with rendering in a single
 thread or run in a thread of its own while another renders. One pick runs at a time per
@@ -16,9 +19,10 @@ the object falls into the bin.
 """
 from __future__ import annotations
 
+import enum
 import math
 import time as wallclock
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Iterator
 
 import numpy as np
@@ -26,6 +30,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation, Slerp
 
 from pr2_pick_place.collision_map import clear_grasp, connected_object
+from pr2_pick_place.results import Grasp, PickReason, PickResult, PlanningFailure, Segment
 
 from . import furniture, robot
 
@@ -53,8 +58,19 @@ SUPPORT_RADIUS = 0.09            # and the table under the open hand (5.5 cm to 
 RAISE_STEPS = (0.0, 0.05, 0.10, 0.15, 0.20, 0.30)
 RELEASE_CLEARANCE = 0.12         # an object in the bin this close to the release point counts
 RELEASE_WALL_MARGIN = 0.12       # a release at the end of a bin stays this far from its wall
-SEGMENT_NAMES = ("the swing to the ready pose", "the approach over the object", "the descent to the grasp",
-                 "the lift", "the transfer to the bin")
+
+
+class PickPhase(enum.Enum):
+    """Where a pick-place is; the arm moves from APPROACH on."""
+
+    WAITING = "waiting"
+    PLANNING = "planning"
+    APPROACH = "approach"
+    GRASP = "grasp"
+    CARRY = "carry"
+    RELEASE = "release"
+    RETREAT = "retreat"
+    DONE = "done"
 
 
 @dataclass(frozen=True)
@@ -63,11 +79,15 @@ class _Waypoints:
     durations: list[float]
 
 
+class _IKMiss(Exception):
+    """No IK solution close enough to a waypoint of a straight line."""
+
+
 class PickPlaceTask:
     """One pick-place, executed in chunks of physics steps.
 
     ``step()`` advances one chunk and returns False when finished; ``result`` then holds
-    (success, reason). ``run()`` steps to the end. Validation and planning (IK for every
+    its PickResult. ``run()`` steps to the end. Validation and planning (IK for every
     waypoint) happen up front, so a bad request finishes at the first step.
     """
 
@@ -79,11 +99,12 @@ class PickPlaceTask:
         self.arm = arm
         self.pick_position = pick_position
         self.place_position = place_position
-        self.result: tuple[bool, str] | None = None
-        self.phase = "waiting"
+        self.result: PickResult | None = None
+        self.phase = PickPhase.WAITING
         self.contacts: set[tuple[str, str]] = set()
         """(arm body, other body) pairs that touched during the pick: the arm and anything but
         the target (see Simulator.arm_contacts)."""
+        self._holds_lock = False
         self._steps: Iterator[None] = self._execute()
 
     @property
@@ -98,24 +119,16 @@ class PickPlaceTask:
             next(self._steps)
             return True
         except StopIteration as stop:
-            self.result = self._with_contacts(*stop.value)
+            self.result = replace(stop.value, touched=tuple(sorted(self.contacts)))
         except Exception as error:  # never raise out of a pick-place
-            self.result = (False, f"pick-place failed: {error!r}")
+            self.result = PickResult(PickReason.INTERNAL_ERROR, f"pick-place failed: {error!r}")
         finally:
-            if self.result is not None and self.sim.pick_lock.locked() and self._holds_lock:
+            if self.result is not None and self._holds_lock:
                 self._holds_lock = False
                 self.sim.pick_lock.release()
         return False
 
-    _holds_lock = False
-
-    def _with_contacts(self, success: bool, reason: str) -> tuple[bool, str]:
-        if self.phase == "waiting" or self.phase == "planning":  # refused: the arm never moved
-            return success, reason
-        touched = ", ".join(f"{a}-{b}" for a, b in sorted(self.contacts))
-        return success, f"{reason}; arm contacts: {len(self.contacts)}" + (f" ({touched})" if touched else "")
-
-    def run(self, real_time_factor: float | None = None) -> tuple[bool, str]:
+    def run(self, real_time_factor: float | None = None) -> PickResult:
         chunk = CHUNK_STEPS * self.sim.timestep
         start_wall, start_sim = wallclock.monotonic(), self.sim.time
         while self.step():
@@ -127,29 +140,27 @@ class PickPlaceTask:
 
     # ------------------------------------------------------------------ the sequence
     def _execute(self) -> Iterator[None]:
+        """The pick-place, a chunk per step; its value is the PickResult, less the contacts."""
         sim, name, arm_name = self.sim, self.object_name, self.arm
-        problem = self._validate()
-        if problem:
-            return False, problem
-        if not sim.pick_lock.acquire(blocking=False):
-            return False, "another pick-place is running"
-        self._holds_lock = True
-        arm = robot.ARMS[arm_name]
-        box = sim.layout.dropbox_for_arm(arm_name)
-
-        self.phase = "planning"
-        plan = self._plan(arm, box)
-        if isinstance(plan, str):
-            return False, plan
-        ready, approach, descend, lift, carry = plan
+        try:
+            self._validate()
+            if not sim.pick_lock.acquire(blocking=False):
+                raise PlanningFailure(PickReason.BUSY, "another pick-place is running")
+            self._holds_lock = True
+            arm = robot.ARMS[arm_name]
+            box = sim.layout.dropbox_for_arm(arm_name)
+            self.phase = PickPhase.PLANNING
+            plan = self._plan(arm, box)
+        except PlanningFailure as refusal:
+            return refusal.result()
         q_home = sim.arm_joints(arm_name)
 
-        self.phase = "approach"
+        self.phase = PickPhase.APPROACH
         sim.set_gripper(arm_name, robot.GRIPPER_OPEN)
-        yield from self._follow(ready)
-        yield from self._follow(approach)
-        yield from self._follow(descend)
-        self.phase = "grasp"
+        yield from self._follow(plan[Segment.SWING_TO_READY])
+        yield from self._follow(plan[Segment.APPROACH])
+        yield from self._follow(plan[Segment.DESCENT])
+        self.phase = PickPhase.GRASP
         sim.set_gripper(arm_name, robot.GRIPPER_CLOSED)
         yield from self._wait(0.25)
         for _ in range(40):
@@ -158,64 +169,71 @@ class PickPlaceTask:
             yield from self._wait(0.02)
         if not sim.fingers_touch(arm_name, name) or sim.finger_opening(arm_name) < 0.003:
             sim.set_gripper(arm_name, robot.GRIPPER_OPEN)
-            yield from self._follow(self._reverse(descend))
-            yield from self._follow(self._reverse(approach))
+            yield from self._follow(self._reverse(plan[Segment.DESCENT]))
+            yield from self._follow(self._reverse(plan[Segment.APPROACH]))
             yield from self._follow(_Waypoints([q_home], [2.0]))
-            return False, f"grasp failed: the {arm_name} gripper closed without holding {name}"
+            return PickResult(PickReason.GRASP_FAILED,
+                              f"grasp failed: the {arm_name} gripper closed without holding {name}")
         sim.attach(arm_name, name)
         yield from self._wait(0.1)
 
-        self.phase = "carry"
-        yield from self._follow(lift)
-        yield from self._follow(carry)
-        self.phase = "release"
+        self.phase = PickPhase.CARRY
+        yield from self._follow(plan[Segment.LIFT])
+        yield from self._follow(plan[Segment.TRANSFER])
+        self.phase = PickPhase.RELEASE
         sim.detach(arm_name, name)
         sim.set_gripper(arm_name, robot.GRIPPER_OPEN)
         yield from self._wait(1.2)
 
-        self.phase = "retreat"
+        self.phase = PickPhase.RETREAT
         # Both ends are high above the tables, so a joint-space move home is safe.
         yield from self._follow(_Waypoints([q_home], [2.0]))
         yield from self._wait(0.3)
-        self.phase = "done"
+        self.phase = PickPhase.DONE
         landed = sim.dropbox_containing(name)
         where = np.round(sim.object_centre(name), 3).tolist()
         if landed is None:
-            return False, f"{name} ended at {where}, not in a dropbox"
+            return PickResult(PickReason.MISSED_BIN, f"{name} ended at {where}, not in a dropbox")
         if box is None or landed.name != box.name:
-            return False, f"{name} landed in the {landed.name} dropbox, not the {arm_name} arm's"
-        return True, f"{name} placed in the {landed.name} ({landed.group}) dropbox by the {arm_name} arm"
+            return PickResult(PickReason.WRONG_BIN,
+                              f"{name} landed in the {landed.name} dropbox, not the {arm_name} arm's")
+        return PickResult(PickReason.PLACED,
+                          f"{name} placed in the {landed.name} ({landed.group}) dropbox by the {arm_name} arm")
 
-    def _validate(self) -> str | None:
+    def _validate(self) -> None:
+        """Refuse (PlanningFailure) a request that cannot be run; keep its place position."""
         sim, name, arm = self.sim, self.object_name, self.arm
         if arm not in robot.ARMS:
-            return f"unknown arm {arm!r}; use 'left' or 'right'"
+            raise PlanningFailure(PickReason.UNKNOWN_ARM, f"unknown arm {arm!r}; use 'left' or 'right'")
         if name not in sim.object_names:
-            return f"unknown object {name!r}; objects in scene {sim.scene.name}: {', '.join(sim.object_names)}"
+            raise PlanningFailure(PickReason.UNKNOWN_OBJECT,
+                                  f"unknown object {name!r}; objects in scene {sim.scene.name}: "
+                                  f"{', '.join(sim.object_names)}")
         try:
             pick = None if self.pick_position is None else np.asarray(self.pick_position, float).reshape(3)
             place = np.asarray(self.place_position, float).reshape(3)
         except (TypeError, ValueError):
-            return "pick_position and place_position must be (x, y, z)"
+            raise PlanningFailure(PickReason.BAD_REQUEST,
+                                  "pick_position and place_position must be (x, y, z)") from None
         if (pick is not None and not np.isfinite(pick).all()) or not np.isfinite(place).all():
-            return "pick_position and place_position must be finite"
+            raise PlanningFailure(PickReason.BAD_REQUEST, "pick_position and place_position must be finite")
         if sim.layout.dropbox_for_arm(arm) is None:
-            return f"this scene has no dropbox for the {arm} arm"
+            raise PlanningFailure(PickReason.NO_DROPBOX, f"this scene has no dropbox for the {arm} arm")
         if not sim.is_on_table(name):
-            return f"{name} is not on a table (already picked?)"
+            raise PlanningFailure(PickReason.NOT_ON_TABLE, f"{name} is not on a table (already picked?)")
         if pick is not None and sim.perceived is None:  # a map: the outcome judges the pose
             distance = float(np.linalg.norm(pick - sim.object_centre(name)))
             if distance > PICK_TOLERANCE:
-                return (f"pick position {np.round(pick, 3).tolist()} is {distance:.3f} m from {name} "
-                        f"(tolerance {PICK_TOLERANCE} m)")
+                raise PlanningFailure(PickReason.POSE_TOO_FAR,
+                                      f"pick position {np.round(pick, 3).tolist()} is {distance:.3f} m "
+                                      f"from {name} (tolerance {PICK_TOLERANCE} m)")
         self.place_position = place
-        return None
 
     # ------------------------------------------------------------------ planning
-    def _grasps(self) -> list[tuple[np.ndarray, float, float, float]] | str:
-        """Grasps to try, best first: grip point, finger closing direction (yaw), object drop
-        below the grip, table height. Across the narrow side first, then across the other
-        horizontal side if the gripper spans it (a neighbour may block the first).
+    def _grasps(self) -> list[Grasp]:
+        """Grasps to try, best first (PlanningFailure when there is none): across the narrow
+        side first, then across the other horizontal side if the gripper spans it (a
+        neighbour may block the first).
 
         From perception when the simulator has a collision map and the request a pick pose;
         otherwise (no map) from the object's true pose."""
@@ -233,15 +251,16 @@ class PickPlaceTask:
         horizontal = sorted((i for i in range(3) if i != up), key=lambda i: model.size[i])
         width = model.size[horizontal[0]]
         if width > MAX_GRASP_WIDTH:
-            return f"{name} is {width:.3f} m wide, wider than the gripper opens ({MAX_GRASP_WIDTH:.3f} m)"
+            raise PlanningFailure(PickReason.TOO_WIDE, f"{name} is {width:.3f} m wide, wider than the "
+                                                       f"gripper opens ({MAX_GRASP_WIDTH:.3f} m)")
         top, bottom = corners[:, 2].max(), corners[:, 2].min()
-        table_height = bottom
-        grip_z = max(top - 0.03, bottom + 0.025, table_height + 0.035)
-        grip = np.array([centre[0], centre[1], grip_z])
-        return [(grip, math.atan2(box_axes[1, i], box_axes[0, i]), grip_z - bottom, table_height)
+        # The object stands on the table: the grip keeps the fingers 3.5 cm above it.
+        grip_z = max(top - 0.03, bottom + 0.035)
+        grip = (float(centre[0]), float(centre[1]), float(grip_z))
+        return [Grasp(grip, math.atan2(box_axes[1, i], box_axes[0, i]), float(grip_z - bottom))
                 for i in horizontal if model.size[i] <= MAX_GRASP_WIDTH]
 
-    def _perceived_grasps(self) -> list[tuple[np.ndarray, float, float, float]] | str:
+    def _perceived_grasps(self) -> list[Grasp]:
         """Grasps at the request's pick pose for what the maps showed there: the voxels
         connected to it within PERCEIVED_RADIUS above its support give the object's top, and
         the principal axes of their footprint its orientation and widths."""
@@ -251,7 +270,9 @@ class PickPlaceTask:
         horizontal = np.hypot(points[:, 0] - pick[0], points[:, 1] - pick[1])
         below = (horizontal <= SUPPORT_RADIUS) & (points[:, 2] < pick[2])
         if not below.any():
-            return f"refused: the collision map has no support under the pick position {np.round(pick, 3).tolist()}"
+            raise PlanningFailure(PickReason.NO_SUPPORT_IN_MAP,
+                                  f"refused: the collision map has no support under the pick position "
+                                  f"{np.round(pick, 3).tolist()}")
         # The support is the most populated layer under the pick pose, as in clear_grasp;
         # the layer above it holds the support's noise, not the object.
         layers, counts = np.unique(keys[below, 2], return_counts=True)
@@ -259,8 +280,9 @@ class PickPlaceTask:
         above = np.flatnonzero(keys[:, 2] > support + 1)
         found = connected_object(points[above], keys[above], pick, PERCEIVED_RADIUS, seed_distance=0.03)
         if len(found) < 3:
-            return (f"refused: the collision map has no object at the pick position "
-                    f"{np.round(pick, 3).tolist()}")
+            raise PlanningFailure(PickReason.NO_OBJECT_IN_MAP,
+                                  f"refused: the collision map has no object at the pick position "
+                                  f"{np.round(pick, 3).tolist()}")
         target = points[above[found]]
         table_height = (support + 0.5) * voxel
         top = target[:, 2].max() + voxel / 2
@@ -283,41 +305,44 @@ class PickPlaceTask:
         outside = np.maximum(np.maximum(seen.min(axis=0) - voxel / 2 - offset,
                                         offset - seen.max(axis=0) - voxel / 2), 0.0)
         if outside.max() > 0:
-            return (f"grasp failed: the pick position {np.round(pick, 3).tolist()} is "
-                    f"{np.hypot(*outside):.3f} m outside the object the collision map shows there")
+            raise PlanningFailure(PickReason.POSE_OFF_OBJECT,
+                                  f"grasp failed: the pick position {np.round(pick, 3).tolist()} is "
+                                  f"{np.hypot(*outside):.3f} m outside the object the collision map shows there")
         # A width read off voxels is up to one voxel more than the object's (each end's voxel
         # may be barely touched): refused only when even the narrowest object those voxels
         # allow is too wide. Soap (6.5 cm) looks 7.5-8.1 cm wide through 1 cm voxels.
         graspable = widths - voxel <= MAX_GRASP_WIDTH
         if not graspable[0]:
-            return (f"{self.object_name} looks {widths[0]:.3f} m wide, wider than the gripper opens "
-                    f"({MAX_GRASP_WIDTH:.3f} m, with a voxel's {voxel:.3f} m of doubt)")
+            raise PlanningFailure(PickReason.TOO_WIDE,
+                                  f"{self.object_name} looks {widths[0]:.3f} m wide, wider than the gripper "
+                                  f"opens ({MAX_GRASP_WIDTH:.3f} m, with a voxel's {voxel:.3f} m of doubt)")
         grip_z = max(top - 0.03, table_height + 0.035)
         centre = mean + axes @ ((low + high) / 2)
-        grip = np.array([centre[0], centre[1], grip_z])
-        return [(grip, math.atan2(axes[1, i], axes[0, i]), grip_z - table_height, table_height)
+        grip = (float(centre[0]), float(centre[1]), float(grip_z))
+        return [Grasp(grip, math.atan2(axes[1, i], axes[0, i]), float(grip_z - table_height))
                 for i in (0, 1) if graspable[i]]
 
-    def _plan(self, arm: robot.Arm, box: furniture.Bin):
-        """The five segments (see SEGMENT_NAMES) clear of the collision map, or why not."""
+    def _plan(self, arm: robot.Arm, box: furniture.Bin) -> dict[Segment, _Waypoints]:
+        """Every segment's waypoints, clear of the collision map (PlanningFailure: why not)."""
         grasps = self._grasps()
-        if isinstance(grasps, str):
-            return grasps
         obstacles = self._obstacles()
+        if obstacles is None:
+            return self._plan_at(arm, box, grasps[0], raise_by=0.0)
         blocked = None
         for number, grasp in enumerate(grasps):
             for raise_by in RAISE_STEPS:
-                plan = self._plan_at(arm, box, grasp, raise_by)
-                if isinstance(plan, str) or obstacles is None:
-                    if number == 0 or obstacles is None:
-                        return plan
+                try:
+                    plan = self._plan_at(arm, box, grasp, raise_by)
+                except PlanningFailure:
+                    if number == 0:
+                        raise
                     break  # the first grasp's blocking stands
-                blocked = self._blocked(arm, plan, obstacles, hang=grasp[2])
+                blocked = self._blocked(arm, plan, obstacles, hang=grasp.hang)
                 if blocked is None:
                     return plan
-                if blocked[0] in (2, 3):  # straight down to the grasp and up: raising cannot help
+                if blocked.segment.vertical:  # raising the transfer cannot help
                     break
-        return f"refused: {blocked[1]}"
+        raise blocked
 
     def _obstacles(self):
         """A KD-tree of the collision map without the target (None without a map): the map
@@ -330,16 +355,17 @@ class PickPlaceTask:
                                  object_radius=GRASP_SPAN, support_radius=SUPPORT_RADIUS)
         return cKDTree(points) if len(points) else None
 
-    def _blocked(self, arm: robot.Arm, plan, obstacles, hang: float):
-        """(segment index, why) for the first segment that passes closer to the map than its
+    def _blocked(self, arm: robot.Arm, plan: dict[Segment, _Waypoints], obstacles,
+                 hang: float) -> PlanningFailure | None:
+        """The refusal for the first segment that passes closer to the map than its
         clearances; None when all are clear. The carried object (hanging ``hang`` below the
-        grip) counts from the lift on."""
-        for index, segment in enumerate(plan):
-            points = self.sim.arm_link_points(arm.name, np.stack(segment.joints))
+        grip) counts on the segments that carry it."""
+        for segment, path in plan.items():
+            points = self.sim.arm_link_points(arm.name, np.stack(path.joints))
             clearance = np.full(points.shape[1], ARM_CLEARANCE)
             hand = 1 + len(self.sim.HAND_OUTLINE)  # the tool frame and the hand's outline
             clearance[-hand:] = HAND_CLEARANCE
-            if index >= 3:
+            if segment.carries:
                 tool = points[:, -hand:1 - hand]
                 drop = np.linspace(0.0, hang, 4)[None, :, None] * np.array([0.0, 0.0, 1.0])
                 points = np.concatenate([points, tool - drop], axis=1)
@@ -348,8 +374,9 @@ class PickPlaceTask:
             close = np.flatnonzero(distance < np.tile(clearance, len(points)))
             if len(close):
                 where = np.round(points.reshape(-1, 3)[close[0]], 3).tolist()
-                return index, (f"{SEGMENT_NAMES[index]} would pass {distance[close[0]]:.3f} m from the "
-                               f"collision map at {where}")
+                return PlanningFailure(PickReason.BLOCKED_BY_MAP,
+                                       f"refused: {segment.description} would pass {distance[close[0]]:.3f} m "
+                                       f"from the collision map at {where}", segment)
         return None
 
     def _release_spot(self, box: furniture.Bin, place: np.ndarray, reachable) -> np.ndarray:
@@ -375,9 +402,12 @@ class PickPlaceTask:
                 return np.array([end[0], end[1], place[2]])
         return place
 
-    def _plan_at(self, arm: robot.Arm, box: furniture.Bin, grasp, raise_by: float):
+    def _plan_at(self, arm: robot.Arm, box: furniture.Bin, grasp: Grasp,
+                 raise_by: float) -> dict[Segment, _Waypoints]:
+        """The segments for ``grasp`` with the transfer ``raise_by`` higher (PlanningFailure:
+        a segment is unreachable)."""
         sim = self.sim
-        grip, yaw, hang, table_height = grasp
+        grip, yaw, hang = np.asarray(grasp.grip), grasp.yaw, grasp.hang
         place = np.asarray(self.place_position, float)
         # The request's z is the bin's floor in the task; a higher one raises the release
         # point (up to 0.25 m over the rim).
@@ -407,22 +437,28 @@ class PickPlaceTask:
         ready = self._joint_move(kin, base, q_home, ready_pos, ready_rot, False,
                                  min_height=READY_POSITION[2] - 0.05)
         if ready is None:
-            return f"the ready pose is unreachable for the {arm.name} arm"
-        segments = [ready]
+            raise PlanningFailure(PickReason.UNREACHABLE,
+                                  f"{Segment.SWING_TO_READY.goal} is unreachable for the {arm.name} arm",
+                                  Segment.SWING_TO_READY)
+        segments = {Segment.SWING_TO_READY: ready}
         q = ready.joints[-1]
-        for start, end, rot0, rot1, label, axis_only in (
-                (ready_pos, above_object, ready_rot, down, "the object", False),
-                (above_object, grip, down, down, "the grasp pose", False),
-                (grip, above_object, down, down, "the lift pose", False),
-                (above_object, over_bin, down, down, "the place position", True)):
-            path = self._line(kin, base, q, start, end, rot0, rot1, axis_only)
-            if isinstance(path, str) and label in ("the object", "the place position"):
-                # High above everything: a joint-space move is fine if the hand stays high.
-                path = self._joint_move(kin, base, q, end, rot1, axis_only,
-                                        min_height=min(start[2], end[2]) - 0.05) or path
-            if isinstance(path, str):
-                return f"{label} is unreachable for the {arm.name} arm ({path})"
-            segments.append(path)
+        for segment, start, end, rot0, rot1, axis_only in (
+                (Segment.APPROACH, ready_pos, above_object, ready_rot, down, False),
+                (Segment.DESCENT, above_object, grip, down, down, False),
+                (Segment.LIFT, grip, above_object, down, down, False),
+                (Segment.TRANSFER, above_object, over_bin, down, down, True)):
+            try:
+                path = self._line(kin, base, q, start, end, rot0, rot1, axis_only)
+            except _IKMiss as miss:
+                path = None
+                if segment.runs_high:  # above everything: a joint-space move is fine if the hand stays high
+                    path = self._joint_move(kin, base, q, end, rot1, axis_only,
+                                            min_height=min(start[2], end[2]) - 0.05)
+                if path is None:
+                    raise PlanningFailure(PickReason.UNREACHABLE,
+                                          f"{segment.goal} is unreachable for the {arm.name} arm ({miss})",
+                                          segment) from None
+            segments[segment] = path
             q = path.joints[-1]
         return segments
 
@@ -442,8 +478,9 @@ class PickPlaceTask:
         return _Waypoints(joints, [duration / len(joints)] * len(joints))
 
     def _line(self, kin: robot.ArmKinematics, base, q, start, end, rot0, rot1,
-              axis_only: bool) -> _Waypoints | str:
-        """IK along a straight line (and a slerp between the orientations)."""
+              axis_only: bool) -> _Waypoints:
+        """IK along a straight line (and a slerp between the orientations); _IKMiss names
+        the first waypoint it cannot reach."""
         length = float(np.linalg.norm(end - start))
         angle = float((Rotation.from_matrix(rot1) * Rotation.from_matrix(rot0).inv()).magnitude())
         count = max(2, int(math.ceil(max(length / 0.03, angle / 0.15))))
@@ -455,8 +492,8 @@ class PickPlaceTask:
             solution = kin.solve(target, rotation, base, initial=q, axis_only=axis_only)
             if solution.position_error > IK_POSITION_TOLERANCE or (
                     solution.rotation_error > (0.3 if axis_only else IK_ROTATION_TOLERANCE)):
-                return (f"best IK misses {np.round(target, 3).tolist()} by "
-                        f"{solution.position_error:.3f} m / {solution.rotation_error:.2f} rad")
+                raise _IKMiss(f"best IK misses {np.round(target, 3).tolist()} by "
+                              f"{solution.position_error:.3f} m / {solution.rotation_error:.2f} rad")
             step = np.abs(solution.q - q).max()
             joints.append(solution.q)
             durations.append(max(length / count / HAND_SPEED, step / 1.5, 0.02))
@@ -515,7 +552,7 @@ class RequestQueue:
 
     def submit(self, done, object_name: str, arm: str, pick_position, place_position, *,
                max_wait: float, real_time_factor: float | None = None) -> None:
-        """Queue a request; ``done((success, reason))`` is called from the worker thread."""
+        """Queue a request; ``done(PickResult)`` is called from the worker thread."""
         self._queue.put((wallclock.monotonic(), done, (object_name, arm, pick_position, place_position),
                          max_wait, real_time_factor))
 
@@ -524,8 +561,9 @@ class RequestQueue:
             arrived, done, request, max_wait, real_time_factor = item
             waited = wallclock.monotonic() - arrived
             if waited > max_wait:
-                done((False, f"refused as stale: it waited {waited:.1f} s for earlier pick-places, "
-                             f"longer than max_request_age {max_wait:g} s (its caller has given up)"))
+                done(PickResult(PickReason.STALE,
+                                f"refused as stale: it waited {waited:.1f} s for earlier pick-places, "
+                                f"longer than max_request_age {max_wait:g} s (its caller has given up)"))
             else:
                 done(self.sim.pick_place(*request, real_time_factor=real_time_factor))
 

@@ -34,18 +34,17 @@ objects: ``-p objects_dirs:=[/home/me/my_objects]`` adds catalogue folders for s
 Motion planning knows the world only from perception: the latest pr2/collision_map/points (the
 collision map, latched; collision_map_node) is what a pick-place keeps the arm, hand and
 carried object clear of (pr2_sim.pick_place); without one it checks nothing. Each pick's
-outcome goes to pr2/sim/pick_report (std_msgs/String, YAML: object, arm, success, reason,
-arm_contacts: how many (arm body, other body) pairs touched, the target aside).
+outcome goes to pr2/sim/pick_report (pr2_perception_interfaces/PickReport: the object and
+arm, the reason code and message, and the (arm body, other body) pairs that touched, the
+target aside).
 """
 from __future__ import annotations
 
 import array
-import re
 import threading
 import time
 
 import numpy as np
-import yaml
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -53,7 +52,7 @@ from rclpy.task import Future
 from geometry_msgs.msg import PoseStamped, TransformStamped
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2
-from std_msgs.msg import Float64, String
+from std_msgs.msg import Float64
 from tf2_msgs.msg import TFMessage
 
 from pr2_perception.frames import transform_cloud
@@ -62,9 +61,10 @@ from pr2_perception.ros.diagnostics import NodeDiagnostics, StageClock, Throttle
 from pr2_perception.ros.params import Param, declare_all, on_set
 from pr2_perception.ros.process import spin_node
 from pr2_perception.ros.pointcloud2 import RepeatedHeadEncoder, cloud_to_msg, msg_to_arrays
-from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
+from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray, PickReport
 from pr2_perception.transforms import invert, quaternion_from_matrix
 from pr2_perception_interfaces.srv import PickPlace
+from pr2_pick_place.results import PickResult
 from pr2_sim import robot
 
 FRAME_ID = "world"
@@ -170,7 +170,7 @@ class TabletopSimNode(Node):
                                                     callback_group=MutuallyExclusiveCallbackGroup())
         self.create_service(PickPlace, "pick_place_routine", self.on_pick_place)
         self.create_subscription(PointCloud2, "pr2/collision_map/points", self.on_collision_map, qos.LATCHED)
-        self.pick_report_pub = self.create_publisher(String, "pr2/sim/pick_report", qos.DETECTIONS)
+        self.pick_report_pub = self.create_publisher(PickReport, "pr2/sim/pick_report", qos.DETECTIONS)
         self.frames = 0
         self.latest_truth: DetectedObjectArray | None = None
         # The ground truth's object messages, made again only when the view or the objects
@@ -314,18 +314,15 @@ class TabletopSimNode(Node):
         self.picks.submit(done, name, arm, (pick.x, pick.y, pick.z), (place.x, place.y, place.z),
                           max_wait=self.settings["max_request_age"],
                           real_time_factor=self.settings["pick_real_time_factor"] or None)
-        success, reason = await answer
-        response.success = bool(success)
-        # PickPlace answers a bool only: the reason and the contacts go out beside it.
-        contacts = re.search(r"arm contacts: (\d+)", reason)
-        self.pick_report_pub.publish(String(data=yaml.safe_dump({
-            "object": name, "arm": arm, "success": bool(success), "reason": reason,
-            "arm_contacts": int(contacts.group(1)) if contacts else 0}, sort_keys=False)))
-        self.pick_counts["succeeded" if success else "refused or failed"] += 1
-        if success:
-            self.get_logger().info(f"pick-place of {name}: {reason}")
+        result: PickResult = await answer
+        response.success = result.success
+        # PickPlace answers a bool only: why, and what the arm touched, go out beside it.
+        self.pick_report_pub.publish(pick_report_msg(name, arm, result, self.get_clock().now().to_msg()))
+        self.pick_counts["succeeded" if result.success else "refused or failed"] += 1
+        if result.success:
+            self.get_logger().info(f"pick-place of {name}: {result}")
         else:
-            self.get_logger().warning(f"pick-place of {name} refused or failed: {reason}")
+            self.get_logger().warning(f"pick-place of {name} refused or failed: {result}")
         return response
 
     def destroy_node(self):
@@ -335,6 +332,15 @@ class TabletopSimNode(Node):
         self.picks.close()
         self.sim.close()
         return super().destroy_node()
+
+
+def pick_report_msg(object_name: str, arm_name: str, result: PickResult, stamp) -> PickReport:
+    msg = PickReport(object_name=object_name, arm_name=arm_name, success=result.success,
+                     reason=int(result.reason), message=result.message,
+                     touched_arm_bodies=[arm for arm, _ in result.touched],
+                     touched_other_bodies=[other for _, other in result.touched])
+    msg.header.stamp = stamp
+    return msg
 
 
 def rigid(rotation, translation) -> np.ndarray:

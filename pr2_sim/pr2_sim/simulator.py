@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from pr2_pick_place.results import PickReason, PickResult
+
 from . import furniture, robot, world
 from .camera import NOT_AN_OBJECT, Frame, RGBDCamera, View
 from .objects import ObjectModel, load_catalogue
@@ -361,17 +363,17 @@ class Simulator:
 
     # ------------------------------------------------------------------ pick and place
     def pick_place(self, object_name: str, arm: str, pick_position, place_position,
-                   real_time_factor: float | None = None) -> tuple[bool, str]:
+                   real_time_factor: float | None = None) -> PickResult:
         """Pick ``object_name`` with ``arm`` and drop it over ``place_position``.
 
-        Returns (success, reason); success only if the object ends inside the dropbox of
-        the arm that was asked for. Never raises. ``real_time_factor`` paces the physics
+        Success only if the object ends inside the dropbox of the arm that was asked for;
+        the result says why not, and what the arm touched. Never raises. ``real_time_factor`` paces the physics
         against the wall clock (1.0 = real time); None runs as fast as possible.
         """
         try:
             task = self.start_pick_place(object_name, arm, pick_position, place_position)
         except Exception as error:  # the API promise: a bad request is an answer, not a crash
-            return False, f"pick-place failed: {error}"
+            return PickResult(PickReason.INTERNAL_ERROR, f"pick-place failed: {error}")
         return task.run(real_time_factor)
 
     def start_pick_place(self, object_name: str, arm: str, pick_position,
