@@ -233,6 +233,7 @@ def test_a_restarted_mover_resumes_without_repeating_a_pick_or_shrinking_the_out
     ros.nodes.remove(mover)
     journal = tmp_path / "output_1.picks.yaml"
     assert yaml.safe_load(journal.read_text())["picks"] == [
+        {"object": "biscuits", "arm": "right", "success": None, "in_flight": True},
         {"object": "biscuits", "arm": "right", "success": True}]
 
     restarted = start_mover(ros, output_dir=str(tmp_path), **dict(SCENE_1, stable_frames=1))

@@ -6,7 +6,7 @@ import yaml
 
 from pr2_pick_place.pick_plan import Detection, PickAnswer, PickJournal, PickRequest, read_output, write_output
 from pr2_pick_place.pick_sequence import (
-    AbandonPick, CommandYaw, ExcludeFromMap, Log, LogLevel, Phase, PickSequence, PublishReport, RunSettings,
+    CommandYaw, ExcludeFromMap, Log, LogLevel, Phase, PickSequence, PublishReport, RunSettings,
     SendPick,
 )
 from pr2_pick_place.results import PickReason, PickResult
@@ -107,20 +107,58 @@ def test_a_changed_or_empty_frame_starts_the_count_again(tmp_path):
     assert ask_next(sequence, 1.0).object_name == "soap"
 
 
-def test_an_answer_that_does_not_come_is_given_up_and_the_next_pick_asked(tmp_path):
+def test_a_late_answer_is_awaited_and_its_true_outcome_journaled_before_the_next_request(tmp_path):
     sequence = started(tmp_path, stable_frames=1, pick_timeout=5.0)
     see(sequence, FRAME)
     biscuits = ask_next(sequence, now=10.0)
+    journal = tmp_path / "output_1.picks.yaml"
+    assert yaml.safe_load(journal.read_text())["picks"] == [  # in the journal before it is sent
+        {"object": "biscuits", "arm": "right", "success": None, "in_flight": True}]
     assert sequence.tick(15.0, 0, service_ready=True, map_listening=False) == []
-    assert sequence.tick(15.1, 0, service_ready=True, map_listening=False) == [
-        AbandonPick(biscuits), Log(LogLevel.ERROR, "pick-place of biscuits: no answer within 5.0 s")]
-    assert sequence.answers == [PickAnswer("biscuits", "right", None)]
-    journal = yaml.safe_load((tmp_path / "output_1.picks.yaml").read_text())
-    assert journal == {"test_scene_num": 1, "picks": [{"object": "biscuits", "arm": "right", "success": None}]}
-    # Its answer, coming late, changes nothing.
-    assert sequence.pick_answered(biscuits, True, 15.5) == []
-    assert sequence.answers == [PickAnswer("biscuits", "right", None)]
-    assert ask_next(sequence, 15.6).object_name == "soap"
+    overdue = sequence.tick(15.1, 0, service_ready=True, map_listening=False)
+    assert overdue[0] == Log(LogLevel.ERROR, "pick-place of biscuits: no answer within pick_timeout 5 s; "
+                                             "still waiting for it before the next request")
+    assert isinstance(overdue[1], PublishReport) and overdue[1].document["picks"] == []
+    assert "the answer on biscuits is overdue" in sequence.describe()
+    # Nothing else is sent while it is out, and the overdue line is said once.
+    assert sequence.tick(60.0, 0, service_ready=True, map_listening=False) == []
+    assert sequence.phase is Phase.WAITING_FOR_ANSWER
+    actions = sequence.pick_answered(biscuits, True, 61.0)
+    assert Log(LogLevel.INFO, "pick-place of biscuits: success (late)") in actions
+    assert sequence.answers == [PickAnswer("biscuits", "right", True)]
+    assert yaml.safe_load(journal.read_text())["picks"][-1] == {
+        "object": "biscuits", "arm": "right", "success": True}
+    assert ask_next(sequence, 61.1).object_name == "soap"
+
+
+def killed_mid_pick(tmp_path):
+    """A journal as a mover killed while biscuits' request was in flight leaves it."""
+    sequence = started(tmp_path, stable_frames=1)
+    see(sequence, FRAME)
+    ask_next(sequence, now=1.0)
+    return tmp_path / "output_1.picks.yaml"
+
+
+def test_a_resumed_run_does_not_ask_again_for_an_in_flight_object_that_is_gone(tmp_path):
+    killed_mid_pick(tmp_path)
+    resumed = PickSequence(settings(tmp_path, stable_frames=1, pick_timeout=30.0), SERVICE)
+    assert Log(LogLevel.WARNING, "a pick of biscuits was in flight: waiting pick_timeout 30 s for it "
+                                 "to end before looking") in resumed.start(100.0, resume=True)
+    # The table is not looked at until the earlier request has surely ended.
+    assert see(resumed, FRAME, now=129.0) == [] and resumed.phase is Phase.WAITING_FOR_LABELS
+    actions = see(resumed, [SOAP, SOAP2], now=130.5)  # biscuits is in the bin now
+    assert Log(LogLevel.WARNING, "biscuits was being picked when the mover stopped and is no longer on "
+                                 "the table: taken as moved by that request, not asked for again") in actions
+    assert [ask_next(resumed, 131.0).object_name] == ["soap"]
+    assert PickAnswer("biscuits", "right", None) in resumed.answers
+
+
+def test_a_resumed_run_asks_again_for_an_in_flight_object_still_on_the_table(tmp_path):
+    killed_mid_pick(tmp_path)
+    resumed = PickSequence(settings(tmp_path, stable_frames=1, pick_timeout=30.0), SERVICE)
+    resumed.start(100.0, resume=True)
+    see(resumed, FRAME, now=131.0)
+    assert ask_next(resumed, 132.0).object_name == "biscuits"
 
 
 def test_a_missing_service_ends_the_run_in_an_error_after_service_wait(tmp_path):

@@ -46,11 +46,13 @@ class PickRequest:
 @dataclass(frozen=True)
 class PickAnswer:
     """What the pick-place service answered to one request: ``success``, or None when no
-    answer came (none within the caller's timeout, or the request was never sent)."""
+    answer came. ``in_flight``: the request was sent and its answer has not come yet (a
+    mover stopped while it was in flight left it so in the journal)."""
 
     object_name: str
     arm_name: str
     success: bool | None
+    in_flight: bool = False
 
 
 def make_pick_list(objects: Sequence[str], groups: Sequence[str]) -> list[PickItem]:
@@ -206,7 +208,8 @@ class PickJournal:
             document = yaml.safe_load(self.path.read_text())
             scene = int(document["test_scene_num"])
             picks = [PickAnswer(str(p["object"]), str(p["arm"]),
-                                None if p["success"] is None else bool(p["success"]))
+                                None if p["success"] is None else bool(p["success"]),
+                                bool(p.get("in_flight", False)))
                      for p in document["picks"]]
         except (yaml.YAMLError, KeyError, TypeError, ValueError) as error:
             raise ValueError(f"damaged pick journal {self.path} ({error}); delete it to start afresh") from None
@@ -221,11 +224,17 @@ class PickJournal:
         latest = {answer.object_name: answer.success for answer in self.picks}
         return {name for name, success in latest.items() if success}
 
+    def in_flight(self) -> dict[str, PickAnswer]:
+        """Objects whose latest entry is a request sent and never answered, by name."""
+        latest = {answer.object_name: answer for answer in self.picks}
+        return {name: answer for name, answer in latest.items() if answer.in_flight}
+
     def record(self, answer: PickAnswer) -> None:
         self.picks.append(answer)
         write_text_atomic(self.path, yaml.safe_dump({
             "test_scene_num": self.scene,
-            "picks": [{"object": a.object_name, "arm": a.arm_name, "success": a.success} for a in self.picks],
+            "picks": [{"object": a.object_name, "arm": a.arm_name, "success": a.success,
+                       **({"in_flight": True} if a.in_flight else {})} for a in self.picks],
         }, sort_keys=False))
 
     def remove(self) -> None:

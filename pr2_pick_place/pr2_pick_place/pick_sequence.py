@@ -16,8 +16,15 @@ A run, by ``Phase``:
 3. One request per object, in pick-list order, skipping objects the journal has placed:
    WAITING_FOR_SERVICE (at most ``service_wait`` s), WAITING_FOR_MAP (the target's cluster
    sent to the collision map node, at most ``map_wait`` s for a map stamped after it), then
-   WAITING_FOR_ANSWER (at most ``pick_timeout`` s). Each answer is journaled
-   (output_N.picks.yaml) before anything else, as a restart trusts the journal.
+   WAITING_FOR_ANSWER. Each request is journaled (output_N.picks.yaml) as in flight before
+   it is sent, and its answer before anything else, as a restart trusts the journal. An
+   answer later than ``pick_timeout`` s is logged as overdue but still awaited and journaled
+   as it comes: the service answers one request at a time, so a next request would only
+   queue behind it, and its true outcome would be lost.
+   A run resumed with a request in flight waits ``pick_timeout`` s from its start (so that
+   request has ended, answered or refused as stale) before it looks at the table: an object
+   still there is asked for again; one gone is taken as moved by that request and recorded
+   unanswered, never asked for twice.
 4. DONE: the journal is removed and the report published. ERROR: the reason, also published.
 
 Time comes in with the events: ``now`` is a monotonic clock in seconds (every deadline),
@@ -105,13 +112,6 @@ class SendPick:
 
 
 @dataclass(frozen=True)
-class AbandonPick:
-    """Stop waiting for the answer to ``request`` (a late one is dropped)."""
-
-    request: PickRequest
-
-
-@dataclass(frozen=True)
 class PublishReport:
     """The run's outcome (``PickSequence.report``), for people and the demo's scorecard."""
 
@@ -138,7 +138,7 @@ class ReportProblem:
     text: str
 
 
-Action = CommandYaw | ExcludeFromMap | SendPick | AbandonPick | PublishReport | Log | ReportProblem
+Action = CommandYaw | ExcludeFromMap | SendPick | PublishReport | Log | ReportProblem
 
 
 def known_labels(model_setting: str):
@@ -184,6 +184,11 @@ class PickSequence:
         self.since = 0.0
         """When the current wait (for the service, the map or the answer) began, s."""
         self.exclusion_stamp = 0
+        self.overdue = False
+        """The current request's answer is later than pick_timeout."""
+        self.started = 0.0
+        self.in_flight: dict[str, PickAnswer] = {}
+        """A resumed run's requests that were in flight when the earlier mover stopped."""
         self.answers: list[PickAnswer] = []
         self.reports: dict[str, PickResult] = {}
         """The simulator's latest report on each object, by name."""
@@ -209,13 +214,19 @@ class PickSequence:
             if not resume:
                 self.journal.remove()
             elif self.journal.load():
+                self.in_flight = self.journal.in_flight()
                 actions.append(Log(LogLevel.WARNING, (
                     f"resuming the unfinished run in {self.journal.path}: already placed "
                     f"{', '.join(sorted(self.journal.placed())) or 'nothing'} (delete the file, or "
                     f"call ~/run, to start afresh)")))
+                if self.in_flight:
+                    actions.append(Log(LogLevel.WARNING, (
+                        f"a pick of {', '.join(sorted(self.in_flight))} was in flight: waiting "
+                        f"pick_timeout {settings.pick_timeout:g} s for it to end before looking")))
         except (ValueError, OSError) as error:
             return self._fail(str(error))
         self.phase = Phase.LOOKING_AROUND if self.look is not None else Phase.WAITING_FOR_LABELS
+        self.started = now
         actions.append(Log(LogLevel.INFO, (
             f"scene {settings.test_scene_num}: waiting for {settings.stable_frames} stable frames to pick "
             + ", ".join(item.name for item in self.pick_list)
@@ -230,6 +241,8 @@ class PickSequence:
                    now: float) -> list[Action]:
         """One frame's plausible detections, each with its cluster's cloud, stamped as the
         frame's cloud."""
+        if self.in_flight and now - self.started < self.settings.pick_timeout:
+            return []  # what the table shows may still change under the earlier request
         if self.phase is Phase.WAITING_FOR_LABELS:
             if not self.stability.update(d.label for d in detections):
                 return []
@@ -263,9 +276,11 @@ class PickSequence:
         is ignored)."""
         if self.phase is not Phase.WAITING_FOR_ANSWER or request is not self.current:
             return []
+        late = " (late)" if self.overdue else ""
+        self.overdue = False
         actions = self._book(PickAnswer(request.object_name, request.arm_name, success))
-        actions.append(Log(LogLevel.INFO, f"pick-place of {request.object_name}: success") if success
-                       else Log(LogLevel.WARNING, f"pick-place of {request.object_name}: FAILED"))
+        actions.append(Log(LogLevel.INFO, f"pick-place of {request.object_name}: success{late}") if success
+                       else Log(LogLevel.WARNING, f"pick-place of {request.object_name}: FAILED{late}"))
         return actions + self._next_pick(now)
 
     def pick_report(self, object_name: str, result: PickResult) -> list[Action]:
@@ -296,13 +311,12 @@ class PickSequence:
                                               f"map_wait {self.settings.map_wait} s; asking anyway")
                         ] + self._send(now)
         elif self.phase is Phase.WAITING_FOR_ANSWER:
-            if now - self.since > self.settings.pick_timeout:
-                request = self.current
-                return ([AbandonPick(request)]
-                        + self._book(PickAnswer(request.object_name, request.arm_name, None))
-                        + [Log(LogLevel.ERROR, f"pick-place of {request.object_name}: no answer within "
-                                               f"{self.settings.pick_timeout} s")]
-                        + self._next_pick(now))
+            if now - self.since > self.settings.pick_timeout and not self.overdue:
+                self.overdue = True
+                return [Log(LogLevel.ERROR, f"pick-place of {self.current.object_name}: no answer within "
+                                            f"pick_timeout {self.settings.pick_timeout:g} s; still waiting "
+                                            f"for it before the next request"),
+                        PublishReport(self.report())]
         return []
 
     # --- what a run reports ------------------------------------------------------
@@ -315,8 +329,9 @@ class PickSequence:
         if self.phase is Phase.ERROR:
             return self.error
         if self.phase.picking:
+            overdue = f"; the answer on {self.current.object_name} is overdue" if self.overdue else ""
             return (f"picking: {len(self.answers)} answered, "
-                    f"{len(self.queue) + (self.current is not None)} to go")
+                    f"{len(self.queue) + (self.current is not None)} to go{overdue}")
         if self.phase is Phase.LOOKING_AROUND:
             return (f"turned to yaw {self.look.yaw:g} to look ({len(self.look.views)} of "
                     f"{len(self.look.yaws)} views taken)")
@@ -366,7 +381,15 @@ class PickSequence:
                    for name in self.missing]
         actions.append(Log(LogLevel.INFO, f"wrote {self.output_file} with {len(written)} of "
                                           f"{len(self.pick_list)} objects"))
-        self.answers = [answer for answer in self.journal.picks if answer.object_name in placed]
+        self.answers = [answer for answer in self.journal.picks
+                        if answer.object_name in placed and not answer.in_flight]
+        asked = {request.object_name for request in requests}
+        for name, answer in sorted(self.in_flight.items()):
+            if name not in asked:  # gone from the table: the earlier request took it
+                self.answers.append(PickAnswer(name, answer.arm_name, None))
+                actions.append(Log(LogLevel.WARNING, (
+                    f"{name} was being picked when the mover stopped and is no longer on the table: "
+                    f"taken as moved by that request, not asked for again")))
         if not self.settings.execute_picks:
             return actions + self._finish()
         self.queue = deque(r for r in requests if r.object_name not in placed)
@@ -397,16 +420,22 @@ class PickSequence:
     def _send(self, now: float) -> list[Action]:
         request = self.queue.popleft()
         self.phase, self.since, self.current = Phase.WAITING_FOR_ANSWER, now, request
-        return [SendPick(request),
+        self.overdue = False
+        # In the journal before it goes: a mover killed from here on must not ask again blindly.
+        problem = self._journal(PickAnswer(request.object_name, request.arm_name, None, in_flight=True))
+        return problem + [SendPick(request),
                 Log(LogLevel.INFO, f"picking {request.object_name} with the {request.arm_name} arm")]
 
     def _book(self, answer: PickAnswer) -> list[Action]:
         """Record an answer, in the journal first: it is what a restart trusts."""
         self.answers.append(answer)
+        return self._journal(answer)
+
+    def _journal(self, entry: PickAnswer) -> list[Action]:
         try:
-            self.journal.record(answer)
+            self.journal.record(entry)
         except OSError as error:
-            return [ReportProblem("journal", f"could not journal the pick of {answer.object_name} in "
+            return [ReportProblem("journal", f"could not journal the pick of {entry.object_name} in "
                                              f"{self.journal.path}: {error}; a restart would ask for it again")]
         return []
 

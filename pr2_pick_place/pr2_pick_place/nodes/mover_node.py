@@ -56,7 +56,7 @@ from pr2_perception.ros.params import Param, declare_all, on_set, parameter_valu
 from pr2_perception.ros.process import spin_node
 from pr2_pick_place.pick_plan import Detection, PickRequest, implausible
 from pr2_pick_place.pick_sequence import (
-    AbandonPick, Action, CommandYaw, ExcludeFromMap, Log, LogLevel, Phase, PickSequence, PublishReport,
+    Action, CommandYaw, ExcludeFromMap, Log, LogLevel, Phase, PickSequence, PublishReport,
     ReportProblem, RunSettings, SendPick,
 )
 from pr2_pick_place.results import PickReason, PickResult
@@ -121,7 +121,6 @@ class MoverNode(Node):
 
         self.client = self.create_client(PickPlace, "pick_place_routine")
         self.service_name = self.resolve_service_name("pick_place_routine")  # as messages name it
-        self.pick_future: Future | None = None
         self.report_pub = self.create_publisher(String, "pr2/mover/report", qos.LATCHED)
         self.create_subscription(DetectedObjectArray, "pr2/detected_objects", self.on_detections, qos.DETECTIONS)
         # The course's world_joint_controller and joint_state_broadcaster (default QoS).
@@ -214,10 +213,8 @@ class MoverNode(Node):
                     self.exclude_pub.publish(cloud)
                 case SendPick(request):
                     # Should ~/run start another run meanwhile, that run ignores the answer.
-                    self.pick_future = self.client.call_async(to_service_request(request))
-                    self.pick_future.add_done_callback(lambda future: self.on_pick_answer(request, future))
-                case AbandonPick():
-                    self.client.remove_pending_request(self.pick_future)
+                    future = self.client.call_async(to_service_request(request))
+                    future.add_done_callback(lambda done: self.on_pick_answer(request, done))
                 case PublishReport(document):
                     self.report_pub.publish(String(data=yaml.safe_dump(document, sort_keys=False)))
                 # One call site per level: rclpy's logger refuses a call site whose severity changes.
