@@ -1,6 +1,11 @@
-"""Every node against a few hundred randomly corrupted messages of its input types, then one good
-message: each must still be alive and answer it (issue 10). Seeded, so every run sends the same
-cases; the count is printed (pytest -s shows it)."""
+"""Every node against thousands of randomly corrupted messages of its input types, then one good
+message: each must still be alive and answer it, and no NumPy warning may have been raised on
+the way (a warning means an unclean value got past a boundary check). Seeded, so every run
+sends the same cases; the seed and the count are printed (pytest -s shows them), and
+PR2_FUZZ_SEED runs other cases."""
+import os
+import warnings
+
 import numpy as np
 import pytest
 from rclpy.node import Node
@@ -19,7 +24,8 @@ from rosutil import overrides
 from std_srvs.srv import Trigger
 
 pytestmark = pytest.mark.dds
-CASES_PER_INPUT = 150
+CASES_PER_INPUT = 2000
+SEED = int(os.environ.get("PR2_FUZZ_SEED", "10"))
 SPECIAL = np.array([np.nan, np.inf, -np.inf, 0.0, -0.0, 1e38, -1e38, 1e-45], np.float32)
 
 
@@ -95,15 +101,19 @@ def test_every_node_survives_corrupted_input_and_answers_a_good_message(ros, tmp
                                                    qos.DETECTIONS)}
     assert ros.spin_until(lambda: all(p.get_subscription_count() > 0 for p in inputs.values()), 15)
     good = cloud_to_msg(scene_cloud())
-    rng = np.random.default_rng(10)
+    rng = np.random.default_rng(SEED)
     sent = 0
-    for node_name, publisher in inputs.items():
-        make = corrupt_cloud if publisher.msg_type is PointCloud2 else corrupt_detections
-        for _ in range(CASES_PER_INPUT):
-            publisher.publish(make(rng, good))  # an exception in a callback would end spin_once
-            sent += 1
-            ros.executor.spin_once(timeout_sec=0.0)
-        ros.spin_for(0.2)
+    # The callbacks run in this thread, so their warnings are recorded here.
+    with warnings.catch_warnings(record=True) as raised:
+        warnings.simplefilter("always")
+        for node_name, publisher in inputs.items():
+            make = corrupt_cloud if publisher.msg_type is PointCloud2 else corrupt_detections
+            for _ in range(CASES_PER_INPUT):
+                publisher.publish(make(rng, good))  # an exception in a callback would end spin_once
+                sent += 1
+                ros.executor.spin_once(timeout_sec=0.0)
+            ros.spin_for(0.2)
+    assert [f"{w.filename}:{w.lineno}: {w.message}" for w in raised] == [], f"seed {SEED}"
 
     # One good message through the pipeline: each node answers it.
     for topic in got:
@@ -133,4 +143,5 @@ def test_every_node_survives_corrupted_input_and_answers_a_good_message(ros, tmp
     assert ros.spin_until(lambda: mover.sequence.phase is Phase.DONE, timeout_s=10)
     assert (tmp_path / "output_1.yaml").exists() and mover.sequence.missing == []
     with capsys.disabled():
-        print(f"\nfuzz: {sent} corrupted messages ({CASES_PER_INPUT} per node input) then one good one")
+        print(f"\nfuzz (seed {SEED}): {sent} corrupted messages ({CASES_PER_INPUT} per node input) "
+              "then one good one")
