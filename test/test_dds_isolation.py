@@ -1,4 +1,4 @@
-"""DDS isolation of the project's entry points (issue 10.2): localhost-only, off domain 0,
+"""DDS isolation of the project's entry points: localhost-only, off domain 0,
 and a domain of its own for every test or benchmark run."""
 import fcntl
 import os

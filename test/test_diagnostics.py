@@ -1,4 +1,4 @@
-"""/diagnostics (issue 14): each node's status, as diagnostic_updater publishes it.
+"""/diagnostics: each node's status, as diagnostic_updater publishes it.
 
 A node fed good clouds is OK with its frame rate and stage times; the same node fed clouds
 it must drop goes WARN naming why and counts the dropped messages; with no input at all it

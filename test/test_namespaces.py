@@ -1,4 +1,4 @@
-"""Namespaces (issue 14): every name is relative, so `bringup ns:=robot1` runs a whole graph
+"""Namespaces: every name is relative, so `bringup ns:=robot1` runs a whole graph
 under /robot1, and two complete graphs (two simulators, two pipelines, two movers) share
 one domain without crossing: each mover picks its own scene in its own simulator.
 """

@@ -455,7 +455,7 @@ def test_yaml_summaries_follow_the_field_types():
     assert long_text["description"] == "x" * 128 + "..."
 
 
-# -- the verbs issue 14 added ------------------------------------------------------
+# -- more verbs: service, pub, bw, param dump and describe, node info ------------
 @dds
 def test_service_list_and_type(talker):
     result = ros2("service", "list", "-t")

@@ -1,4 +1,4 @@
-"""Fast DDS shared memory (issue 10.8): a small /dev/shm falls back to the default
+"""Fast DDS shared memory: a small /dev/shm falls back to the default
 transports with one warning; segments of killed processes are removed."""
 import os
 import re

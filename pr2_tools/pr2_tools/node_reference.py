@@ -36,8 +36,20 @@ STANDARD_SERVICE_SUFFIXES = ("/describe_parameters", "/get_parameter_types", "/g
                              "/list_parameters", "/set_parameters", "/set_parameters_atomically",
                              "/get_type_description")
 STANDARD_PARAMETERS = {"use_sim_time", "start_type_description_service"}
-# Instead of the viewer's fixed port, any free one: the page shows the declared default.
+# Instead of the viewer's fixed port, any free one; the page shows the declared default.
 OVERRIDES = {"viewer": {"port": 0}}
+
+
+def declared_default(module, name: str):
+    """The default of parameter ``name`` in a Param list of ``module``."""
+    from pr2_perception.ros.params import Param
+
+    for value in vars(module).values():
+        if isinstance(value, list):
+            for spec in value:
+                if isinstance(spec, Param) and spec.name == name:
+                    return spec.default
+    raise LookupError(f"no Param {name!r} in {module.__name__}")
 
 
 def type_name(kind) -> str:
@@ -67,7 +79,7 @@ def value_text(value) -> str:
     return f"`{str(value).lower() if isinstance(value, bool) else value}`"
 
 
-def parameter_rows(node) -> list[str]:
+def parameter_rows(node, overridden=()) -> list[str]:
     from rclpy.exceptions import ParameterUninitializedException
     from rclpy.parameter import Parameter
 
@@ -76,7 +88,9 @@ def parameter_rows(node) -> list[str]:
         descriptor = node.describe_parameter(name)
         kind = Parameter.Type(descriptor.type).name.lower().replace("_array", "[]")
         try:
-            default = value_text(node.get_parameter(name).value)
+            value = (declared_default(sys.modules[type(node).__module__], name) if name in overridden
+                     else node.get_parameter(name).value)
+            default = value_text(value)
         except ParameterUninitializedException:  # a list no params file has given yet
             default = "unset"
         limits = ""
@@ -129,7 +143,7 @@ def node_section(package: str, executable: str, target: str, context) -> list[st
                 service = heading in ("Serves", "Calls")
                 lines += [f"**{heading}**", "", "| service | type |" if service else "| topic | type | QoS |",
                           "|---|---|" if service else "|---|---|---|", *rows, ""]
-        rows = parameter_rows(node)
+        rows = parameter_rows(node, OVERRIDES.get(executable, {}))
         if rows:
             lines += ["**Parameters**", "", "| name | type | default | range | meaning |",
                       "|---|---|---|---|---|", *rows, ""]

@@ -72,7 +72,8 @@ PARAMETERS = [
                                    "working directory); fixed at start", read_only=True),
     Param("execute_picks", True, "call pick_place_routine after writing the file (false: only write it)"),
     Param("service_wait", 10.0, "seconds to wait for pick_place_routine to appear", 0.0, 600.0),
-    Param("pick_timeout", 120.0, "seconds to wait for each pick-place answer", 0.1, 3600.0),
+    Param("pick_timeout", 120.0, "seconds after which a pick-place answer is reported overdue (it is "
+                                 "still awaited), and a resumed run waits before looking", 0.1, 3600.0),
     Param("frame_id", "world", "frame the detections must be in (their header.frame_id); "
                                "frames in another are refused"),
     Param("workspace_x", [-1.0, 2.0], "[min, max] x of a plausible detection centroid, m "
