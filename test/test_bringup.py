@@ -9,6 +9,7 @@ is generous and bounded: the tests poll until what they expect shows up or
 a deadline passes, and never assert how long anything took.
 """
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -164,6 +165,158 @@ def test_the_graph_commands_name_executables_that_exist():
         "tabletop_sim", "perception_container"]
 
 
+# -- the command lines (no graph) ---------------------------------------------------
+CONFIG = Path(__file__).resolve().parent.parent / "pr2_perception" / "config"
+TASK_CONFIG = Path(__file__).resolve().parent.parent / "pr2_pick_place" / "config"
+CAMERA_TOPIC = "/camera/depth_registered/points"
+
+
+def exe(name):
+    from pr2_tools.bringup import executable
+
+    return executable(name)
+
+
+def write_params(path, parameters, node="mover_node"):
+    path.write_text(yaml.safe_dump({node: {"ros__parameters": parameters}}))
+    return str(path)
+
+
+def own_pick_list(folder, **extra):
+    """A real robot's pick list with its own bins (in base_link)."""
+    return write_params(folder / "my_pick_list.yaml", {
+        "test_scene_num": 1, "pick_list": {"objects": ["soap"], "groups": ["red"]},
+        "dropbox": {"arms": ["left"], "groups": ["red"], "positions": [0.2, 0.6, 0.5]}, **extra})
+
+
+def test_the_simulated_scene_s_command_lines():
+    """What `bringup scene:=test1` (and the demo) start: the simulator's files, and the frame
+    every node agrees on."""
+    from pr2_tools.bringup import DEFAULTS, graph_commands
+
+    assert graph_commands(dict(DEFAULTS)) == [
+        [exe("tabletop_sim"), "--ros-args", "-p", "scene:=test1", "-p", "seed:=0", "-p", "rate:=15.0",
+         "-p", "noise:=true", "-p", "width:=1024", "-p", "height:=576"],
+        [exe("perception_container"), "--nodes", "filter,cluster,classifier,collision_map", "--ros-args",
+         "--params-file", str(CONFIG / "perception.yaml"),
+         "-p", "filter_node:working_frame:=world", "-p", "collision_map_node:frame_id:=world"],
+        [exe("mover_node"), "--ros-args", "--params-file", str(TASK_CONFIG / "pick_list_1.yaml"),
+         "--params-file", str(TASK_CONFIG / "dropbox.yaml"),
+         "-p", "output_dir:=outputs", "-p", "execute_picks:=true", "-p", "frame_id:=world"]]
+    challenge = graph_commands(dict(DEFAULTS, scene="challenge"))
+    assert challenge[1][4:8] == ["--params-file", str(CONFIG / "perception.yaml"),
+                                 "--params-file", str(CONFIG / "perception_challenge.yaml")]
+    assert challenge[2][2:6] == ["--params-file", str(TASK_CONFIG / "pick_list_4.yaml"),
+                                 "--params-file", str(TASK_CONFIG / "dropbox_challenge.yaml")]
+
+
+def test_a_real_robot_s_command_lines_use_no_simulator_file(tmp_path):
+    """sim:=false with no scene: the built-in perception parameters (no crop of the
+    simulator's table, auto_level on), the working frame for the filter, the collision map
+    and the mover, and the pick list's own dropboxes."""
+    from pr2_tools.bringup import DEFAULTS, graph_commands
+
+    pick_list = own_pick_list(tmp_path)
+    commands = graph_commands(dict(DEFAULTS, sim="false", cloud_topic=CAMERA_TOPIC, working_frame="base_link",
+                                   pick_list=pick_list, execute_picks="false"))
+    assert commands == [
+        [exe("perception_container"), "--nodes", "filter,cluster,classifier,collision_map", "--ros-args",
+         "-p", "filter_node:working_frame:=base_link", "-p", "collision_map_node:frame_id:=base_link",
+         "-r", f"filter_node:/pr2/world/points:={CAMERA_TOPIC}"],
+        [exe("mover_node"), "--ros-args", "--params-file", pick_list,
+         "-p", "output_dir:=outputs", "-p", "execute_picks:=false", "-p", "frame_id:=base_link"]]
+    # Without a pick list there is no mover, and perception alone runs.
+    assert graph_commands(dict(DEFAULTS, sim="false", working_frame="base_link")) == [commands[0][:-2]]
+
+
+def test_a_real_robot_s_own_files_come_after_the_defaults_and_before_the_frame(tmp_path):
+    from pr2_tools.bringup import DEFAULTS, graph_commands
+
+    pick_list = own_pick_list(tmp_path, frame_id="odom")
+    dropboxes = write_params(tmp_path / "my_dropboxes.yaml", {
+        "dropbox": {"arms": ["right"], "groups": ["red"], "positions": [0.2, -0.6, 0.5]}})
+    perception = write_params(tmp_path / "my_perception.yaml", {"crop_z": [0.6, 1.2]}, node="filter_node")
+    separate = graph_commands(dict(DEFAULTS, sim="false", composed="false", working_frame="base_link",
+                                   pick_list=pick_list, dropboxes=dropboxes, perception_params=perception))
+    perception_args = ["--ros-args", "--params-file", perception,
+                       "-p", "filter_node:working_frame:=base_link", "-p", "collision_map_node:frame_id:=base_link"]
+    assert separate == [[exe(f"{name}_node"), *perception_args]
+                        for name in ("filter", "cluster", "classifier", "collision_map")] + [
+        # dropboxes:= over the pick list's bins; working_frame over the pick list's frame_id
+        [exe("mover_node"), "--ros-args", "--params-file", pick_list, "--params-file", dropboxes,
+         "-p", "output_dir:=outputs", "-p", "execute_picks:=true", "-p", "frame_id:=base_link"]]
+
+
+def test_every_node_with_a_frame_parameter_gets_the_working_frame():
+    """The frame parameters as the nodes declare them (docs/nodes.md, which test_docs keeps
+    equal to the live nodes), against what bringup hands each of the graph's nodes."""
+    from pr2_tools.bringup import DEFAULTS, FRAME_PARAMETERS, PERCEPTION_NODES, graph_commands
+
+    graph_nodes = [f"{name}_node" for name in PERCEPTION_NODES] + ["mover_node"]
+    reference = (Path(__file__).resolve().parent.parent / "docs" / "nodes.md").read_text()
+    declared = {}
+    for section in reference.split("\n## ")[1:]:
+        node = section.split("\n", 1)[0].strip()
+        for name in re.findall(r"^\| `([a-z_.]+)` \| string \|", section, flags=re.M):
+            if node in graph_nodes and (name == "frame_id" or name.endswith("_frame")):
+                declared[node] = name
+    assert declared == FRAME_PARAMETERS
+    separate = graph_commands(dict(DEFAULTS, scene="test1", composed="false", working_frame="odom"))
+    by_node = {Path(command[0]).name: command for command in separate}
+    for node, parameter in FRAME_PARAMETERS.items():
+        prefix = "" if node == "mover_node" else f"{node}:"
+        assert f"{prefix}{parameter}:=odom" in by_node[node], by_node[node]
+
+
+def test_the_simulator_on_another_host_takes_the_scene_s_files():
+    """sim:=false scene:=test3: everything the simulator's graph has but the simulator."""
+    from pr2_tools.bringup import DEFAULTS, graph_commands
+
+    assert graph_commands(dict(DEFAULTS, sim="false", scene="test3")) == \
+        graph_commands(dict(DEFAULTS, scene="test3"))[1:]
+
+
+def test_a_user_s_perception_file_goes_over_the_simulator_s(tmp_path):
+    from pr2_tools.bringup import DEFAULTS, graph_commands
+
+    mine, copies = tmp_path / "mine", tmp_path / "copies"
+    mine.mkdir(), copies.mkdir()
+    perception = write_params(mine / "perception.yaml", {"voxel_leaf": 0.01}, node="filter_node")
+    container = graph_commands(dict(DEFAULTS, scene="test1", perception_params=perception))[1]
+    assert container[4:8] == ["--params-file", str(CONFIG / "perception.yaml"), "--params-file", perception]
+    # Under a namespace both are copied, and the same name must not make them one copy.
+    container = graph_commands(dict(DEFAULTS, scene="test1", perception_params=perception, ns="robot1"), copies)[1]
+    files = [Path(container[i + 1]) for i, arg in enumerate(container) if arg == "--params-file"]
+    assert len(set(files)) == len(files) == 4  # ours, the user's, the two nodes' frames
+    shipped, own = (yaml.safe_load(f.read_text())["robot1"]["filter_node"]["ros__parameters"] for f in files[:2])
+    assert shipped["crop_x"] == [0.33, 0.87]
+    assert own == {"voxel_leaf": 0.01}
+
+
+@pytest.mark.parametrize("arguments, message", [
+    ({"pick_list": "PICK_LIST_WITHOUT_BINS"}, "no dropboxes for the mover"),
+    ({"dropboxes": "DROPBOXES"}, "dropboxes:= is for the mover, which runs only with a pick list"),
+    ({"perception_params": "/nowhere.yaml"}, "perception params file not found: /nowhere.yaml"),
+    ({"pick_list": "PICK_LIST_WITHOUT_BINS", "dropboxes": "/nowhere.yaml"}, "dropboxes file not found"),
+])
+def test_a_real_robot_graph_that_cannot_work_is_refused(tmp_path, arguments, message):
+    from pr2_tools.bringup import DEFAULTS, graph_commands
+
+    files = {"PICK_LIST_WITHOUT_BINS": write_params(tmp_path / "pick_list.yaml", {"test_scene_num": 1}),
+             "DROPBOXES": write_params(tmp_path / "dropboxes.yaml", {"dropbox": {"arms": ["left"]}})}
+    arguments = {name: files.get(value, value) for name, value in arguments.items()}
+    with pytest.raises(ValueError, match=re.escape(message)):
+        graph_commands(dict(DEFAULTS, sim="false", **arguments))
+
+
+def test_bringup_refuses_a_real_robot_pick_list_without_bins_before_starting_anything(tmp_path):
+    pick_list = write_params(tmp_path / "pick_list.yaml", {"test_scene_num": 1})
+    result = subprocess.run(bringup_command("sim:=false", f"pick_list:={pick_list}"), capture_output=True,
+                            text=True, env=env(), timeout=60)
+    assert result.returncode == 2
+    assert "dropboxes:=FILE" in result.stderr, result.stderr
+
+
 # -- the running graph, through the ros2 subset -------------------------------------
 @pytest.mark.dds
 @pytest.mark.slow
@@ -274,6 +427,32 @@ def test_param_set_refuses_a_bad_value_with_its_reason(graph, name, value, words
     for word in words:
         assert word in reason, reason
     assert param_get("/cluster_node", name).stdout == before.stdout  # unchanged
+
+
+# -- a real robot's graph (its own, under a namespace: the module's graph runs meanwhile) --
+@pytest.mark.dds
+@pytest.mark.slow
+def test_a_real_robot_s_graph_runs_every_node_in_its_frame_with_its_own_files(tmp_path):
+    pick_list = own_pick_list(tmp_path)
+    running = RunningGraph(tmp_path / "outputs", tmp_path / "bringup.log",
+                           ["sim:=false", "ns:=robot", "working_frame:=base_link", "execute_picks:=false",
+                            f"pick_list:={pick_list}", "cloud_topic:=camera/points"])
+    try:
+        expected = {
+            ("filter_node", "working_frame"): "String value is: base_link",
+            ("collision_map_node", "frame_id"): "String value is: base_link",
+            ("mover_node", "frame_id"): "String value is: base_link",
+            ("filter_node", "auto_level"): "Boolean value is: True",
+            ("filter_node", "crop_z"): "-100.0, 100.0",            # no crop of the simulator's table
+            ("mover_node", "dropbox.positions"): "0.2, 0.6, 0.5",  # the pick list's own bin
+        }
+        for (node, name), text in expected.items():
+            got = param_get_when_up(f"/robot/{node}", name)
+            assert got.returncode == 0 and text in got.stdout, (node, name, got.stdout, got.stderr,
+                                                                running.describe())
+        assert running.process.poll() is None, running.describe()
+    finally:
+        running.close()
 
 
 # -- stopping (a small graph of its own each) -----------------------------------------

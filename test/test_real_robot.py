@@ -19,20 +19,20 @@ SAVE_CLOUD = Path(sys.executable).parent / "save_cloud"
 
 
 def test_bringup_without_the_simulator_remaps_the_filters_input_and_frame(tmp_path):
+    pick_list = tmp_path / "my_pick_list.yaml"
+    pick_list.write_text("mover_node:\n  ros__parameters:\n    dropbox: {arms: [left]}\n")
     commands = graph_commands(dict(DEFAULTS, sim="false", cloud_topic="/my/points",
-                                   working_frame="base_link"))
+                                   working_frame="base_link", pick_list=str(pick_list)))
     assert [Path(c[0]).name for c in commands] == ["perception_container", "mover_node"]
     container = commands[0]
     assert "filter_node:working_frame:=base_link" in container
     assert "filter_node:/pr2/world/points:=/my/points" in container
     separate = graph_commands(dict(DEFAULTS, sim="false", composed="false", cloud_topic="/my/points"))
     assert [Path(c[0]).name for c in separate] == ["filter_node", "cluster_node", "classifier_node",
-                                                    "collision_map_node", "mover_node"]
+                                                    "collision_map_node"]  # no pick list: no mover
     assert all("filter_node:/pr2/world/points:=/my/points" in c for c in separate[:3])
     # The default topic needs no remapping; a pick list of one's own replaces the scene's.
-    pick_list = tmp_path / "my_pick_list.yaml"
-    pick_list.write_text("mover_node:\n  ros__parameters: {}\n")
-    own = graph_commands(dict(DEFAULTS, sim="false", pick_list=str(pick_list)))
+    own = graph_commands(dict(DEFAULTS, sim="false", scene="test1", pick_list=str(pick_list)))
     assert not any(arg.startswith("filter_node:/pr2") for arg in own[0])
     assert own[-1][own[-1].index("--params-file") + 1] == str(pick_list)
     with pytest.raises(ValueError, match="pick list not found: /nowhere.yaml"):

@@ -15,7 +15,7 @@ mover_node:
     pick_timeout: 120.0
     # Detections must be in this frame (header.frame_id); others are refused, with one warning.
     frame_id: world
-    # A detection whose centroid is not finite or lies outside this box (world frame, m) is dropped.
+    # A detection whose centroid is not finite or lies outside this box (in frame_id, m) is dropped.
     workspace_x: [-1.0, 2.0]
     workspace_y: [-2.0, 2.0]
     workspace_z: [0.0, 2.0]

@@ -3,15 +3,23 @@
     bringup scene:=test2 [seed:=0] [rate:=15.0] [noise:=true] [execute_picks:=true]
             [width:=1024] [height:=576] [output_dir:=outputs] [composed:=true] [ns:=robot1]
     bringup sim:=false cloud_topic:=/camera/depth/points [working_frame:=base_link]
-            [pick_list:=my_pick_list.yaml] [execute_picks:=false]
+            [pick_list:=my_pick_list.yaml] [dropboxes:=my_dropboxes.yaml]
+            [perception_params:=my_perception.yaml] [execute_picks:=false]
 
 Processes: tabletop_sim, perception_container (filter, cluster, classifier and the
 collision map in one process; composed:=false runs them as four processes), and for the
 test scenes the mover_node with config/pick_list_N.yaml and config/dropbox.yaml.
-On a real robot (sim:=false) there is no simulator: the filter reads the robot's
-own cloud topic (cloud_topic) and brings it into working_frame with the robot's
-tf; the mover runs with pick_list (default: the scene's) and calls the robot's
-/pick_place_routine unless execute_picks:=false.
+working_frame goes to every node that has a frame parameter (the filter's working_frame,
+the collision map's and the mover's frame_id), after any params file, so they agree.
+
+On a real robot (sim:=false) there is no simulator: the filter reads the robot's own
+cloud topic (cloud_topic) and brings it into working_frame with the robot's tf, with the
+built-in perception parameters (no workspace crop, auto_level on) and perception_params
+over them; with a pick_list the mover runs and calls the robot's /pick_place_routine
+unless execute_picks:=false. Its dropboxes come from dropboxes:=FILE, else from the pick
+list itself; none of the simulator's files is used. sim:=false scene:=test3 instead means
+the simulator runs elsewhere: that scene's pick list, perception files and dropboxes, as
+with the simulator here.
 Ctrl-C stops them all. Then, in another terminal: `ros2 topic list`,
 `ros2 topic echo /pr2/detected_objects --once`, `ros2 param set /filter_node ...`.
 
@@ -42,14 +50,21 @@ from .defaults import OUTPUT_DIR, SCENE_CONFIG, SCENE_NUMBERS, SEED, TEST_SCENES
 PICK_LISTS = SCENE_NUMBERS
 """Scenes with a pick list (config/pick_list_N.yaml), hence a mover: the test scenes and the
 challenge (scene 4)."""
-DEFAULTS = {"scene": TEST_SCENES[0], "seed": str(SEED), "rate": "15.0", "noise": "true",
+DEFAULTS = {"scene": "", "seed": str(SEED), "rate": "15.0", "noise": "true",
             "execute_picks": "true", "width": "1024", "height": "576", "output_dir": OUTPUT_DIR,
             "composed": "true", "sim": "true", "cloud_topic": "pr2/world/points",
-            "working_frame": "world", "pick_list": "", "ns": ""}
+            "working_frame": "world", "pick_list": "", "dropboxes": "", "perception_params": "",
+            "ns": ""}
+"""Every argument and its value when not given. An empty scene is test1 with the simulator, and
+with sim:=false a real robot, which uses none of the simulator's files (see scene_of)."""
+SIMULATED_SCENE = TEST_SCENES[0]
 PERCEPTION_NODES = ("filter", "cluster", "classifier", "collision_map")
 """The perception graph's nodes: composable names, and executables with ``_node`` appended."""
 FILTER_INPUT = "pr2/world/points"
 """The filter's input topic, relative (filter_node.INPUT_TOPIC; not imported: it would load the node)."""
+FRAME_PARAMETERS = {"filter_node": "working_frame", "collision_map_node": "frame_id", "mover_node": "frame_id"}
+"""The graph's nodes that take a frame, and the parameter naming it: working_frame goes to each,
+since the collision map and the mover drop anything not in the frame the filter publishes in."""
 NAMESPACE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*")
 
 
@@ -132,6 +147,7 @@ class ParamsFiles:
 
     def __init__(self, ns: str, folder: Path | None):
         self.ns, self.folder = ns, folder
+        self.written: set[str] = set()
         if ns and folder is None:
             raise ValueError("a graph under a namespace needs a folder for its params files")
 
@@ -150,26 +166,80 @@ class ParamsFiles:
         nested = content
         for part in reversed(self.ns.split("/")):
             nested = {part: nested}
-        path = self.folder / name
+        # Two files of one name (a user's perception.yaml beside ours) get a copy each: one
+        # copy would hold only the last file's values, named twice on the command line.
+        unique, copy = name, 1
+        while unique in self.written:
+            unique, copy = f"{copy}_{name}", copy + 1
+        self.written.add(unique)
+        path = self.folder / unique
         path.write_text(yaml.safe_dump(nested, sort_keys=False))
         return ["--params-file", str(path)]
 
 
+def scene_of(settings: dict) -> str:
+    """The simulated scene whose files the graph uses: the scene given, else test1 with the
+    simulator here; '' for a real robot (sim:=false and no scene), which uses none of them."""
+    if settings["scene"] or not true(settings, "sim"):
+        return settings["scene"]
+    return SIMULATED_SCENE
+
+
+def users_file(settings: dict, name: str, what: str) -> str:
+    """The path given as argument ``name`` ('' when not given); ValueError if it is no file."""
+    path = settings[name]
+    if path and not os.path.isfile(path):
+        raise ValueError(f"{what} not found: {path}")
+    return path
+
+
+def sets_dropboxes(path) -> bool:
+    """Whether a mover params file gives dropboxes: a ``dropbox`` group (or ``dropbox.*``
+    names) in some node's ros__parameters, at whatever nesting (a namespace, ``/**``)."""
+    def search(content) -> bool:
+        if not isinstance(content, dict):
+            return False
+        parameters = content.get("ros__parameters")
+        if isinstance(parameters, dict) and any(key == "dropbox" or str(key).startswith("dropbox.")
+                                                for key in parameters):
+            return True
+        return any(search(value) for key, value in content.items() if key != "ros__parameters")
+
+    return search(yaml.safe_load(Path(path).read_text()))
+
+
 def graph_commands(settings: dict, params_dir: Path | None = None) -> list[list[str]]:
     """The command line of each process of the graph; under a namespace (ns) the params files
-    it rewrites go to ``params_dir``, which must live as long as the graph runs."""
+    it rewrites go to ``params_dir``, which must live as long as the graph runs.
+
+    Params files come in this order, a later one winning: the scene's (none on a real robot),
+    then the user's (pick_list, dropboxes, perception_params); the frame parameters come last.
+    """
     simulated = true(settings, "sim")
-    if simulated or not settings["pick_list"]:
-        check_scene(settings["scene"])
+    scene = scene_of(settings)
+    if scene:
+        check_scene(scene)
     ns = namespace(settings)
     files = ParamsFiles(ns, params_dir)
     config, task_config = config_dir(), config_dir("pr2_pick_place")
-    # The filter's own arguments, prefixed with its name so that, in the container, the
-    # other nodes neither get the parameter (they would warn about it) nor the remapping.
-    scene_config = SCENE_CONFIG.get(settings["scene"], {}) if simulated else {}
-    perception_params = ["--ros-args", *files.file(config / "perception.yaml"),
-                         *(files.file(config / scene_config["perception"]) if "perception" in scene_config else []),
-                         *files.node_values("filter_node", {"working_frame": settings["working_frame"]})]
+    frame = settings["working_frame"]
+    scene_config = SCENE_CONFIG.get(scene, {})
+    if scene:
+        # The simulator's table: its workspace crop (in world), auto_level off (world is z up).
+        perception_files = [config / "perception.yaml"] + (
+            [config / scene_config["perception"]] if "perception" in scene_config else [])
+    else:
+        # A real table is not where the simulator's crop box is, and a cloud whose frame tf
+        # lacks is better levelled than refused: the built-in defaults, as detect_cloud's.
+        perception_files = []
+    if own := users_file(settings, "perception_params", "perception params file"):
+        perception_files.append(own)
+    # The perception nodes' own arguments, prefixed with their names so that, in the
+    # container, the other nodes neither get the parameter (they would warn about it) nor
+    # the remapping.
+    perception_params = ["--ros-args", *(arg for path in perception_files for arg in files.file(path)),
+                         *(arg for node in ("filter_node", "collision_map_node")
+                           for arg in files.node_values(node, {FRAME_PARAMETERS[node]: frame}))]
     filter_input = f"/{ns}/{FILTER_INPUT}" if ns else f"/{FILTER_INPUT}"
     if settings["cloud_topic"] not in (FILTER_INPUT, filter_input):
         # The rule names the input as it resolves (remap rules match fully qualified names).
@@ -181,20 +251,32 @@ def graph_commands(settings: dict, params_dir: Path | None = None) -> list[list[
         perception = [[executable(f"{name}_node")] + perception_params for name in PERCEPTION_NODES]
     commands = perception
     if simulated:
+        simulator = dict(settings, scene=scene)
         commands = [[executable("tabletop_sim"), "--ros-args"] + [
             arg for name in ("scene", "seed", "rate", "noise", "width", "height")
-            for arg in ("-p", f"{name}:={settings[name]}")]] + perception
-    number = PICK_LISTS.get(settings["scene"])
-    pick_list = settings["pick_list"] or (number is not None and str(task_config / f"pick_list_{number}.yaml"))
+            for arg in ("-p", f"{name}:={simulator[name]}")]] + perception
+    number = PICK_LISTS.get(scene)
+    pick_list = users_file(settings, "pick_list", "pick list") or (
+        number is not None and str(task_config / f"pick_list_{number}.yaml"))
+    if settings["dropboxes"] and not pick_list:
+        raise ValueError("dropboxes:= is for the mover, which runs only with a pick list: give pick_list:=FILE")
     if pick_list:
-        if not os.path.isfile(pick_list):
-            raise ValueError(f"pick list not found: {pick_list}")
+        # The scene's bins are where the simulator put them, so its file comes after the pick
+        # list; a real robot has no such file, and its pick list's own bins stand.
+        dropboxes = users_file(settings, "dropboxes", "dropboxes file") or (
+            scene and str(task_config / scene_config.get("dropboxes", "dropbox.yaml")))
+        if not dropboxes and not sets_dropboxes(pick_list):
+            raise ValueError(f"no dropboxes for the mover: {pick_list} has none; give your robot's "
+                             "with dropboxes:=FILE (a mover_node params file like "
+                             "pr2_pick_place/config/dropbox.yaml, positions in working_frame) or "
+                             "a dropbox section in the pick list")
         commands.append([
             executable("mover_node"), "--ros-args",
             *files.file(pick_list),
-            *files.file(task_config / scene_config.get("dropboxes", "dropbox.yaml")),
+            *(files.file(dropboxes) if dropboxes else []),
             "-p", f"output_dir:={settings['output_dir']}",
             "-p", f"execute_picks:={settings['execute_picks']}",
+            "-p", f"{FRAME_PARAMETERS['mover_node']}:={frame}",
         ])
     if ns:  # every command has its --ros-args section already: the rule joins it
         commands = [command + ["-r", f"__ns:=/{ns}"] for command in commands]
@@ -291,8 +373,10 @@ def run(settings: dict, commands) -> int:
     graph = None
     try:
         graph = Graph.start_commands(commands)
-        what = f"scene {settings['scene']}" if settings["sim"].lower() == "true" else \
+        what = f"scene {scene_of(settings)}" if settings["sim"].lower() == "true" else \
             f"perception on {settings['cloud_topic']} (frame {settings['working_frame']}), no simulator"
+        if not any(os.path.basename(command[0]) == "mover_node" for command in commands):
+            what += ", no mover (no pick list)"
         where = f" in namespace /{namespace(settings)}" if namespace(settings) else ""
         print(f"bringup: {what} running{where} ({len(commands)} processes); Ctrl-C stops", file=sys.stderr)
         while (failed := graph.poll_failed()) is None:

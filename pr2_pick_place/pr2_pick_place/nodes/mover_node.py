@@ -101,7 +101,7 @@ PARAMETERS = [
     Param("dropbox.arms", [], "arm serving each dropbox: left or right (from --params-file "
                               "config/dropbox.yaml)", type=STRINGS),
     Param("dropbox.groups", [], "group (colour) of each dropbox", type=STRINGS),
-    Param("dropbox.positions", [], "x, y, z of each dropbox in the world frame, m, flattened in the "
+    Param("dropbox.positions", [], "x, y, z of each dropbox in frame_id, m, flattened in the "
                                    "order of dropbox.arms", -100.0, 100.0, type=NUMBERS),
 ]
 
