@@ -89,11 +89,14 @@ def check_scene(scene: str) -> None:
                          "or give a path to a scene YAML")
 
 
-EXECUTABLE_PACKAGES = {"tabletop_sim": "pr2_sim", "mover_node": "pr2_pick_place",
-                       "collision_map_node": "pr2_pick_place", "filter_node": "pr2_perception",
-                       "cluster_node": "pr2_perception", "classifier_node": "pr2_perception",
-                       "perception_container": "pr2_perception"}
-"""The package each executable the graph starts belongs to (`ros2 run <package> <name>`)."""
+def owning_package(name: str) -> str | None:
+    """The ament package whose console script ``name`` is (`ros2 run <package> <name>`): the
+    top-level module its entry point names, as each of our packages is named after its module."""
+    from importlib.metadata import entry_points
+
+    for entry in entry_points(group="console_scripts", name=name):
+        return entry.module.partition(".")[0]
+    return None
 
 
 def executable(name: str) -> str:
@@ -105,11 +108,11 @@ def executable(name: str) -> str:
     the last resort.
     """
     directories = [Path(sys.argv[0]).absolute().parent, Path(sys.executable).parent]
-    if name in EXECUTABLE_PACKAGES:
+    package = owning_package(name)
+    if package is not None:
         from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
         try:
-            package = EXECUTABLE_PACKAGES[name]
             directories.append(Path(get_package_prefix(package)) / "lib" / package)
         except PackageNotFoundError:
             pass
