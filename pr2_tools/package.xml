@@ -11,6 +11,8 @@
   <exec_depend>pr2_perception</exec_depend>
   <exec_depend>pr2_pick_place</exec_depend>
   <exec_depend>pr2_sim</exec_depend>
+  <!-- capture_features trains on recorded bags through ros2_subset's rosbag2 reader. -->
+  <exec_depend>ros2_subset</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>std_msgs</exec_depend>

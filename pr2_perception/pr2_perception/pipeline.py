@@ -37,7 +37,8 @@ from .checks import check_cloud, check_float, check_int, check_interval
 from .cloud import Cloud
 from .features import COLOUR_SPACES, FeatureConfig, compute_features
 from .filters import crop_box, remove_statistical_outliers, remove_voxel_outliers, voxel_downsample
-from .frames import Levelling, auto_level, check_transform, is_identity, transform_cloud
+from .frames import (Levelling, auto_level, check_transform, is_identity, transform_cloud,
+                     transform_points)
 from .segmentation import euclidean_clusters
 from .support import Surface, find_surfaces, points_above
 
@@ -415,6 +416,20 @@ def filter_scene(cloud: Cloud, params=None, *, to_working=None, crop: bool = Tru
     points.update(surfaces=len(table), objects=len(objects))
     return FilterResult(objects, table, times, transform, levelling, surfaces, points,
                         _problem(p, points, surfaces, largest, levelling, to_working, limits))
+
+
+def in_working_frame(params: PerceptionParams, result: FilterResult) -> PerceptionParams:
+    """``params`` with the classifier's viewpoint (normals face it) in ``result``'s working
+    frame: the sensor itself when auto-levelling placed it, else the configured one,
+    transformed. A cloud file or a recorded message is featurised with these, at detection
+    (detect_cloud) and in training (capture_features --from-clouds) alike."""
+    levelling = result.levelling
+    if levelling is not None and levelling.sensor_in_working is not None:
+        viewpoint = levelling.sensor_in_working
+    else:
+        viewpoint = transform_points(params.classifier.viewpoint, result.transform)
+    classifier = dataclasses.replace(params.classifier, viewpoint=[float(v) for v in viewpoint])
+    return dataclasses.replace(params, classifier=classifier)
 
 
 def _valid_points(cloud: Cloud) -> Cloud:

@@ -1,6 +1,8 @@
-"""capture_features: a training dataset from simulated captures, through the runtime path.
+"""capture_features: a training dataset from simulated captures (or recorded clouds), through
+the runtime path.
 
     capture_features [--objects a,b] [--per-object N] [--seed S] [--train]
+    capture_features --from-clouds DIR [--topic T] [--params P] [--train]
 
 Each capture puts one catalogue object on the front table of the task's world (the robot,
 the furniture, the head camera at its real 1024 x 576 resolution, shadows, the reference
@@ -17,9 +19,14 @@ capture index), so a dataset does not depend on the number of worker processes, 
 same arguments always write a byte-identical file. Workers (``--jobs``, default: one per
 core) each own a renderer (EGL contexts are per process).
 
+``--from-clouds DIR`` captures nothing: it takes recorded clouds of real objects instead,
+one folder of cloud files or bags per label (``recorded_clouds``), through the same filter,
+cluster and feature path (the largest cluster of each cloud), and writes the same dataset
+format. Without ``--params`` they get the built-in defaults, as detect_cloud's files do.
+
 ``--train`` then trains on the new dataset as ``train_svm`` does (model, report, confusion
 matrices; ``train_svm.train_and_check``): adding an object is adding its folder to
-models/objects and running ``capture_features --train``.
+models/objects (or a folder of its recorded clouds) and running ``capture_features --train``.
 """
 from __future__ import annotations
 
@@ -37,8 +44,8 @@ from tqdm import tqdm
 from pr2_perception.frames import IDENTITY
 from pr2_perception.pipeline import cluster_objects, featurise, filter_scene, load_params
 from pr2_sim.camera import HEIGHT, WIDTH
-from . import defaults, train_svm
-from .dataset import Dataset, write_dataset
+from . import defaults, recorded_clouds, train_svm
+from .dataset import Dataset, point_summary, write_dataset
 from .ground_truth import NO_OWNER, match_clusters, select_catalogue
 
 DEFAULT_PER_OBJECT = 100
@@ -48,20 +55,24 @@ MAX_ATTEMPTS = 20
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="capture_features",
-        description="Capture training features of catalogue objects in the simulator, "
-                    "through the runtime filter/cluster/feature path.")
+        description="Capture training features of catalogue objects in the simulator, or take "
+                    "them from recorded clouds of real objects (--from-clouds), through the "
+                    "runtime filter/cluster/feature path.")
     parser.add_argument("--models-dir", action="append", metavar="DIR",
                         help="a folder of your own object models (one sub-folder with an "
                              "object.yaml per object), added to the simulator's catalogue "
                              "(models/objects, then $PR2_SIM_OBJECTS_DIR) as the sim node's "
                              "objects_dirs adds it; repeat, or separate folders with "
                              f"'{os.pathsep}'. Object names must be unique across folders")
-    parser.add_argument("--objects", help="comma-separated object names (default: all)")
+    parser.add_argument("--objects", help="comma-separated object names, with --from-clouds "
+                                          "label folders (default: all)")
     parser.add_argument("--per-object", type=int, default=DEFAULT_PER_OBJECT, metavar="N",
                         help=f"captures per object (default {DEFAULT_PER_OBJECT})")
     parser.add_argument("--seed", type=int, default=defaults.SEED,
                         help=f"random seed (default {defaults.SEED})")
-    parser.add_argument("--params", help="perception params file (default: config/perception.yaml)")
+    parser.add_argument("--params", help="perception params file (default: config/perception.yaml; "
+                                         "with --from-clouds the built-in defaults: no workspace "
+                                         "hint, auto-levelling, as detect_cloud)")
     parser.add_argument("--width", type=int, default=WIDTH,
                         help=f"camera width, px (default {WIDTH}, the real camera)")
     parser.add_argument("--height", type=int, default=HEIGHT,
@@ -79,6 +90,14 @@ def build_parser() -> argparse.ArgumentParser:
                                                "models/classifier/training_set.npz)")
     parser.add_argument("--quiet", action="store_true",
                         help="no progress bars (there are none when stderr is not a terminal)")
+    recorded = parser.add_argument_group("real objects: recorded clouds instead of the simulator")
+    recorded.add_argument("--from-clouds", metavar="DIR",
+                          help="DIR holds one folder per label (the folder's name) of .pcd, "
+                               ".ply or .npz clouds and/or rosbag2 bags (ros2 bag record -o "
+                               "DIR/<label>), each cloud one object on a support surface; "
+                               "the largest cluster of each is a row")
+    recorded.add_argument("--topic", help="with --from-clouds: the bags' PointCloud2 topic "
+                                          "(default: each bag's only one)")
     training = parser.add_argument_group("one-command retrain")
     training.add_argument("--train", action="store_true",
                           help="train_svm on the new dataset afterwards (model, report, images)")
@@ -180,7 +199,21 @@ def _run(tasks, catalogue, args, params, progress) -> dict:
 
 # --------------------------------------------------------------------------- main
 
-def _check_args(args) -> None:
+# Options that shape simulated captures: with --from-clouds the clouds are given.
+SIMULATOR_ONLY = ("per_object", "seed", "width", "height", "lying_share", "tilt", "no_shadows",
+                  "jobs")
+
+
+def _check_args(args, parser) -> None:
+    if args.from_clouds is not None:
+        given = [f"--{dest.replace('_', '-')}" for dest in SIMULATOR_ONLY
+                 if getattr(args, dest) != parser.get_default(dest)]
+        if given:
+            raise ValueError(f"{', '.join(given)} shape(s) simulated captures; --from-clouds "
+                             f"takes the clouds as they are")
+        return
+    if args.topic is not None:
+        raise ValueError("--topic names the PointCloud2 topic of bags given with --from-clouds")
     if args.per_object < 1:
         raise ValueError(f"--per-object must be at least 1, got {args.per_object}")
     if args.jobs < 1:
@@ -193,28 +226,22 @@ def _check_args(args) -> None:
         raise ValueError(f"camera size {args.width}x{args.height} is out of range")
 
 
-def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
-    params_file = args.params or defaults.params_file()
-    try:
-        _check_args(args)
-        params = load_params(params_file)
-        catalogue = select_catalogue(args.models_dir, args.objects)
-    except (OSError, ValueError) as error:
-        print(f"capture_features: error: {error}", file=sys.stderr)
-        return 2
-    output = Path(args.output) if args.output else defaults.dataset_path()
+def _progress(total: int, unit: str, quiet: bool):
+    # disable=None: tqdm shows the bar on a terminal only, so logs and CI stay clean.
+    return tqdm(total=total, desc="capture_features", unit=unit, file=sys.stderr,
+                disable=True if quiet else None)
+
+
+def _simulated_dataset(args, catalogue, params, params_file):
+    """``(dataset or None, report lines)`` of simulated captures of the catalogue; None when
+    no capture gave its object's cluster."""
     names = list(catalogue)
     tasks = [(name, index) for index in range(args.per_object) for name in names]
     print(f"capture_features: {len(names)} objects x {args.per_object} captures at "
           f"{args.width}x{args.height}, seed {args.seed}, {min(args.jobs, len(tasks))} "
           f"worker(s)", file=sys.stderr)
-    start = time.monotonic()
-    # disable=None: tqdm shows the bar on a terminal only, so logs and CI stay clean.
-    with tqdm(total=len(tasks), desc="capture_features", unit="capture", file=sys.stderr,
-              disable=True if args.quiet else None) as progress:
+    with _progress(len(tasks), "capture", args.quiet) as progress:
         results = _run(tasks, catalogue, args, params, progress)
-    elapsed = time.monotonic() - start
 
     rows, labels, failed, retried, points = [], [], {}, {}, {}
     for name, index in sorted(tasks, key=lambda t: (names.index(t[0]), t[1])):
@@ -229,34 +256,95 @@ def main(argv=None) -> int:
     if not rows:
         print("capture_features: error: no capture produced a cluster of its object",
               file=sys.stderr)
-        return 1
+        return None, []
     capture_info = {
+        "source": "simulator",
         "width": args.width, "height": args.height, "shadows": not args.no_shadows,
         "noise": "reference", "per_object": args.per_object, "objects": names,
         "models_dirs": list(dict.fromkeys(str(m.folder.parent) for m in catalogue.values())),
         "lying_share": args.lying_share, "tilt": args.tilt,
         "params_file": str(params_file) if params_file else None,
         "retried": retried, "failed": failed,
-        "cluster_points": {n: {"min": int(np.min(v)), "median": float(np.median(v)),
-                               "max": int(np.max(v))} for n, v in points.items()},
+        "cluster_points": {n: point_summary(v) for n, v in points.items()},
     }
     dataset = Dataset(np.stack(rows), labels, params.classifier.feature_config, args.seed,
                       params.to_yaml_dict(), capture_info)
+    lines = []
+    for name in names:
+        summary = capture_info["cluster_points"].get(name)
+        size = f"cluster points median {summary['median']:.0f}" if summary else "no clusters"
+        lines.append(f"  {name:14s} {dataset.counts.get(name, 0):4d} rows, {retried[name]} "
+                     f"retried, {failed.get(name, 0)} failed, {size}")
+    if failed:
+        lines.append(f"capture_features: warning: no cluster of its own for {failed} capture(s)")
+    return dataset, lines
+
+
+def _recorded_dataset(args, sources, params, params_file):
+    """``(dataset, report lines)`` of the recorded clouds ``sources`` (recorded_clouds.plan)."""
+    total = sum(source.clouds for source in sources)
+    print(f"capture_features: {total} recorded cloud(s) of "
+          f"{len({s.label for s in sources})} objects in {args.from_clouds}, params "
+          f"{params_file or 'built-in defaults (no workspace hint, auto-levelled)'}",
+          file=sys.stderr)
+    with _progress(total, "cloud", args.quiet) as progress:
+        dataset = recorded_clouds.build_dataset(
+            args.from_clouds, sources, params, params_file=params_file,
+            warn=lambda line: progress.write(f"capture_features: warning: {line}",
+                                             file=sys.stderr),
+            progress=progress.update)
+    capture = dataset.capture
+    lines = []
+    for label in capture["objects"]:
+        skipped = sum(entry["label"] == label for entry in capture["skipped"])
+        lines.append(f"  {label:14s} {dataset.counts[label]:4d} rows of "
+                     f"{capture['clouds'][label]} clouds, {skipped} skipped, cluster points "
+                     f"median {capture['cluster_points'][label]['median']:.0f}")
+    return dataset, lines
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    recorded = args.from_clouds is not None
+    # A recorded cloud arrives in its camera's frame without tf, while the shipped file's
+    # workspace hint and auto_level: false describe the simulator's world frame: it would
+    # crop every point away. So recorded clouds default to the built-in defaults, as
+    # detect_cloud's files do: the shipped values but for those four keys (no hint,
+    # auto-levelling), so features and clusters are the runtime's.
+    params_file = args.params or (None if recorded else defaults.params_file())
+    try:
+        _check_args(args, parser)
+        params = load_params(params_file)
+        if recorded:
+            sources = recorded_clouds.plan(args.from_clouds, args.topic, args.objects)
+        else:
+            catalogue = select_catalogue(args.models_dir, args.objects)
+    except (OSError, ValueError) as error:
+        print(f"capture_features: error: {error}", file=sys.stderr)
+        return 2
+    output = Path(args.output) if args.output else defaults.dataset_path()
+    start = time.monotonic()
+    if recorded:
+        try:
+            dataset, lines = _recorded_dataset(args, sources, params, params_file)
+        except recorded_clouds.RecordedCloudError as error:
+            print(f"capture_features: error: {error}", file=sys.stderr)
+            return 2
+    else:
+        dataset, lines = _simulated_dataset(args, catalogue, params, params_file)
+        if dataset is None:
+            return 1
+    elapsed = time.monotonic() - start
     try:
         write_dataset(output, dataset)
     except OSError as error:
         print(f"capture_features: error: cannot write {output}: {error}", file=sys.stderr)
         return 2
-    print(f"capture_features: {len(rows)} feature vectors of {len(names)} objects in "
-          f"{elapsed:.1f} s -> {output}", file=sys.stderr)
-    for name in names:
-        summary = capture_info["cluster_points"].get(name)
-        size = f"cluster points median {summary['median']:.0f}" if summary else "no clusters"
-        print(f"  {name:14s} {dataset.counts.get(name, 0):4d} rows, {retried[name]} retried, "
-              f"{failed.get(name, 0)} failed, {size}", file=sys.stderr)
-    if failed:
-        print(f"capture_features: warning: no cluster of its own for {failed} capture(s)",
-              file=sys.stderr)
+    print(f"capture_features: {len(dataset.labels)} feature vectors of {len(dataset.counts)} "
+          f"objects in {elapsed:.1f} s -> {output}", file=sys.stderr)
+    for line in lines:
+        print(line, file=sys.stderr)
     if args.train:
         # The scene check gets the --models-dir folders, not the --objects selection: a
         # scene holds objects of the whole catalogue.

@@ -6,7 +6,10 @@ A dataset is an ``.npz`` archive (NumPy arrays only, read without pickle) holdin
     labels          (n,) str, the object of each row
     feature_config  JSON of the FeatureConfig the rows were computed with
     params          JSON of the perception parameters (ROS params-file structure) used
-    capture         JSON of the capture settings (resolution, poses, seed, objects, ...)
+    capture         JSON of where the rows came from: ``source`` "simulator" with the capture
+                    settings (resolution, poses, seed, objects, ...), or "recorded clouds"
+                    with the folder, each row's file (bag, topic, message) and the clouds
+                    skipped
     counts          JSON {object: rows}
     seed            int
 
@@ -79,6 +82,13 @@ class Dataset:
         differences = self.feature_config.differences(runtime)
         if differences:
             raise DatasetFeatureMismatch(path, differences)
+
+
+def point_summary(sizes) -> dict:
+    """``{min, median, max}`` of one object's cluster sizes, as ``capture["cluster_points"]``
+    records them."""
+    return {"min": int(np.min(sizes)), "median": float(np.median(sizes)),
+            "max": int(np.max(sizes))}
 
 
 def _json(value) -> np.ndarray:

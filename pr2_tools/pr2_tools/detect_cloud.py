@@ -20,8 +20,6 @@ import argparse
 import sys
 import time
 
-import dataclasses
-
 import numpy as np
 import yaml
 
@@ -29,7 +27,7 @@ from pr2_perception.classifier import ModelError, ModelNotFoundError, UNKNOWN_LA
 from pr2_perception.cloud import DEFAULT_GREY, Cloud
 from pr2_perception.cloud_io import read_cloud_arrays
 from pr2_perception.frames import transform_points
-from pr2_perception.pipeline import (PerceptionParams, cluster_objects, filter_scene, load_params,
+from pr2_perception.pipeline import (cluster_objects, filter_scene, in_working_frame, load_params,
                                      recognise, warm_up)
 from .defaults import model_path as default_model_path
 
@@ -82,7 +80,7 @@ def main(argv=None) -> int:
         print(f"detect_cloud: warning: {result.problem}", file=sys.stderr)
     clusters, cluster_times = cluster_objects(result.objects, params)
     times.update(cluster_times)
-    labels, confidences, recognise_times = recognise(clusters, model, _in_working_frame(params, result))
+    labels, confidences, recognise_times = recognise(clusters, model, in_working_frame(params, result))
     times.update(recognise_times)
 
     to_input = np.linalg.inv(result.transform)
@@ -125,18 +123,6 @@ def main(argv=None) -> int:
 
 def _point(xyz) -> dict:
     return {axis: round(float(v), 4) for axis, v in zip("xyz", xyz)}
-
-
-def _in_working_frame(params: PerceptionParams, result) -> PerceptionParams:
-    """The params with the classifier's viewpoint (normals face it) in the working frame:
-    the sensor itself when auto-levelling placed it, else the configured one, transformed."""
-    levelling = result.levelling
-    if levelling is not None and levelling.sensor_in_working is not None:
-        viewpoint = levelling.sensor_in_working
-    else:
-        viewpoint = transform_points(params.classifier.viewpoint, result.transform)
-    classifier = dataclasses.replace(params.classifier, viewpoint=[float(v) for v in viewpoint])
-    return dataclasses.replace(params, classifier=classifier)
 
 
 def _frame_report(result) -> dict:

@@ -1,5 +1,6 @@
 """The simulator's truth as the tools use it: which objects a run works with (the catalogue,
-with the user's ``--models-dir`` folders), and which true object each perceived cluster is.
+with the user's ``--models-dir`` folders, or the label folders of recorded clouds), and
+which true object each perceived cluster is.
 
 capture_features keeps the cluster of the captured object, scene_check names the object
 of every cluster; both ask ``match_clusters``.
@@ -51,11 +52,17 @@ def select_catalogue(models_dirs, objects):
     if not catalogue:
         raise ValueError(f"no object models (folders with an object.yaml) in "
                          f"{', '.join(str(f) for f in folders)}")
-    if objects:
-        names = [n.strip() for n in objects.split(",") if n.strip()]
-        unknown = [n for n in names if n not in catalogue]
-        if unknown:
-            raise ValueError(f"unknown object(s) {unknown}; the catalogue has "
-                             f"{', '.join(catalogue)}")
-        catalogue = {n: catalogue[n] for n in dict.fromkeys(names)}
-    return catalogue
+    return select_objects(catalogue, objects, "the catalogue has")
+
+
+def select_objects(found: dict, objects, where: str) -> dict:
+    """``found`` (``{name: ...}``) narrowed to ``objects``, comma-separated names as
+    ``--objects`` gives them, in their order (all when None); ValueError for a name not in
+    ``found``, which ``where`` introduces ("the catalogue has")."""
+    if not objects:
+        return found
+    names = list(dict.fromkeys(n.strip() for n in objects.split(",") if n.strip()))
+    unknown = [n for n in names if n not in found]
+    if unknown:
+        raise ValueError(f"unknown object(s) {unknown}; {where} {', '.join(found)}")
+    return {n: found[n] for n in names}

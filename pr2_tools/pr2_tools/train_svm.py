@@ -220,8 +220,8 @@ def train(dataset_path=None, params=None, *, model_path=None, report_dir=None,
         "counts": {n: int(c) for n, c in counts.items()}, "dataset_seed": int(dataset.seed),
         "cv_folds": int(folds), "cv_seed": int(seed), "cv_accuracy": accuracy,
         "kernel": kernel, "C": float(C), "gamma": str(gamma),
-        "capture": {k: dataset.capture[k] for k in ("width", "height", "per_object",
-                                                      "lying_share", "tilt")
+        "capture": {k: dataset.capture[k] for k in ("source", "clouds_dir", "width", "height",
+                                                      "per_object", "lying_share", "tilt")
                     if k in dataset.capture},
     }
     model = fit_classifier(features, labels, runtime, metadata=metadata, **svc)
