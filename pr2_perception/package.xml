@@ -16,6 +16,7 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>vision_msgs</exec_depend>
   <exec_depend>pr2_perception_interfaces</exec_depend>
   <!-- Python libraries by their keys in ros/rosdistro's rosdep/python.yaml; a -pip key installs with pip. -->
   <exec_depend>python3-numpy</exec_depend>

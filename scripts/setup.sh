@@ -58,15 +58,19 @@ colcon_build() {
   }
 }
 mkdir -p build
-# tf2_msgs (/tf, /tf_static): a full ROS install has it, the wheels do not, so
-# ours is built when it does not import. Once built here ($STAMPS/tf2_msgs) it
-# imports from the venv itself, so from then on the stamp decides.
+# tf2_msgs (/tf, /tf_static) and vision_msgs (pr2/detections_3d): a full ROS install
+# has them, the wheels do not, so ours is built when one does not import. Once built
+# here ($STAMPS/<package>) it imports from the venv itself, so from then on the stamp
+# decides.
+STANDARD_INTERFACES='tf2_msgs vision_msgs'
 INTERFACES=interfaces/pr2_perception_interfaces
 IMPORTS=pr2_perception_interfaces.msg
-if [ -e "$STAMPS/tf2_msgs" ] || ! (cd / && "$PY" -c "import tf2_msgs.msg") 2>/dev/null; then
-  INTERFACES="$INTERFACES interfaces/tf2_msgs"
-  IMPORTS="$IMPORTS, tf2_msgs.msg"
-fi
+for p in $STANDARD_INTERFACES; do
+  if [ -e "$STAMPS/$p" ] || ! (cd / && "$PY" -c "import $p.msg") 2>/dev/null; then
+    INTERFACES="$INTERFACES interfaces/$p"
+    IMPORTS="$IMPORTS, $p.msg"
+  fi
+done
 # shellcheck disable=SC2086  # one name per word
 src_hash=$(cat $(for p in $PACKAGES; do echo $p/package.xml $p/setup.py $p/setup.cfg; done) \
   $(for i in $INTERFACES; do find "$i" -type f | LC_ALL=C sort; done) | sha256sum | cut -c1-16)
@@ -76,7 +80,9 @@ if [ "$(cat "$STAMPS/build" 2>/dev/null)" != "$src_hash" ] \
   : > build/colcon.log
   # shellcheck disable=SC2086  # one path per word
   colcon_build --paths $INTERFACES
-  case " $INTERFACES " in *" interfaces/tf2_msgs "*) touch "$STAMPS/tf2_msgs" ;; esac
+  for p in $STANDARD_INTERFACES; do
+    case " $INTERFACES " in *" interfaces/$p "*) touch "$STAMPS/$p" ;; esac
+  done
   # shellcheck disable=SC2086
   colcon_build --symlink-install --paths $PACKAGES
   echo "$src_hash" > "$STAMPS/build"

@@ -7,6 +7,7 @@ from rcl_interfaces.msg import Log
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
+from vision_msgs.msg import Detection3DArray
 from visualization_msgs.msg import MarkerArray
 
 from pr2_perception.classifier import fit_classifier, save_model
@@ -49,6 +50,7 @@ class Probe:
 
     OUTPUTS = {"/pr2/objects/points": PointCloud2, "/pr2/clusters": DetectedObjectArray,
                "/pr2/detected_objects": DetectedObjectArray, "/pr2/object_markers": MarkerArray,
+               "/pr2/detections_3d": Detection3DArray,
                "/pr2/filter/timing": StageTimes, "/pr2/cluster/timing": StageTimes,
                "/pr2/classifier/timing": StageTimes}
 
@@ -60,7 +62,7 @@ class Probe:
         self.clusters_pub = self.node.create_publisher(DetectedObjectArray, "/pr2/clusters", qos.CLOUD)
         self.got = defaultdict(list)
         for topic, kind in self.OUTPUTS.items():
-            profile = qos.DETECTIONS if kind in (StageTimes, MarkerArray) else qos.CLOUD
+            profile = qos.DETECTIONS if kind in (StageTimes, MarkerArray, Detection3DArray) else qos.CLOUD
             self.node.create_subscription(kind, topic, lambda m, t=topic: self.got[t].append(m),
                                           QoSProfile(depth=50, reliability=profile.reliability))
         self.logs = []

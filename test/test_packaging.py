@@ -18,7 +18,7 @@ from catkin_pkg.package import parse_package
 ROOT = Path(__file__).resolve().parent.parent
 # Our ament_python packages: each a folder of the repository with its Python package inside.
 PACKAGES = ("pr2_perception", "pr2_pick_place", "pr2_sim", "pr2_tools", "ros2_subset")
-INTERFACES = ("pr2_perception_interfaces", "tf2_msgs")
+INTERFACES = ("pr2_perception_interfaces", "tf2_msgs", "vision_msgs")
 # Packages a package starts the executables of, or reads the data of, without importing them.
 RUN_NOT_IMPORTED = {"pr2_tools": {"pr2_pick_place"}}
 
@@ -36,6 +36,7 @@ MODULE_KEYS = {
     "visualization_msgs": "visualization_msgs",
     "diagnostic_msgs": "diagnostic_msgs",
     "tf2_msgs": "tf2_msgs",
+    "vision_msgs": "vision_msgs",
     "builtin_interfaces": "builtin_interfaces",
     "pr2_perception_interfaces": "pr2_perception_interfaces",
     **{package: package for package in PACKAGES},

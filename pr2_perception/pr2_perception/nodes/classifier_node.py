@@ -2,7 +2,8 @@
 
 pr2/clusters -> colour + surface-normal histograms -> SVM ->
   pr2/detected_objects (DetectedObjectArray: label, confidence, centroid, cloud),
-  pr2/object_markers (MarkerArray: a text label above each object),
+  pr2/detections_3d (vision_msgs Detection3DArray: the same objects with their boxes),
+  pr2/object_markers (MarkerArray: a box and a text label for each object),
   pr2/classifier/timing (StageTimes)
 Names are relative (they resolve under the node's namespace); status on /diagnostics
 (ERROR while there is no usable model).
@@ -15,10 +16,14 @@ is left out of the output with a warning; the rest of the frame goes on.
 from __future__ import annotations
 
 from rclpy.node import Node
-from visualization_msgs.msg import Marker, MarkerArray
+from vision_msgs.msg import Detection3DArray
+from visualization_msgs.msg import MarkerArray
 
 from pr2_perception.ros import qos
+from pr2_perception.boxes import oriented_box
 from pr2_perception.classifier import UNKNOWN_LABEL, ModelError, ModelNotFoundError, load_model
+from pr2_perception.ros.detections import detections_3d
+from pr2_perception.ros.markers import object_markers
 from pr2_perception.ros.diagnostics import ERROR, NodeDiagnostics, StageClock, ThrottledWarning, guarded
 from pr2_perception.ros.params import core_parameters, declare_all, on_set
 from pr2_perception.ros.process import spin_node
@@ -27,7 +32,6 @@ from pr2_perception.pipeline import recognise, warm_up
 from pr2_perception.ros.pointcloud2 import has_colour, msg_to_cloud
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray, StageTimes
 
-LABEL_HEIGHT = 0.15  # m above the centroid, clear of the tallest object's top
 INPUT_TOPIC = "pr2/clusters"
 
 
@@ -48,6 +52,7 @@ class ClassifierNode(Node):
         self.set_params(params)
         self.objects_pub = self.create_publisher(DetectedObjectArray, "pr2/detected_objects", qos.CLOUD)
         self.markers_pub = self.create_publisher(MarkerArray, "pr2/object_markers", qos.DETECTIONS)
+        self.detections_pub = self.create_publisher(Detection3DArray, "pr2/detections_3d", qos.DETECTIONS)
         self.timing_pub = self.create_publisher(StageTimes, "pr2/classifier/timing", qos.DETECTIONS)
         # Messages name topics as resolved (under the namespace, after remapping).
         self.input_topic = self.create_subscription(DetectedObjectArray, INPUT_TOPIC, self.on_clusters,
@@ -102,32 +107,17 @@ class ClassifierNode(Node):
             # The cluster's cloud goes out as it came in: no re-encoding.
             out.objects.append(DetectedObject(label=label, confidence=float(confidence),
                                               centroid=obj.centroid, cloud=obj.cloud))
+        with clock("boxes"):
+            # About the working frame's z, the support surface's normal. One box per
+            # published object: `clusters` and `out.objects` go in step.
+            boxes = [oriented_box(cluster.xyz) for cluster in clusters]
         with clock("publish"):
             self.objects_pub.publish(out)
-            self.markers_pub.publish(label_markers(out))
+            self.detections_pub.publish(detections_3d(out, boxes))
+            self.markers_pub.publish(object_markers(out, boxes))
         self.timing_pub.publish(clock.message(msg.header, self.get_name(), len(msg.objects), len(out.objects)))
         self.diagnostics.frame(clock)
         self.get_logger().debug(f"{', '.join(labels) or 'nothing'} in {clock.summary()}")
-
-
-def label_markers(array: DetectedObjectArray) -> MarkerArray:
-    """A DELETEALL (so labels of vanished objects go) then one text marker per object."""
-    markers = MarkerArray()
-    clear = Marker(action=Marker.DELETEALL)
-    clear.header = array.header
-    markers.markers.append(clear)
-    for index, obj in enumerate(array.objects):
-        marker = Marker(ns="labels", id=index, type=Marker.TEXT_VIEW_FACING, action=Marker.ADD,
-                        text=f"{obj.label} {obj.confidence:.2f}")
-        marker.header = array.header
-        marker.pose.position.x = obj.centroid.x
-        marker.pose.position.y = obj.centroid.y
-        marker.pose.position.z = obj.centroid.z + LABEL_HEIGHT
-        marker.pose.orientation.w = 1.0
-        marker.scale.z = 0.05
-        marker.color.r = marker.color.g = marker.color.b = marker.color.a = 1.0
-        markers.markers.append(marker)
-    return markers
 
 
 def main(args=None) -> int:
