@@ -84,7 +84,7 @@ def test_bringup_and_demo_isolate_their_graph(monkeypatch, tool, argv):
     assert os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST"
 
 
-@pytest.mark.parametrize("bench", ["run_all.py", "bench_latency.py", "bench_transport.py"])
+@pytest.mark.parametrize("bench", ["run_all.py", "bench_latency.py", "bench_transport.py", "soak.py"])
 def test_benchmarks_claim_a_private_domain(bench):
     # The benchmarks that start DDS graphs: their main() calls the one function.
     source = (ROOT / "bench" / bench).read_text()

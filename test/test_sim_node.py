@@ -83,6 +83,56 @@ def test_sim_node_publishes_and_picks(ros):
     assert sorted(o.label for o in truths[-1].objects) == ["biscuits", "soap2"]
 
 
+def test_reset_service_puts_the_objects_back_and_is_refused_during_a_pick(ros):
+    from rclpy.parameter import Parameter
+    from std_srvs.srv import Trigger
+
+    sim_node = ros.add(TabletopSimNode(context=ros.context, parameter_overrides=overrides(
+        scene="test1", width=256, height=144, shadows=False, rate=10.0)))
+    sim = sim_node.sim
+    probe = ros.add(Node("probe", context=ros.context))
+    picker = probe.create_client(PickPlace, "/pick_place_routine")
+    resetter = probe.create_client(Trigger, "/tabletop_sim/reset")
+    truths = []
+    probe.create_subscription(DetectedObjectArray, "/pr2/sim/ground_truth", truths.append, qos.LATCHED)
+    assert picker.wait_for_service(timeout_sec=5) and resetter.wait_for_service(timeout_sec=5)
+
+    def pick(name, arm):
+        request = PickPlace.Request()
+        request.object_name.data, request.arm_name.data = name, arm
+        request.pick_pose.position.x, request.pick_pose.position.y, request.pick_pose.position.z = \
+            sim.object_centre(name)
+        request.place_pose.position.y = 0.71 if arm == "left" else -0.71
+        return picker.call_async(request)
+
+    def reset():
+        future = resetter.call_async(Trigger.Request())
+        assert ros.spin_until(future.done, timeout_s=10)
+        return future.result()
+
+    placed = pick("soap", "right")
+    assert ros.spin_until(placed.done, timeout_s=60) and placed.result().success
+    assert not sim.is_on_table("soap")
+
+    # At 4x real time the next pick runs about 3 s: a reset meanwhile is refused.
+    sim_node.set_parameters([Parameter("pick_real_time_factor", value=4.0)])
+    running = pick("biscuits", "left")
+    assert ros.spin_until(sim.pick_lock.locked, timeout_s=10)
+    refused = reset()
+    assert not refused.success and refused.message.startswith("refused: a pick-place is running")
+    assert sim.dropbox_containing("soap") is not None
+    assert ros.spin_until(running.done, timeout_s=60) and running.result().success
+
+    done = reset()
+    assert done.success and done.message == "scene test1 reset: 3 objects at their scene poses, the arms home"
+    for name in sim.object_names:
+        assert np.linalg.norm(sim.object_position(name) - sim.scene.object(name).position) < 0.001, name
+        assert sim.is_on_table(name)
+    truths.clear()
+    assert ros.spin_until(lambda: truths and len(truths[-1].objects) == 3, timeout_s=10)
+    assert sorted(o.label for o in truths[-1].objects) == ["biscuits", "soap", "soap2"]
+
+
 def test_the_pick_report_constants_are_the_pick_reasons():
     constants = {name: getattr(PickReport, name) for name in dir(PickReport)
                  if name.isupper() and name != "SLOT_TYPES"}

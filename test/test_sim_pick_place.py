@@ -61,6 +61,46 @@ def test_an_object_already_in_a_bin_cannot_be_picked_again(sim):
     assert result.reason is PickReason.NOT_ON_TABLE and "not on a table" in result.message
 
 
+def scene_pose_error(sim, name):
+    """(metres, radians) between where ``name`` is and its scene pose."""
+    from scipy.spatial.transform import Rotation
+
+    placed = sim.scene.object(name)
+    position, rotation = sim.object_pose(name)
+    w, x, y, z = placed.quaternion
+    turn = Rotation.from_matrix(rotation) * Rotation.from_quat([x, y, z, w]).inv()
+    return float(np.linalg.norm(position - placed.position)), float(turn.magnitude())
+
+
+def test_reset_puts_the_scene_back_and_is_refused_during_a_pick(sim):
+    home = {arm: sim.arm_joints(arm) for arm in ("left", "right")}
+    assert sim.pick_place("soap", "right", sim.object_centre("soap"), RIGHT_BIN).success
+    assert sim.dropbox_containing("soap") is not None
+
+    # A pick under way (it holds the pick lock from its first step): reset changes nothing.
+    task = sim.start_pick_place("biscuits", "left", sim.object_centre("biscuits"), LEFT_BIN)
+    while task.phase is not PickPhase.CARRY:
+        assert task.step(), task.result
+    carried = sim.object_position("biscuits")
+    assert sim.reset() is False
+    assert sim.held_by("biscuits") == "left"
+    assert np.array_equal(sim.object_position("biscuits"), carried)
+    assert sim.dropbox_containing("soap") is not None
+    while task.step():
+        pass
+
+    assert sim.reset() is True
+    for name in sim.object_names:
+        distance, angle = scene_pose_error(sim, name)
+        assert distance < 0.001 and angle < 0.01, (name, distance, angle)
+        assert sim.is_on_table(name) and sim.held_by(name) is None
+    for arm, joints in home.items():
+        assert np.allclose(sim.arm_joints(arm), joints), arm
+    assert [g.name for g in sim.ground_truth()] == sim.object_names
+    # The scene is pickable again, as at the start.
+    assert sim.pick_place("soap", "right", sim.object_centre("soap"), RIGHT_BIN).success
+
+
 def test_camera_keeps_rendering_during_a_pick(sim):
     task = sim.start_pick_place("soap", "left", sim.object_centre("soap"), LEFT_BIN)
     lifted = None

@@ -17,6 +17,7 @@ from pr2_perception.cloud import Cloud
 
 from . import world
 from .camera import RGBDCamera, Frame, reference_noise
+from .lighting import Conditions, apply_light, apply_sensor
 from .objects import ObjectModel, load_catalogue
 
 
@@ -103,18 +104,22 @@ class TableCapture:
     position: np.ndarray
     quaternion: np.ndarray
     """(w, x, y, z) of the object's orientation."""
+    conditions: Conditions | None = None
+    """The light and sensor it was captured with (None: the course's world as built)."""
+    sensed: Cloud | None = None
+    """``frame.cloud`` through the sensor of ``conditions`` (None: the frame's as rendered)."""
 
     @property
     def cloud(self) -> Cloud:
         """The world-frame scene cloud the perception pipeline would receive."""
-        return self.frame.cloud
+        return self.frame.cloud if self.sensed is None else self.sensed
 
     @property
     def object_cloud(self) -> Cloud:
         """The object's own camera points (no haze): the ground truth of its cluster."""
         ids = self.frame.object_ids[:self.frame.n_camera_points]
         mine = ids == self.frame.object_names.index(self.name)
-        return self.frame.cloud.select(np.flatnonzero(mine))
+        return self.cloud.select(np.flatnonzero(mine))
 
 
 # Lying a box on each of its faces: rotations of its own axes (identity = standing on its base).
@@ -158,6 +163,9 @@ class TableCaptureStation:
         self.table = self.simulator.layout.table(self.simulator.layout.work_table)
         self.region = dict(RANDOM_REGION if region is None else region)
         self.edge_margin, self.tilt = float(edge_margin), float(tilt)
+        # The world's own light, put back for a capture without conditions after one with.
+        self._built_light = light_state(self.simulator.model)
+        self._lit = False
 
     @property
     def width(self) -> int:
@@ -195,10 +203,13 @@ class TableCaptureStation:
         raise ValueError(f"{name!r} does not fit inside the table region {self.region}")
 
     def capture(self, name: str, rng: np.random.Generator | int | None = None,
-                noise: bool = True, pose: str = "upright") -> TableCapture:
+                noise: bool = True, pose: str = "upright",
+                conditions: Conditions | None = None) -> TableCapture:
         """``name`` at a random pose on the table (see :meth:`random_pose`), one frame.
 
         ``rng`` (a Generator or a seed) makes the pose and the noise reproducible.
+        ``conditions`` lights the world and passes the frame through its sensor
+        (``pr2_sim.lighting``); without them the world is lit as built.
         """
         if name not in self.catalogue:
             raise ValueError(f"unknown object {name!r}; catalogue: {', '.join(self.names)}")
@@ -207,9 +218,36 @@ class TableCaptureStation:
         sim = self.simulator
         sim.reset()  # every object back in its parking place, the robot at home
         sim.move_object(name, position, quaternion)
+        if conditions is not None:
+            apply_light(sim.model, sim.data, conditions)
+            self._lit = True
+        elif self._lit:
+            restore_light(sim.model, sim.data, self._built_light)
+            self._lit = False
         sim.rng = rng
-        frame = sim.capture(noise=noise)
-        return TableCapture(name, frame, position, quaternion)
+        if conditions is None:
+            return TableCapture(name, sim.capture(noise=noise), position, quaternion)
+        # Rendered afresh by the camera itself: the simulator reuses its last render while
+        # nothing moved, and that render may have had another light.
+        frame = sim.camera.frame(sim.data, sim.geom_to_object, list(sim.object_names),
+                                 rng if noise else None)
+        sensed = apply_sensor(frame.cloud, frame.n_camera_points, frame.pose.position,
+                              conditions, rng)
+        return TableCapture(name, frame, position, quaternion, conditions, sensed)
 
     def close(self) -> None:
         self.simulator.close()
+
+
+def light_state(model: mujoco.MjModel) -> tuple[np.ndarray, ...]:
+    """Copies of what ``apply_light`` changes in ``model``."""
+    return (model.light_diffuse.copy(), model.light_specular.copy(), model.light_dir.copy(),
+            model.light_pos.copy(), model.vis.headlight.ambient.copy())
+
+
+def restore_light(model: mujoco.MjModel, data: mujoco.MjData, state) -> None:
+    diffuse, specular, direction, position, ambient = state
+    model.light_diffuse[:], model.light_specular[:] = diffuse, specular
+    model.light_dir[:], model.light_pos[:] = direction, position
+    model.vis.headlight.ambient[:] = ambient
+    mujoco.mj_forward(model, data)

@@ -547,12 +547,16 @@ class RequestQueue:
 
         self.sim = sim
         self._queue = queue.Queue()
+        self._pending = 0
+        self._pending_lock = threading.Lock()
         self._worker = threading.Thread(target=self._work, name="pick_place", daemon=True)
         self._worker.start()
 
     def submit(self, done, object_name: str, arm: str, pick_position, place_position, *,
                max_wait: float, real_time_factor: float | None = None) -> None:
         """Queue a request; ``done(PickResult)`` is called from the worker thread."""
+        with self._pending_lock:
+            self._pending += 1
         self._queue.put((wallclock.monotonic(), done, (object_name, arm, pick_position, place_position),
                          max_wait, real_time_factor))
 
@@ -561,11 +565,22 @@ class RequestQueue:
             arrived, done, request, max_wait, real_time_factor = item
             waited = wallclock.monotonic() - arrived
             if waited > max_wait:
-                done(PickResult(PickReason.STALE,
-                                f"refused as stale: it waited {waited:.1f} s for earlier pick-places, "
-                                f"longer than max_request_age {max_wait:g} s (its caller has given up)"))
+                result = PickResult(PickReason.STALE,
+                                    f"refused as stale: it waited {waited:.1f} s for earlier pick-places, "
+                                    f"longer than max_request_age {max_wait:g} s (its caller has given up)")
             else:
-                done(self.sim.pick_place(*request, real_time_factor=real_time_factor))
+                result = self.sim.pick_place(*request, real_time_factor=real_time_factor)
+            # Counted out before the answer goes: a caller acting on it finds the queue free.
+            with self._pending_lock:
+                self._pending -= 1
+            done(result)
+
+    @property
+    def pending(self) -> int:
+        """Requests queued or running: a queued one has not taken the pick lock yet, but its
+        caller waits for it as for a running one."""
+        with self._pending_lock:
+            return self._pending
 
     def close(self, timeout: float = 5.0) -> None:
         """Stop after the request being run (queued ones are dropped with the process)."""

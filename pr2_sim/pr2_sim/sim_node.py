@@ -5,7 +5,9 @@ Publishes pr2/world/points (the noisy camera cloud, in the world frame or, with
 (sensor_msgs/Image, rgb8) and pr2/sim/ground_truth (DetectedObjectArray: each object on
 the table, label = its name, centroid of its visible points, latched),
 camera/rgb/camera_info and camera/pose (the optical frame's pose in the world, latched),
-the camera's transforms on tf and tf_static, and serves pick_place_routine (PickPlace).
+the camera's transforms on tf and tf_static, and serves pick_place_routine (PickPlace) and
+``~/reset`` (std_srvs/Trigger: every object back at its scene pose, the arms home; refused
+while a pick-place is queued or running).
 Every name is relative, so ``--ros-args -r __ns:=/robot1`` puts a whole simulated robot
 under /robot1 (at the root they are the course's /pr2/world/points, /pick_place_routine, ...).
 tf too: tf2_ros's /tf and /tf_static at the root, /robot1/tf in a namespace, as multi-robot
@@ -53,6 +55,7 @@ from geometry_msgs.msg import PoseStamped, TransformStamped
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2
 from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
 from tf2_msgs.msg import TFMessage
 
 from pr2_perception.frames import transform_cloud
@@ -169,6 +172,10 @@ class TabletopSimNode(Node):
         self.answered = self.create_guard_condition(lambda: None,
                                                     callback_group=MutuallyExclusiveCallbackGroup())
         self.create_service(PickPlace, "pick_place_routine", self.on_pick_place)
+        # Its own group too: in the pick service's, busy while a pick runs, a reset would wait
+        # for the pick's end and then go ahead instead of being refused.
+        self.create_service(Trigger, "~/reset", self.on_reset,
+                            callback_group=MutuallyExclusiveCallbackGroup())
         self.create_subscription(PointCloud2, "pr2/collision_map/points", self.on_collision_map, qos.LATCHED)
         self.pick_report_pub = self.create_publisher(PickReport, "pr2/sim/pick_report", qos.DETECTIONS)
         self.frames = 0
@@ -323,6 +330,19 @@ class TabletopSimNode(Node):
             self.get_logger().info(f"pick-place of {name}: {result}")
         else:
             self.get_logger().warning(f"pick-place of {name} refused or failed: {result}")
+        return response
+
+    def on_reset(self, request, response):
+        pending = self.picks.pending
+        if pending or not self.sim.reset():
+            response.success = False
+            response.message = (f"refused: a pick-place is running ({max(pending, 1)} queued or running); "
+                                "call again once it has answered")
+        else:
+            response.success = True
+            response.message = (f"scene {self.sim.scene.name} reset: {len(self.sim.object_names)} objects "
+                                "at their scene poses, the arms home")
+        self.get_logger().info(response.message)
         return response
 
     def destroy_node(self):

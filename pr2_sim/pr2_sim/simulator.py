@@ -120,16 +120,30 @@ class Simulator:
         self.reset()
 
     # ------------------------------------------------------------------ state
-    def reset(self) -> None:
-        """Back to the scene's initial state (objects at their poses, robot at home)."""
-        with self._physics:
-            mujoco.mj_resetData(self.model, self.data)
-            robot.apply_home(self.model, self.data)
-            self._hold_head_pan()
-            self._world_target, self._world_velocity = 0.0, 0.0  # facing +x, at rest
-            self.data.eq_active[:] = self.model.eq_active0
-            mujoco.mj_forward(self.model, self.data)
-            self.rng = np.random.default_rng(self._seed)
+    def reset(self) -> bool:
+        """Back to the scene's initial state: every object at its scene pose, nothing held,
+        the arms at home, the base facing +x, the noise drawn from its seed again; the head
+        keeps its pan. True once done.
+
+        Refused (False, nothing changed) while a pick-place runs: its arm would go on moving
+        towards an object that is no longer there, and its outcome would be judged on the
+        reset scene. The pick lock is held throughout, so no pick starts half-way either.
+        What perception reported (the collision map) stays: it is perception's to renew
+        (collision_map_node's ``~/reset``), and a pick must not lose its map meanwhile."""
+        if not self.pick_lock.acquire(blocking=False):
+            return False
+        try:
+            with self._physics:
+                mujoco.mj_resetData(self.model, self.data)
+                robot.apply_home(self.model, self.data)
+                self._hold_head_pan()
+                self._world_target, self._world_velocity = 0.0, 0.0  # facing +x, at rest
+                self.data.eq_active[:] = self.model.eq_active0
+                mujoco.mj_forward(self.model, self.data)
+                self.rng = np.random.default_rng(self._seed)
+        finally:
+            self.pick_lock.release()
+        return True
 
     # ------------------------------------------------------------------ head
     @property
