@@ -282,8 +282,12 @@ def test_the_node_publishes_the_accumulated_map_latched_and_excludes_a_target(ro
     assert maps[-1].header.frame_id == "world"
     assert near(first, (0.51, 0.0, 0.67), 0.04) > 0 and near(first, (0.51, 0.10, 0.71), 0.03) > 0
 
-    exclude_pub.publish(arrays_to_msg(target[::3]))
+    exclusion = arrays_to_msg(target[::3])
+    exclusion.header.stamp.sec, exclusion.header.stamp.nanosec = 4242, 17
+    exclude_pub.publish(exclusion)
     assert ros.spin_until(lambda: len(maps) > 1 and node.excluded == 1)
+    # The answer echoes the exclusion's stamp: that is how the mover tells it from older maps.
+    assert (maps[-1].header.stamp.sec, maps[-1].header.stamp.nanosec) == (4242, 17)
     after, _ = msg_to_arrays(maps[-1])
     assert near(after, (0.51, 0.0, 0.67), 0.04) == 0
     assert near(after, (0.51, 0.10, 0.71), 0.03) > 0

@@ -241,6 +241,8 @@ def test_the_target_leaves_the_collision_map_before_each_request(tmp_path):
         ExcludeFromMap(clouds([BISCUITS])[BISCUITS], 100)]
     assert sequence.phase is Phase.WAITING_FOR_MAP
     assert sequence.collision_map(99, 1.1) == []  # the map from before the exclusion
+    # A map stamped later, but published before the node had the exclusion: not the answer.
+    assert sequence.collision_map(120, 1.2) == []
     assert sequence.tick(3.9, 150, service_ready=True, map_listening=True) == []
     assert sent(sequence.collision_map(100, 2.0)) == [request("biscuits", "right", BISCUITS.centroid, RIGHT_BIN)]
     sequence.pick_answered(sequence.current, True, 3.0)
@@ -324,3 +326,26 @@ def test_a_pick_result_says_what_the_arm_touched_only_when_it_moved():
     assert str(PickResult(PickReason.PLACED, "soap placed")) == "soap placed; arm contacts: 0"
     refused = PickResult(PickReason.BLOCKED_BY_MAP, "refused: the lift would pass 0.012 m from the collision map")
     assert str(refused) == refused.message and not refused.success and refused.arm_contacts == 0
+
+
+def test_an_unknown_object_is_never_picked_and_the_mover_says_so(tmp_path):
+    # The classifier could not place the soap: it comes out unknown, and a stranger too.
+    unknown_soap = Detection("unknown", 0.95, (0.56, 0.0, 0.66))
+    stranger = Detection("unknown", 0.99, (0.60, 0.10, 0.66))
+    sequence = started(tmp_path, stable_frames=1)
+    actions = see(sequence, [SOAP2, BISCUITS, unknown_soap, stranger])
+    logs = [a for a in actions if isinstance(a, Log)]
+    assert Log(LogLevel.WARNING, "pick-list object 'soap' was not recognised in the scene") in logs
+    assert any(log.level is LogLevel.WARNING and "leaving 2 unknown object(s) on the table, not picked"
+               in log.text and "(0.56, 0.00, 0.66)" in log.text for log in logs)
+    assert [r.object_name for r in read_output(tmp_path / "output_1.yaml")] == ["biscuits", "soap2"]
+    asked = [ask_next(sequence, 1.0)]
+    sequence.pick_answered(asked[0], True, 1.5)
+    asked.append(ask_next(sequence, 2.0))
+    assert [r.object_name for r in asked] == ["biscuits", "soap2"]
+
+
+def test_a_pick_list_naming_unknown_is_refused(tmp_path):
+    sequence = PickSequence(settings(tmp_path, pick_objects=("biscuits", "soap", "unknown")), SERVICE)
+    sequence.start(0.0, resume=False)
+    assert sequence.phase is Phase.ERROR and "never picked" in sequence.error

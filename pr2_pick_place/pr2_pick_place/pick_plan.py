@@ -10,6 +10,7 @@ import numpy as np
 import yaml
 
 from pr2_perception.atomic import write_text_atomic
+from pr2_perception.classifier import UNKNOWN_LABEL
 
 
 @dataclass(frozen=True)
@@ -93,6 +94,9 @@ def check_pick_list(pick_list: Iterable[PickItem], dropboxes: dict[str, Dropbox]
     """Raise ValueError naming every pick-list entry that can never be satisfied."""
     problems = []
     for item in pick_list:
+        if item.name == UNKNOWN_LABEL:
+            problems.append(f"'{UNKNOWN_LABEL}' is the label of objects the classifier does "
+                            f"not recognise; they are never picked")
         if item.group not in dropboxes:
             problems.append(f"'{item.name}' has group '{item.group}' but the dropboxes serve "
                             f"{', '.join(sorted(dropboxes))}")
@@ -107,9 +111,13 @@ def check_pick_list(pick_list: Iterable[PickItem], dropboxes: dict[str, Dropbox]
 
 
 def best_detection_per_label(detections: Iterable[Detection]) -> dict[str, Detection]:
-    """Each label once: where the classifier gave a label twice, the most confident wins."""
+    """Each label once: where the classifier gave a label twice, the most confident wins.
+    Unknown objects are left out: what the classifier did not recognise is never picked,
+    however a pick list is spelt."""
     best: dict[str, Detection] = {}
     for detection in detections:
+        if detection.label == UNKNOWN_LABEL:
+            continue
         if detection.label and (detection.label not in best
                                 or detection.confidence > best[detection.label].confidence):
             best[detection.label] = detection
@@ -130,6 +138,11 @@ def plan_picks(scene: int, pick_list: Sequence[PickItem], dropboxes: dict[str, D
         requests.append(PickRequest(int(scene), item.name, box.arm,
                                     tuple(float(v) for v in detection.centroid), box.position))
     return requests, missing
+
+
+def unknown_detections(detections: Iterable[Detection]) -> list[Detection]:
+    """The detections the classifier labelled unknown (see ``best_detection_per_label``)."""
+    return [d for d in detections if d.label == UNKNOWN_LABEL]
 
 
 def implausible(detection: Detection, workspace) -> str | None:

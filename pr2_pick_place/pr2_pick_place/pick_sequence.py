@@ -15,7 +15,7 @@ A run, by ``Phase``:
    when resuming, merged with the interrupted run's).
 3. One request per object, in pick-list order, skipping objects the journal has placed:
    WAITING_FOR_SERVICE (at most ``service_wait`` s), WAITING_FOR_MAP (the target's cluster
-   sent to the collision map node, at most ``map_wait`` s for a map stamped after it), then
+   sent to the collision map node, at most ``map_wait`` s for the map that echoes its stamp), then
    WAITING_FOR_ANSWER. Each request is journaled (output_N.picks.yaml) as in flight before
    it is sent, and its answer before anything else, as a restart trusts the journal. An
    answer later than ``pick_timeout`` s is logged as overdue but still awaited and journaled
@@ -28,7 +28,7 @@ A run, by ``Phase``:
 4. DONE: the journal is removed and the report published. ERROR: the reason, also published.
 
 Time comes in with the events: ``now`` is a monotonic clock in seconds (every deadline),
-``stamp_ns`` the clock that stamps messages (a collision map counts when stamped after the
+``stamp_ns`` the clock that stamps messages (a collision map counts when it carries the
 exclusion).
 """
 from __future__ import annotations
@@ -43,7 +43,8 @@ from typing import Any, Mapping, Sequence
 from .look_around import LookAround
 from .pick_plan import (
     Detection, Dropbox, PickAnswer, PickItem, PickJournal, PickRequest, StableLabels, check_pick_list,
-    make_dropboxes, make_pick_list, merge_requests, plan_picks, read_output, write_output,
+    make_dropboxes, make_pick_list, merge_requests, plan_picks, read_output, unknown_detections,
+    write_output,
 )
 from .results import PickResult
 
@@ -267,7 +268,9 @@ class PickSequence:
 
     def collision_map(self, stamp_ns: int, now: float) -> list[Action]:
         """A collision map stamped ``stamp_ns`` arrived."""
-        if self.phase is Phase.WAITING_FOR_MAP and stamp_ns >= self.exclusion_stamp:
+        # Only the node's answer to the exclusion, which carries its stamp: a map stamped
+        # later may still have been published before the exclusion reached the node.
+        if self.phase is Phase.WAITING_FOR_MAP and stamp_ns == self.exclusion_stamp:
             return self._send(now)
         return []
 
@@ -379,6 +382,12 @@ class PickSequence:
         self.missing = [item.name for item in self.pick_list if item.name not in listed]
         actions = [Log(LogLevel.WARNING, f"pick-list object '{name}' was not recognised in the scene")
                    for name in self.missing]
+        unknown = unknown_detections(detections)
+        if unknown:
+            where = "; ".join(f"({', '.join(f'{v:.2f}' for v in d.centroid)})" for d in unknown)
+            actions.append(Log(LogLevel.WARNING, (
+                f"leaving {len(unknown)} unknown object(s) on the table, not picked: the "
+                f"classifier recognised none of them (at {where})")))
         actions.append(Log(LogLevel.INFO, f"wrote {self.output_file} with {len(written)} of "
                                           f"{len(self.pick_list)} objects"))
         self.answers = [answer for answer in self.journal.picks

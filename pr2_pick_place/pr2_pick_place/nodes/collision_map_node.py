@@ -11,8 +11,9 @@ valid ROS 2 name (a name token may not start with a digit). Names are relative; 
 The target of a pick is taken out before the pick: whoever is about to ask for it (the
 mover) publishes its perceived cluster on pr2/collision_map/exclude (PointCloud2, the
 DetectedObject's cloud), and the node removes the object voxels it falls in, and their
-neighbours (the table under it stays), and publishes the map at once, stamped after the
-exclusion's stamp, so the caller can wait for the map without its target before asking.
+neighbours (the table under it stays), and publishes the map at once, stamped with the
+exclusion's own stamp: the caller waits for that echo, the map without its target, before
+asking (a map merely stamped later may have been published before the exclusion arrived).
 From the first exclusion on the map stops growing: during picks the camera sees the moving
 arm and carried objects over the table, which are no obstacles, and the targets still
 standing would come back. `~/reset` (std_srvs/Trigger) empties the map and starts
@@ -106,7 +107,7 @@ class CollisionMapNode(Node):
         self.excluded += 1
         self.get_logger().info(f"excluded an object of {len(xyz)} points: {removed} voxels removed, "
                                f"{len(self.map)} left")
-        self.publish()  # at once, even if nothing went: the caller waits for a map after it
+        self.publish(msg.header.stamp)  # at once, even if nothing went: the caller waits for it
 
     def on_reset(self, request, response):
         self.map = CollisionMap(self.settings["voxel_size"], self.settings["min_hits"])
@@ -120,10 +121,11 @@ class CollisionMapNode(Node):
             return
         self.publish()
 
-    def publish(self) -> None:
+    def publish(self, stamp=None) -> None:
         self.changed, self.published_at = False, time.monotonic()
+        stamp = self.get_clock().now().to_msg() if stamp is None else stamp
         self.map_pub.publish(arrays_to_msg(self.map.points(), frame_id=self.settings["frame_id"],
-                                           stamp=self.get_clock().now().to_msg(), colour_field=None))
+                                           stamp=stamp, colour_field=None))
 
 
 def main(args=None) -> int:

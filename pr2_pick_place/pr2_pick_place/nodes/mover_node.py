@@ -24,7 +24,7 @@ plans from them.
 
 Before each pick the target is taken out of the collision map (collision_map_node): the
 mover publishes the target's perceived cluster on pr2/collision_map/exclude (PointCloud2)
-and waits up to `map_wait` s for a pr2/collision_map/points stamped after it, then asks
+and waits up to `map_wait` s for the pr2/collision_map/points that echoes its stamp, then asks
 (with no map node listening, it asks at once). The simulator's pick reports
 (pr2/sim/pick_report, pr2_perception_interfaces/PickReport, when there is one) give each
 pick's arm contacts for the report.
