@@ -136,9 +136,13 @@ def test_corrupt_fitted_arrays_are_refused_naming_file_and_field(tmp_path, field
 def test_shipped_model_passes_validation():
     from pr2_perception.paths import models_dir
 
+    from pr2_perception.pipeline import load_params
+    from pr2_tools import defaults
+
     path = models_dir() / "classifier" / "model.skops"
     assert path.is_file(), "the repository ships a trained model"
-    model = load_model(path, CONFIG)
+    # The shipped model goes with the shipped parameters' features.
+    model = load_model(path, load_params(defaults.params_file()).classifier.feature_config)
     assert len(model.labels) >= 2
 
 
@@ -156,3 +160,99 @@ def test_types_skops_trusts_by_default_are_refused(tmp_path, payload):
                                  {"extra": extra}, model.clip))
     with pytest.raises(ModelError, match="untrusted types"):
         load_model(path, CONFIG)
+
+
+# --------------------------------------------------------------------------- open set
+
+def _open_model(percentile=99.5):
+    from pr2_perception.classifier import calibrate_open_set
+
+    features, labels = _data()
+    model = fit_classifier(features, labels, CONFIG)
+    return calibrate_open_set(model, features, labels, percentile=percentile), features, labels
+
+
+def test_a_cluster_unlike_every_training_object_is_unknown_and_a_known_one_is_not(tmp_path):
+    from pr2_perception.classifier import UNKNOWN_LABEL, predict_open_set
+
+    model, features, labels = _open_model()
+    rng = np.random.default_rng(5)
+    known = features[::7] + rng.normal(0, 0.01, features[::7].shape)
+    names, _, guesses, novelties = predict_open_set(model, known)
+    assert names == guesses == list(labels[::7]) and (novelties <= 1).all()
+    # Colours no training capture had (far off every class), shapes like a known one's.
+    stranger = features[:1].copy()
+    stranger[0, :3 * CONFIG.colour_bins] = rng.uniform(2, 3, 3 * CONFIG.colour_bins)
+    names, confidences, guesses, novelties = predict_open_set(model, stranger)
+    assert names == [UNKNOWN_LABEL] and guesses[0] in model.labels and novelties[0] > 1
+    # ... and a closed-set predict would still have given it a label, confidently or not.
+    assert predict(model, stranger)[0] == guesses
+    # The test survives the file.
+    path = tmp_path / "open.skops"
+    save_model(path, model)
+    loaded = load_model(path, CONFIG)
+    assert np.array_equal(loaded.open_set.thresholds, model.open_set.thresholds)
+    assert predict_open_set(loaded, stranger)[0] == [UNKNOWN_LABEL]
+
+
+def test_thresholds_come_from_held_out_distances_and_groups_hold_out_more():
+    from pr2_perception.classifier import calibrate_open_set
+
+    features, labels = _data()
+    model = fit_classifier(features, labels, CONFIG)
+    loose = calibrate_open_set(model, features, labels, percentile=100.0).open_set
+    tight = calibrate_open_set(model, features, labels, percentile=50.0).open_set
+    assert (tight.thresholds < loose.thresholds).all()
+    # Against captures of other groups only, the nearest is never nearer.
+    groups = np.tile(np.arange(4), 15)
+    grouped = calibrate_open_set(model, features, labels, groups, percentile=50.0).open_set
+    assert (grouped.thresholds >= tight.thresholds).all()
+    with pytest.raises(ValueError, match="percentile"):
+        calibrate_open_set(model, features, labels, percentile=0.0)
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("thresholds", "negative", "thresholds must be"),
+    ("thresholds", "short", "thresholds must be"),
+    ("reference_classes", "out_of_range", "reference_classes must index"),
+    ("references", "nan", "references must be C-ordered and finite"),
+    ("references", "float32", "references must be a 2-D float64"),
+    ("columns", 10_000, "columns must be"),
+    ("percentile", 150.0, "percentile must be"),
+    ("extra", 1, "must be a dict with exactly the keys"),
+])
+def test_a_damaged_open_set_is_refused_naming_the_field(tmp_path, field, value, message):
+    import skops.io as sio
+
+    model, _, _ = _open_model()
+    path = tmp_path / "model.skops"
+    save_model(path, model)
+    content = sio.load(path, trusted=["sklearn.svm._classes.SVC",
+                                      "sklearn.preprocessing._data.StandardScaler"])
+    entry = content["open_set"]
+    if value == "negative":
+        entry[field] = -entry[field]
+    elif value == "short":
+        entry[field] = entry[field][:-1].copy()
+    elif value == "out_of_range":
+        entry[field] = entry[field] + 5
+    elif value == "nan":
+        entry[field] = entry[field].copy()
+        entry[field][0, 0] = np.nan
+    elif value == "float32":
+        entry[field] = entry[field].astype(np.float32)
+    else:
+        entry[field] = value
+    sio.dump(content, path)
+    with pytest.raises(ModelError, match=f"open_set: {message}"):
+        load_model(path, CONFIG)
+
+
+def test_a_model_file_without_an_open_set_still_loads_and_labels_everything():
+    from pr2_perception.classifier import predict_open_set
+
+    features, labels = _data()
+    model = fit_classifier(features, labels, CONFIG)
+    assert model.open_set is None
+    names, _, _, novelties = predict_open_set(model, features)
+    assert names == list(labels) and not novelties.any()

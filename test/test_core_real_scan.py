@@ -25,8 +25,29 @@ def test_the_mug_scan_gives_one_object_at_the_mug(tmp_path, capsys, monkeypatch)
     (mug,) = report["detections"]
     centroid = [mug["centroid"][axis] for axis in "xyz"]
     assert np.linalg.norm(np.subtract(centroid, MUG_CENTROID)) <= 0.02
-    # The model knows no mug: the label is one of what it knows, not faked.
+    # The shipped model has no open set: the label is one of what it knows, not faked.
     assert mug["label"] in report["model_knows"] and 0 <= mug["confidence"] <= 1
+
+
+def test_a_model_with_the_open_set_calls_the_mug_unknown(tmp_path, capsys):
+    # Trained on the shipped captures as `train_svm --open-set-percentile 99.5` trains it:
+    # no parameter is tuned to the mug.
+    from pr2_perception.classifier import DEFAULT_PERCENTILE, save_model
+    from pr2_perception.pipeline import load_params
+    from pr2_tools import defaults
+    from pr2_tools.dataset import read_dataset
+    from pr2_tools.train_svm import fit_open_set, light_groups
+
+    dataset = read_dataset(defaults.dataset_path())
+    config = load_params(defaults.params_file()).classifier.feature_config
+    model = fit_open_set(dataset.features, dataset.labels, config, light_groups(dataset),
+                         DEFAULT_PERCENTILE)
+    path = tmp_path / "open_set.skops"
+    save_model(path, model)
+    assert detect_cloud.main([str(SCAN), "--model", str(path)]) == 0
+    (mug,) = yaml.safe_load(capsys.readouterr().out)["detections"]
+    assert mug["label"] == "unknown" and mug["novelty"] > 1
+    assert mug["nearest"] in model.labels and "unlike every object" in mug["note"]
 
 
 def test_a_cloud_without_colour_gives_one_warning_and_notes(tmp_path, capsys):

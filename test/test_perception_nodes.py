@@ -90,7 +90,37 @@ def test_nodes_find_and_label_the_scene_objects(ros, scene, model_path, expected
 
     markers = probe.frames("/pr2/object_markers", 1)[0].markers
     assert markers[0].action == Marker.DELETEALL
-    assert sorted(m.text.split()[0] for m in markers[1:]) == ["biscuits", "soap", "soap2"]
+    texts = [m for m in markers if m.type == Marker.TEXT_VIEW_FACING]
+    cubes = [m for m in markers if m.type == Marker.CUBE]
+    assert sorted(m.text.split()[0] for m in texts) == ["biscuits", "soap", "soap2"]
+    assert len(cubes) == 3 and len(markers) == 7
+
+    # The same objects as vision_msgs detections: label, score, the centroid the mover
+    # picks at, and a box of the object's size turned as the object stands.
+    assert probe.ros.spin_until(lambda: probe.frames("/pr2/detections_3d", 1), 5)
+    boxes = probe.frames("/pr2/detections_3d", 1)[0]
+    assert boxes.header == detections.header
+    assert len(boxes.detections) == len(detections.objects)
+    truth = {scene.names[box.label]: box for box in scene.boxes if box.label >= 0}
+    for detection, obj, cube in zip(boxes.detections, detections.objects, cubes):
+        (hypothesis,) = detection.results
+        assert hypothesis.hypothesis.class_id == obj.label
+        # DetectedObject's confidence is a float32 on the wire, the score a float64.
+        assert hypothesis.hypothesis.score == pytest.approx(obj.confidence, rel=1e-6)
+        assert hypothesis.pose.pose.position == obj.centroid
+        assert (cube.pose, cube.scale.x, cube.scale.y, cube.scale.z) == (
+            detection.bbox.center, detection.bbox.size.x, detection.bbox.size.y, detection.bbox.size.z)
+        true_box = truth[obj.label]
+        footprint = sorted(true_box.size[:2], reverse=True)
+        assert abs(detection.bbox.size.x - footprint[0]) < 0.01, obj.label
+        assert abs(detection.bbox.size.y - footprint[1]) < 0.01, obj.label
+        # The filter keeps object points from 1 cm above the table: the box starts there.
+        assert -0.02 < detection.bbox.size.z - true_box.size[2] < 0.005, obj.label
+        q = detection.bbox.center.orientation
+        yaw = np.arctan2(2 * q.w * q.z, 1 - 2 * q.z**2)
+        long_side = true_box.rotation[:, int(np.argmax(true_box.size[:2]))]
+        true_yaw = np.arctan2(long_side[1], long_side[0])
+        assert abs((yaw - true_yaw + np.pi / 2) % np.pi - np.pi / 2) < np.radians(5), obj.label
     for topic, stage in [("/pr2/filter/timing", "outliers"), ("/pr2/cluster/timing", "cluster"),
                          ("/pr2/classifier/timing", "features")]:
         timing = probe.frames(topic, 1)[0]
@@ -111,6 +141,10 @@ def test_without_a_model_every_object_is_unknown_with_one_warning(ros, scene, tm
                           lambda: probe.frames("/pr2/detected_objects", second))
         out = probe.frames("/pr2/detected_objects", second)[0]
         assert [(o.label, o.confidence) for o in out.objects] == [("unknown", 0.0)] * 3
+        assert probe.ros.spin_until(lambda: probe.frames("/pr2/detections_3d", second), 5)
+        boxes = probe.frames("/pr2/detections_3d", second)[0]
+        assert [(d.results[0].hypothesis.class_id, d.results[0].hypothesis.score)
+                for d in boxes.detections] == [("unknown", 0.0)] * 3
     probe.ros.spin_until(lambda: probe.warnings("classifier_node", "absent.skops"), 5)
     warned = probe.warnings("classifier_node", "absent.skops")
     assert len(warned) == 1 and "train_svm" in warned[0]  # rate-limited: 3 frames, one warning

@@ -76,3 +76,7 @@ classifier_node:
     feature_normal_bins: 32        # per normal component, over [-1, 1]
     feature_normal_radius: 0.0125  # m: every point this close counts
     feature_use_normals: true
+    # Colours normalised per cluster before their histograms, so that a warm, cold, dim
+    # or bright light changes them less: none (the course's), grey_world,
+    # grey_world_brightness or chromaticity (docs/training.md, "What the model is").
+    feature_colour_normalisation: grey_world

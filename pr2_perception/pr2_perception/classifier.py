@@ -7,7 +7,10 @@ one dict::
     format: "pr2_perception.classifier", format_version: 1,
     classifier: sklearn SVC, scaler: sklearn StandardScaler,
     labels: [str, ...], feature_config: {FeatureConfig fields}, metadata: {...},
-    clip: float or None (standardised features are clipped to +-clip)
+    clip: float or None (standardised features are clipped to +-clip),
+    open_set: None or {columns: int, references: float64 (n, columns),
+                       reference_classes: int64 (n,), thresholds: float64 (n_classes,),
+                       percentile: float} (optional: files written before it have none)
 
 ``load_model`` refuses files with any type outside :data:`TRUSTED_TYPES` and
 :data:`DATA_TYPES` (checked in the archive's schema before anything is built:
@@ -23,6 +26,16 @@ takes the softmax of the SVC's one-vs-rest decision values; the label is
 their argmax, so label and confidence always agree. The confidence is a
 relative score in (0, 1] (1/n_classes when undecided), not a calibrated
 probability.
+
+Open set: an SVC gives every input one of its labels, however unlike the training
+objects it is (a mug it never saw comes out as glue, confidently). ``OpenSet`` adds the
+test the SVC lacks: the distance from a cluster's standardised colour histograms to the
+nearest training capture of the class it was given. ``calibrate_open_set`` sets each
+class's threshold at a percentile of the same distance measured on held-out captures of
+that class (each capture against the others, or against those of other lights), so a
+known object under a new light stays known while an object whose colours no training
+capture of that class had becomes ``unknown``. ``novelty`` is that distance over the
+threshold: above 1 is unknown.
 """
 from __future__ import annotations
 
@@ -83,6 +96,44 @@ class FeatureConfigMismatch(ModelError):
 
 
 @dataclass(frozen=True)
+class OpenSet:
+    """The nearest-neighbour novelty test (see the module docstring)."""
+
+    columns: int
+    """The first ``columns`` standardised features are compared: the colour histograms."""
+    references: np.ndarray
+    """(n, columns) float64: the standardised training captures."""
+    reference_classes: np.ndarray
+    """(n,) int64: each reference's class, an index into the model's labels."""
+    thresholds: np.ndarray
+    """(n_classes,) float64: the distance above which a cluster given that class is unknown."""
+    percentile: float
+    """The percentile of the held-out distances the thresholds were set at."""
+
+    def distances(self, standardised: np.ndarray, classes: np.ndarray) -> np.ndarray:
+        """Distance of each standardised row to the nearest reference of its class."""
+        rows = standardised[:, :self.columns]
+        result = np.empty(len(rows))
+        for c in np.unique(classes):
+            mine = classes == c
+            references = self.references[self.reference_classes == c]
+            result[mine] = _nearest(rows[mine], references)
+        return result
+
+    def to_dict(self) -> dict:
+        return {"columns": int(self.columns), "references": self.references,
+                "reference_classes": self.reference_classes, "thresholds": self.thresholds,
+                "percentile": float(self.percentile)}
+
+
+def _nearest(rows: np.ndarray, references: np.ndarray) -> np.ndarray:
+    """Euclidean distance of each of ``rows`` to its nearest of ``references``."""
+    squared = ((rows ** 2).sum(1)[:, None] + (references ** 2).sum(1)[None, :]
+               - 2.0 * rows @ references.T)
+    return np.sqrt(np.maximum(squared.min(axis=1), 0.0))
+
+
+@dataclass(frozen=True)
 class TrainedClassifier:
     classifier: object  # fitted sklearn.svm.SVC
     scaler: object  # fitted sklearn.preprocessing.StandardScaler
@@ -94,10 +145,63 @@ class TrainedClassifier:
     # run time into a z-score of 50+ and swamp every other bin (measured: all
     # clusters of a scene then got one label).
     clip: float | None = 3.0
+    open_set: OpenSet | None = None
+    """The novelty test; None: every cluster gets one of ``labels`` (models without one)."""
 
     def standardise(self, features: np.ndarray) -> np.ndarray:
         z = self.scaler.transform(features)
         return z if self.clip is None else np.clip(z, -self.clip, self.clip)
+
+
+DEFAULT_PERCENTILE = 99.5
+
+
+def open_set_columns(config: FeatureConfig) -> int:
+    """How many leading feature values the open-set test compares: the hue and saturation
+    histograms of HSV features (a light's intensity and the exposure move the value
+    histogram, not these), every colour histogram of RGB ones."""
+    bins = config.colour_bins
+    return 2 * bins if config.colour_space == "hsv" else 3 * bins
+
+
+def calibrate_open_set(model: TrainedClassifier, features, labels, groups=None,
+                       percentile: float = DEFAULT_PERCENTILE) -> TrainedClassifier:
+    """``model`` with an OpenSet fitted on its training ``features`` and ``labels``.
+
+    Each class's threshold is the ``percentile`` of its captures' held-out distances: of
+    each capture to the nearest other capture of its class, and with ``groups`` (one
+    value per row, e.g. the light it was captured under) to the nearest capture of its
+    class in another group, so that the threshold covers a light the references never
+    had. The columns compared are the colour histograms (``3 * colour_bins``).
+    """
+    features = np.asarray(features, np.float64)
+    labels = np.asarray([str(label) for label in labels])
+    if not 0.0 < percentile <= 100.0:
+        raise ValueError(f"percentile must be within (0, 100], got {percentile!r}")
+    columns = open_set_columns(model.feature_config)
+    standardised = model.standardise(features)[:, :columns]
+    classes = np.array([model.labels.index(label) for label in labels], np.int64)
+    group = None if groups is None else np.asarray(groups)
+    if group is not None and len(group) != len(labels):
+        raise ValueError(f"groups ({len(group)}) must match labels ({len(labels)})")
+    thresholds = np.empty(len(model.labels))
+    for c in range(len(model.labels)):
+        rows = np.flatnonzero(classes == c)
+        if len(rows) < 2:
+            raise ValueError(f"open-set calibration needs two captures of "
+                             f"'{model.labels[c]}', got {len(rows)}")
+        mine = standardised[rows]
+        squared = ((mine ** 2).sum(1)[:, None] + (mine ** 2).sum(1)[None, :]
+                   - 2.0 * mine @ mine.T)
+        np.fill_diagonal(squared, np.inf)
+        if group is not None and len(np.unique(group[rows])) > 1:
+            squared[group[rows][:, None] == group[rows][None, :]] = np.inf
+        distances = np.sqrt(np.maximum(squared.min(axis=1), 0.0))
+        thresholds[c] = max(float(np.percentile(distances, percentile)), 1e-6)
+    open_set = OpenSet(columns, np.ascontiguousarray(standardised), classes, thresholds,
+                       float(percentile))
+    return TrainedClassifier(model.classifier, model.scaler, model.labels,
+                             model.feature_config, model.metadata, model.clip, open_set)
 
 
 def fit_classifier(features, labels, feature_config: FeatureConfig, *, kernel: str = "rbf",
@@ -143,6 +247,7 @@ def save_model(path, model: TrainedClassifier) -> None:
         "feature_config": model.feature_config.to_dict(),
         "metadata": dict(model.metadata),
         "clip": model.clip,
+        "open_set": None if model.open_set is None else model.open_set.to_dict(),
     }))
 
 
@@ -208,8 +313,48 @@ def load_model(path, runtime_feature_config: FeatureConfig | None = None) -> Tra
     clip = content.get("clip")
     if clip is not None and not (isinstance(clip, float) and clip > 0):
         raise invalid(f"'clip' must be a positive float or None, got {clip!r}")
+    try:
+        open_set = _open_set(content.get("open_set"), len(labels), config)
+    except ValueError as error:
+        raise invalid(f"open_set: {error}") from None
     metadata = content.get("metadata") or {}
-    return TrainedClassifier(svc, scaler, tuple(labels), config, dict(metadata), clip)
+    return TrainedClassifier(svc, scaler, tuple(labels), config, dict(metadata), clip, open_set)
+
+
+def _open_set(values, n_classes: int, config: FeatureConfig) -> OpenSet | None:
+    """The OpenSet of a file's ``open_set`` entry, checked field by field (ValueError)."""
+    if values is None:
+        return None
+    expected = {"columns", "references", "reference_classes", "thresholds", "percentile"}
+    if not isinstance(values, dict) or set(values) != expected:
+        raise ValueError(f"must be a dict with exactly the keys {sorted(expected)}")
+    columns = values["columns"]
+    if not isinstance(columns, int) or isinstance(columns, bool) \
+            or not 1 <= columns <= config.length:
+        raise ValueError(f"columns must be a whole number within [1, {config.length}], "
+                         f"got {columns!r}")
+    percentile = values["percentile"]
+    if not isinstance(percentile, float) or not 0.0 < percentile <= 100.0:
+        raise ValueError(f"percentile must be a float within (0, 100], got {percentile!r}")
+    references, classes, thresholds = (values["references"], values["reference_classes"],
+                                       values["thresholds"])
+    for name, value, dtype, ndim in (("references", references, np.float64, 2),
+                                     ("reference_classes", classes, np.int64, 1),
+                                     ("thresholds", thresholds, np.float64, 1)):
+        if not isinstance(value, np.ndarray) or value.dtype != dtype or value.ndim != ndim:
+            raise ValueError(f"{name} must be a {ndim}-D {np.dtype(dtype)} array")
+        if not value.flags.c_contiguous or not np.isfinite(value).all():
+            raise ValueError(f"{name} must be C-ordered and finite")
+    if references.shape[1] != columns or len(classes) != len(references):
+        raise ValueError(f"references has shape {references.shape}, reference_classes "
+                         f"{classes.shape}; expected (n, {columns}) and (n,)")
+    if thresholds.shape != (n_classes,) or not (thresholds > 0).all():
+        raise ValueError(f"thresholds must be {n_classes} values > 0")
+    if len(classes) and (classes.min() < 0 or classes.max() >= n_classes):
+        raise ValueError(f"reference_classes must index the {n_classes} labels")
+    if len(np.unique(classes)) != n_classes:
+        raise ValueError("every class needs at least one reference")
+    return OpenSet(columns, references, classes, thresholds, percentile)
 
 
 def _untrusted_types(path) -> list[str]:
@@ -315,7 +460,9 @@ def _fitted_problem(svc, scaler, n_features: int) -> str | None:
 
 
 def predict(model: TrainedClassifier, features) -> tuple[list[str], np.ndarray]:
-    """``(labels, confidences)`` for (n, length) or (length,) features; see module docstring."""
+    """``(labels, confidences)`` for (n, length) or (length,) features; see module docstring.
+    Closed set: every row gets one of the model's labels (``predict_open_set`` adds the
+    novelty test)."""
     features = np.asarray(features, np.float64)
     if features.ndim == 1:
         features = features[None, :]
@@ -333,3 +480,27 @@ def predict(model: TrainedClassifier, features) -> tuple[list[str], np.ndarray]:
     best = probabilities.argmax(axis=1)
     labels = [model.labels[i] for i in best]
     return labels, probabilities[np.arange(len(best)), best]
+
+
+def novelty(model: TrainedClassifier, features, labels) -> np.ndarray:
+    """Per row, the open-set distance over its class's threshold (above 1: unknown); zeros
+    for a model without an open set. ``labels`` are the rows' classes (``predict``'s)."""
+    features = np.asarray(features, np.float64)
+    if features.ndim == 1:
+        features = features[None, :]
+    if model.open_set is None or not len(features):
+        return np.zeros(len(features))
+    classes = np.array([model.labels.index(label) for label in labels], np.int64)
+    distances = model.open_set.distances(model.standardise(features), classes)
+    return distances / model.open_set.thresholds[classes]
+
+
+def predict_open_set(model: TrainedClassifier, features
+                     ) -> tuple[list[str], np.ndarray, list[str], np.ndarray]:
+    """``(labels, confidences, guesses, novelties)``: ``guesses`` are ``predict``'s labels,
+    ``labels`` the same with UNKNOWN_LABEL where the novelty exceeds 1 (see ``novelty``);
+    confidences are the guesses'."""
+    guesses, confidences = predict(model, features)
+    novelties = novelty(model, features, guesses)
+    labels = [UNKNOWN_LABEL if n > 1.0 else g for g, n in zip(guesses, novelties)]
+    return labels, confidences, guesses, novelties

@@ -3,7 +3,8 @@
 The feature vector of a cluster is the concatenation of
 
 * one histogram per colour channel (HSV by default, ``colour_bins`` each; H, S
-  and V are each binned over [0, 1]), and
+  and V are each binned over [0, 1]), of the colours after ``colour_normalisation``
+  (none by default, the course's features), and
 * one histogram per normal component (nx, ny, nz, ``normal_bins`` each,
   binned over [-1, 1]: a unit normal's components live there; the course
   code's (0, 256) range put every normal into the first bin or two).
@@ -30,6 +31,16 @@ from .neighbours import radius_normals
 # Version 2: normals from every point within normal_radius (was: Open3D's up-to-30 nearest).
 FEATURE_VERSION = 2
 COLOUR_SPACES = ("hsv", "rgb")
+# How a cluster's colours are normalised before their histograms (see normalise_colours):
+#   none                   the colours as sensed (the course's features)
+#   grey_world             per-channel gains that make the cluster's mean colour grey:
+#                          removes a colour cast of the light or the white balance
+#   grey_world_brightness  the same gains scaled so the mean is mid-grey: also removes the
+#                          light's intensity and the exposure
+#   chromaticity           grey_world, then histograms of r = R/(R+G+B), g = G/(R+G+B) and
+#                          of the brightness relative to the cluster's mean, over [0, 2]
+COLOUR_NORMALISATIONS = ("none", "grey_world", "grey_world_brightness", "chromaticity")
+MID_GREY = 127.5
 
 
 @dataclass(frozen=True)
@@ -46,12 +57,18 @@ class FeatureConfig:
     normal_radius: float = 0.0125
     use_normals: bool = True
     version: int = FEATURE_VERSION
+    # Last among the fields, with the course's behaviour as its default: a model file
+    # written before it existed reads as "none", which is what it was trained with.
+    colour_normalisation: str = "none"
 
     def __post_init__(self):
         if self.colour_space not in COLOUR_SPACES:
             raise ValueError(
                 f"colour_space must be one of {COLOUR_SPACES}, got {self.colour_space!r}"
             )
+        if self.colour_normalisation not in COLOUR_NORMALISATIONS:
+            raise ValueError(f"colour_normalisation must be one of {COLOUR_NORMALISATIONS}, "
+                             f"got {self.colour_normalisation!r}")
         check_int(self.colour_bins, "colour_bins", 2, 256)
         check_int(self.normal_bins, "normal_bins", 2, 256)
         check_float(self.normal_radius, "normal_radius", 0.0, 1.0, low_open=True)
@@ -130,8 +147,42 @@ def _histograms(values: np.ndarray, bins: int, low: float, high: float) -> np.nd
     return np.bincount(index.ravel(), minlength=columns * bins) / float(n)
 
 
+def normalise_colours(rgb: np.ndarray, method: str) -> np.ndarray:
+    """(N, 3) uint8 colours with the per-cloud gains of ``method`` (see
+    COLOUR_NORMALISATIONS; "chromaticity" applies grey_world's here). A colour cast or a
+    change of brightness multiplies each channel of every point by one factor (von Kries's
+    model of a change of illuminant); dividing by the cloud's own channel means undoes it
+    whatever the factors were. Channels at 0 in the whole cloud stay 0."""
+    if method == "none":
+        return rgb
+    if method not in COLOUR_NORMALISATIONS:
+        raise ValueError(f"colour normalisation must be one of {COLOUR_NORMALISATIONS}, "
+                         f"got {method!r}")
+    values = np.asarray(rgb, np.float32).reshape(-1, 3)
+    means = values.mean(axis=0)
+    target = MID_GREY if method == "grey_world_brightness" else float(means.mean())
+    gains = np.where(means > 0, target / np.maximum(means, 1e-6), 0.0).astype(np.float32)
+    return np.clip(np.rint(values * gains), 0, 255).astype(np.uint8)
+
+
+def _chromaticity_histograms(rgb: np.ndarray, bins: int) -> np.ndarray:
+    values = normalise_colours(rgb, "grey_world").astype(np.float32)
+    total = values.sum(axis=1)
+    safe = np.where(total > 0, total, 1.0)
+    # A black point has no chromaticity: count it as neutral (1/3, 1/3).
+    r = np.where(total > 0, values[:, 0] / safe, 1.0 / 3.0)
+    g = np.where(total > 0, values[:, 1] / safe, 1.0 / 3.0)
+    mean = float(total.mean())
+    brightness = total / mean if mean > 0 else np.zeros_like(total)
+    return np.concatenate([_histograms(np.stack([r, g], axis=1), bins, 0.0, 1.0),
+                           _histograms(brightness[:, None], bins, 0.0, 2.0)])
+
+
 def colour_histograms(rgb: np.ndarray, config: FeatureConfig) -> np.ndarray:
     bins = config.colour_bins
+    if config.colour_normalisation == "chromaticity":
+        return _chromaticity_histograms(rgb, bins)
+    rgb = normalise_colours(rgb, config.colour_normalisation)
     if config.colour_space != "hsv":
         return _histograms(np.asarray(rgb) / 255.0, bins, 0.0, 1.0)
     rgb = np.ascontiguousarray(rgb, np.uint8).reshape(-1, 3)

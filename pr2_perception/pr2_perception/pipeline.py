@@ -35,7 +35,7 @@ import numpy as np
 
 from .checks import check_cloud, check_float, check_int, check_interval
 from .cloud import Cloud
-from .features import COLOUR_SPACES, FeatureConfig, compute_features
+from .features import COLOUR_NORMALISATIONS, COLOUR_SPACES, FeatureConfig, compute_features
 from .filters import crop_box, remove_statistical_outliers, remove_voxel_outliers, voxel_downsample
 from .frames import (Levelling, auto_level, check_transform, is_identity, transform_cloud,
                      transform_points)
@@ -198,6 +198,9 @@ class ClassifierParams(_NodeParams):
     feature_normal_radius: float = _param(0.0125, "normal estimation: every point within this "
                                           "radius, m", 0.001, 1.0)
     feature_use_normals: bool = _param(True, "append surface-normal histograms")
+    feature_colour_normalisation: str = _param(
+        "grey_world", f"per-cluster colour normalisation before the histograms, one of "
+        f"{COLOUR_NORMALISATIONS}")
 
     def _validate(self):
         self.feature_config  # noqa: B018 -- raises ValueError on a bad combination
@@ -210,6 +213,7 @@ class ClassifierParams(_NodeParams):
             normal_bins=self.feature_normal_bins,
             normal_radius=self.feature_normal_radius,
             use_normals=self.feature_use_normals,
+            colour_normalisation=self.feature_colour_normalisation,
         )
 
 
@@ -488,13 +492,30 @@ def featurise(cluster_cloud: Cloud, feature_config: FeatureConfig,
     return compute_features(cluster_cloud, feature_config, viewpoint=viewpoint)
 
 
-def recognise(clusters, model, params=None) -> tuple[list[str], np.ndarray, dict[str, float]]:
-    """Labels and confidences of ``clusters`` with a loaded model (see ``classifier.py``).
+@dataclass(frozen=True)
+class Recognition:
+    """What ``classify_clusters`` found, per cluster."""
 
-    Without a model (``None``) every cluster is ``'unknown'`` with confidence 0.
-    Detections below ``min_confidence`` are relabelled ``'unknown'``.
+    labels: list
+    """The published labels: 'unknown' for weak or novel ones."""
+    confidences: np.ndarray
+    """The SVC's confidence in its guess (see ``classifier.predict``)."""
+    guesses: list
+    """The SVC's label before the open-set test and ``min_confidence``."""
+    novelties: np.ndarray
+    """Open-set distance over the guess's threshold: above 1 is unknown (0 without an open set)."""
+    times: dict
+
+
+def classify_clusters(clusters, model, params=None) -> Recognition:
+    """Labels of ``clusters`` with a loaded model (see ``classifier.py``), with the open-set
+    test's scores.
+
+    Without a model (``None``) every cluster is ``'unknown'`` with confidence 0. A cluster
+    whose colours are far from every training capture of the class the SVC gives it (the
+    model's open set), or whose confidence is below ``min_confidence``, is ``'unknown'``.
     """
-    from .classifier import UNKNOWN_LABEL, predict
+    from .classifier import UNKNOWN_LABEL, predict_open_set
 
     if params is None:
         params = PerceptionParams()
@@ -502,16 +523,24 @@ def recognise(clusters, model, params=None) -> tuple[list[str], np.ndarray, dict
     times: dict[str, float] = {}
     clusters = list(clusters)
     if model is None or not clusters:
-        return [UNKNOWN_LABEL] * len(clusters), np.zeros(len(clusters)), times
+        n = len(clusters)
+        return Recognition([UNKNOWN_LABEL] * n, np.zeros(n), [UNKNOWN_LABEL] * n, np.zeros(n),
+                           times)
     start = time.perf_counter()
     features = np.stack([featurise(c, model.feature_config, p.viewpoint) for c in clusters])
     times["features"] = _lap(start)
     start = time.perf_counter()
-    labels, confidences = predict(model, features)
+    labels, confidences, guesses, novelties = predict_open_set(model, features)
     labels = [label if conf >= p.min_confidence else UNKNOWN_LABEL
               for label, conf in zip(labels, confidences)]
     times["classify"] = _lap(start)
-    return labels, confidences, times
+    return Recognition(labels, confidences, guesses, novelties, times)
+
+
+def recognise(clusters, model, params=None) -> tuple[list[str], np.ndarray, dict[str, float]]:
+    """``(labels, confidences, times)`` of ``classify_clusters``."""
+    result = classify_clusters(clusters, model, params)
+    return result.labels, result.confidences, result.times
 
 
 def _lap(start: float) -> float:

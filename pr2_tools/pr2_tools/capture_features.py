@@ -14,9 +14,17 @@ the frame: ``filter_scene`` and ``cluster_objects`` with the runtime parameters
 configuration. What is trained is therefore what is recognised. A capture whose object
 yields no cluster of its own is retried at a new pose (and counted).
 
-Every capture draws its pose and noise from a generator seeded by (seed, object name,
-capture index), so a dataset does not depend on the number of worker processes, and the
-same arguments always write a byte-identical file. Workers (``--jobs``, default: one per
+Lights and sensors vary (``--lights N``, ``pr2_sim.lighting``): N lights are drawn from the
+seed (colour from warm to cold, 0.4 to 1.6 times the course's intensity, direction,
+ambient), capture i of each object is lit by light i mod N, and each capture draws its own
+sensor settings (white balance, exposure, colour noise, depth noise growing with the square
+of the distance). The dataset records every row's light number and settings, so a model can
+be cross-validated on lights it was not trained under. ``--lights 0`` is the course's world
+as built, with a perfect sensor.
+
+Every capture draws its pose, sensor and noise from generators seeded by (seed, object
+name, capture index), so a dataset does not depend on the number of worker processes, and
+the same arguments always write a byte-identical file. Workers (``--jobs``, default: one per
 core) each own a renderer (EGL contexts are per process).
 
 ``--from-clouds DIR`` captures nothing: it takes recorded clouds of real objects instead,
@@ -48,9 +56,12 @@ from . import defaults, recorded_clouds, train_svm
 from .dataset import Dataset, point_summary, write_dataset
 from .ground_truth import NO_OWNER, match_clusters, select_catalogue
 
-DEFAULT_PER_OBJECT = 100
+DEFAULT_PER_OBJECT = 120
 DEFAULT_LYING_SHARE = 0.25
+DEFAULT_LIGHTS = 24
 MAX_ATTEMPTS = 20
+# Streams of the seed besides the captures' own: the lights, and each capture's sensor.
+_LIGHT_STREAM, _SENSOR_STREAM = 0x11647, 0x5E4503
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -82,6 +93,14 @@ def build_parser() -> argparse.ArgumentParser:
                              f"box instead of standing upright (default {DEFAULT_LYING_SHARE})")
     parser.add_argument("--tilt", type=float, default=0.02, metavar="RAD",
                         help="std of a small random roll and pitch (default 0.02 rad)")
+    parser.add_argument("--lights", type=int, default=DEFAULT_LIGHTS, metavar="N",
+                        help="N random lights, capture i of each object under light i mod N, "
+                             "each capture with its own sensor settings (pr2_sim.lighting); "
+                             f"0: the course's light and a perfect sensor (default {DEFAULT_LIGHTS})")
+    parser.add_argument("--clusters", metavar="FILE",
+                        help="also write every capture's object cluster (points, colours) to "
+                             "this .npz, to compare feature variants without capturing again "
+                             "(python -m pr2_tools.colour_study FILE)")
     parser.add_argument("--no-shadows", action="store_true",
                         help="render without shadows (faster; the runtime has them)")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
@@ -130,19 +149,51 @@ def object_cluster(clusters, object_cloud):
     return clusters[int(matched.argmax())]  # of equals, the first
 
 
-def capture_sample(station, name: str, index: int, seed: int, params, lying_share: float):
-    """``(features or None, points, attempts)`` of capture ``index`` of ``name``."""
-    config = params.classifier.feature_config
+def capture_lights(seed: int, count: int) -> list:
+    """The ``count`` lights of a dataset of ``seed`` (pr2_sim.lighting.sample_light)."""
+    from pr2_sim.lighting import sample_light
+
+    rng = np.random.default_rng(np.random.SeedSequence([seed, _LIGHT_STREAM]))
+    return [sample_light(rng) for _ in range(count)]
+
+
+def capture_conditions(seed: int, name: str, index: int, lights: list):
+    """The light (``lights[index % len(lights)]``) and sensor of capture ``index`` of
+    ``name``; None without lights (the world as built)."""
+    from pr2_sim.lighting import sample_sensor
+
+    if not lights:
+        return None
+    rng = np.random.default_rng(np.random.SeedSequence(
+        [seed, zlib.crc32(name.encode("utf-8")), index, _SENSOR_STREAM]))
+    return sample_sensor(lights[index % len(lights)], rng)
+
+
+def capture_cluster(station, name: str, index: int, seed: int, params, lying_share: float,
+                    conditions=None):
+    """``(cluster or None, attempts)``: the object's cluster in capture ``index`` of ``name``
+    under ``conditions`` (see ``capture_conditions``)."""
     rng = np.random.default_rng(capture_seed(seed, name, index))
     for attempt in range(1, MAX_ATTEMPTS + 1):
         pose = "faces" if rng.random() < lying_share else "upright"
-        capture = station.capture(name, rng, noise=True, pose=pose)
+        capture = station.capture(name, rng, noise=True, pose=pose, conditions=conditions)
         objects, _, _ = filter_scene(capture.cloud, params, to_working=IDENTITY)  # sim: world, z up
         clusters, _ = cluster_objects(objects, params)
         cluster = object_cluster(clusters, capture.object_cloud)
         if cluster is not None:
-            return featurise(cluster, config, params.classifier.viewpoint), len(cluster), attempt
-    return None, 0, MAX_ATTEMPTS
+            return cluster, attempt
+    return None, MAX_ATTEMPTS
+
+
+def capture_sample(station, name: str, index: int, seed: int, params, lying_share: float,
+                   conditions=None):
+    """``(features or None, points, attempts)`` of capture ``index`` of ``name``."""
+    cluster, attempts = capture_cluster(station, name, index, seed, params, lying_share,
+                                        conditions)
+    if cluster is None:
+        return None, 0, attempts
+    features = featurise(cluster, params.classifier.feature_config, params.classifier.viewpoint)
+    return features, len(cluster), attempts
 
 
 # --------------------------------------------------------------------------- workers
@@ -150,19 +201,29 @@ def capture_sample(station, name: str, index: int, seed: int, params, lying_shar
 _WORKER: dict = {}
 
 
-def _start_worker(catalogue, width, height, shadows, tilt, params, seed, lying_share):
+def _start_worker(catalogue, width, height, shadows, tilt, params, seed, lying_share, lights,
+                  keep_clusters):
     from pr2_sim.capture import TableCaptureStation
 
     _WORKER.update(station=TableCaptureStation(catalogue, width, height, shadows=shadows,
                                                tilt=tilt),
-                   params=params, seed=seed, lying_share=lying_share)
+                   params=params, seed=seed, lying_share=lying_share, lights=lights,
+                   keep_clusters=keep_clusters)
 
 
 def _work(task):
+    """``(name, index, features, points, attempts, cluster arrays or None)``."""
     name, index = task
     w = _WORKER
-    return (name, index, *capture_sample(w["station"], name, index, w["seed"], w["params"],
-                                         w["lying_share"]))
+    params = w["params"]
+    conditions = capture_conditions(w["seed"], name, index, w["lights"])
+    cluster, attempts = capture_cluster(w["station"], name, index, w["seed"], params,
+                                        w["lying_share"], conditions)
+    if cluster is None:
+        return name, index, None, 0, attempts, None
+    features = featurise(cluster, params.classifier.feature_config, params.classifier.viewpoint)
+    kept = (cluster.xyz, cluster.rgb) if w["keep_clusters"] else None
+    return name, index, features, len(cluster), attempts, kept
 
 
 def _stop_worker():
@@ -174,7 +235,8 @@ def _stop_worker():
 def _run(tasks, catalogue, args, params, progress) -> dict:
     results = {}
     init = (catalogue, args.width, args.height, not args.no_shadows, args.tilt, params,
-            args.seed, args.lying_share)
+            args.seed, args.lying_share, capture_lights(args.seed, args.lights),
+            args.clusters is not None)
     jobs = max(1, min(args.jobs, len(tasks)))
     if jobs == 1:
         _start_worker(*init)
@@ -201,7 +263,7 @@ def _run(tasks, catalogue, args, params, progress) -> dict:
 
 # Options that shape simulated captures: with --from-clouds the clouds are given.
 SIMULATOR_ONLY = ("per_object", "seed", "width", "height", "lying_share", "tilt", "no_shadows",
-                  "jobs")
+                  "jobs", "lights", "clusters")
 
 
 def _check_args(args, parser) -> None:
@@ -222,6 +284,8 @@ def _check_args(args, parser) -> None:
         raise ValueError(f"--lying-share must be within [0, 1], got {args.lying_share}")
     if args.tilt < 0:
         raise ValueError(f"--tilt must be >= 0, got {args.tilt}")
+    if args.lights < 0:
+        raise ValueError(f"--lights must be >= 0, got {args.lights}")
     if not (16 <= args.width <= 4096 and 9 <= args.height <= 4096):
         raise ValueError(f"camera size {args.width}x{args.height} is out of range")
 
@@ -243,9 +307,11 @@ def _simulated_dataset(args, catalogue, params, params_file):
     with _progress(len(tasks), "capture", args.quiet) as progress:
         results = _run(tasks, catalogue, args, params, progress)
 
+    lights = capture_lights(args.seed, args.lights)
     rows, labels, failed, retried, points = [], [], {}, {}, {}
+    light_of_row, conditions_of_row, clusters = [], [], []
     for name, index in sorted(tasks, key=lambda t: (names.index(t[0]), t[1])):
-        _, _, features, n_points, attempts = results[(name, index)]
+        _, _, features, n_points, attempts, cluster = results[(name, index)]
         retried[name] = retried.get(name, 0) + attempts - 1
         if features is None:
             failed[name] = failed.get(name, 0) + 1
@@ -253,6 +319,10 @@ def _simulated_dataset(args, catalogue, params, params_file):
         rows.append(features)
         labels.append(name)
         points.setdefault(name, []).append(n_points)
+        conditions = capture_conditions(args.seed, name, index, lights)
+        light_of_row.append(index % len(lights) if lights else 0)
+        conditions_of_row.append(None if conditions is None else conditions.to_dict())
+        clusters.append(cluster)
     if not rows:
         print("capture_features: error: no capture produced a cluster of its object",
               file=sys.stderr)
@@ -266,7 +336,12 @@ def _simulated_dataset(args, catalogue, params, params_file):
         "params_file": str(params_file) if params_file else None,
         "retried": retried, "failed": failed,
         "cluster_points": {n: point_summary(v) for n, v in points.items()},
+        # Per row: the light's number (a cross-validation group) and the full settings.
+        "lights": len(lights), "light": light_of_row, "conditions": conditions_of_row,
+        "condition_ranges": _ranges() if lights else None,
     }
+    if args.clusters is not None:
+        write_clusters(args.clusters, clusters, labels, light_of_row, params)
     dataset = Dataset(np.stack(rows), labels, params.classifier.feature_config, args.seed,
                       params.to_yaml_dict(), capture_info)
     lines = []
@@ -278,6 +353,31 @@ def _simulated_dataset(args, catalogue, params, params_file):
     if failed:
         lines.append(f"capture_features: warning: no cluster of its own for {failed} capture(s)")
     return dataset, lines
+
+
+def _ranges() -> dict:
+    from pr2_sim.lighting import ConditionRanges
+
+    return ConditionRanges().to_dict()
+
+
+def write_clusters(path, clusters, labels, lights, params) -> None:
+    """Every row's cluster as flat arrays (points, colours, each row's first point), with
+    its label and light, in one .npz: features of another FeatureConfig can be computed
+    from it without capturing again (pr2_tools.colour_study)."""
+    import io
+
+    from pr2_perception.atomic import write_bytes_atomic
+
+    sizes = np.array([len(xyz) for xyz, _ in clusters], np.int64)
+    buffer = io.BytesIO()
+    np.savez_compressed(
+        buffer, xyz=np.concatenate([xyz for xyz, _ in clusters]),
+        rgb=np.concatenate([rgb for _, rgb in clusters]),
+        offsets=np.concatenate([[0], np.cumsum(sizes)]), labels=np.asarray(labels, str),
+        light=np.asarray(lights, np.int64),
+        viewpoint=np.asarray(params.classifier.viewpoint, np.float64))
+    write_bytes_atomic(path, buffer.getvalue())
 
 
 def _recorded_dataset(args, sources, params, params_file):

@@ -9,7 +9,10 @@ auto-levelled on its dominant plane. Output (stdout, YAML): the frame
 assumptions made (levelled or not, the tilt, the support surfaces' heights,
 the points each stage kept), one entry per detection with its label,
 confidence, centroid (in the input cloud's frame and in the working frame)
-and point count, then each stage's time in ms. Without a usable model every
+and point count, then each stage's time in ms. A cluster the model's open-set test finds
+unlike every object it was trained on is labelled ``unknown``, with the label it would
+have had (``nearest``) and its ``novelty`` (distance over the threshold; above 1 is
+unknown). Without a usable model every
 cluster is labelled ``unknown`` and the reason goes to stderr; a cloud
 without colour gives one warning, since recognition needs colour.
 ``--image`` writes a top-down PNG (working frame) of the clusters, labelled.
@@ -27,8 +30,8 @@ from pr2_perception.classifier import ModelError, ModelNotFoundError, UNKNOWN_LA
 from pr2_perception.cloud import DEFAULT_GREY, Cloud
 from pr2_perception.cloud_io import read_cloud_arrays
 from pr2_perception.frames import transform_points
-from pr2_perception.pipeline import (cluster_objects, filter_scene, in_working_frame, load_params,
-                                     recognise, warm_up)
+from pr2_perception.pipeline import (classify_clusters, cluster_objects, filter_scene,
+                                     in_working_frame, load_params, warm_up)
 from .defaults import model_path as default_model_path
 
 # Below this confidence the label is reported as a guess: the model knows only the
@@ -80,12 +83,14 @@ def main(argv=None) -> int:
         print(f"detect_cloud: warning: {result.problem}", file=sys.stderr)
     clusters, cluster_times = cluster_objects(result.objects, params)
     times.update(cluster_times)
-    labels, confidences, recognise_times = recognise(clusters, model, in_working_frame(params, result))
-    times.update(recognise_times)
+    recognition = classify_clusters(clusters, model, in_working_frame(params, result))
+    labels = recognition.labels
+    times.update(recognition.times)
 
     to_input = np.linalg.inv(result.transform)
     detections = []
-    for cluster, label, confidence in zip(clusters, labels, confidences):
+    for cluster, label, confidence, guess, novelty in zip(
+            clusters, labels, recognition.confidences, recognition.guesses, recognition.novelties):
         centroid = cluster.centroid()
         detection = {
             "label": label,
@@ -94,7 +99,14 @@ def main(argv=None) -> int:
             "centroid_working": _point(centroid),
             "points": len(cluster),
         }
-        if not has_colour:
+        if model is not None and model.open_set is not None:
+            detection["novelty"] = round(float(novelty), 3)
+        if label == UNKNOWN_LABEL and model is not None:
+            detection["nearest"] = guess
+            detection["note"] = (f"unlike every object the model was trained on "
+                                 f"({', '.join(map(str, model.labels))}): novelty "
+                                 f"{novelty:.2f} > 1 for its nearest, {guess}")
+        elif not has_colour:
             detection["note"] = "no colour in the file: the label is unreliable"
         elif model is not None and confidence < LOW_CONFIDENCE:
             detection["note"] = (f"low confidence: the label comes from a model trained on other "

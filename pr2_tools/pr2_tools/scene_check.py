@@ -1,12 +1,18 @@
 """scene_check: recognise the objects of simulator scenes with a model, against ground truth.
 
     python -m pr2_tools.scene_check [--model M] [--scenes test1,test2,test3]
-        [--random N]
+        [--random N] [--lights [N]]
 
 For each scene: one full-resolution noisy frame -> filter_scene -> cluster_objects ->
 recognise (the runtime path), then each cluster's true object is read off the
 simulator's per-point object ids (the object owning most of its points). An object
 counts as recognised when a cluster of its own carries its label.
+
+``--lights [N]`` renders every scene again under lights and sensors no training capture
+had: the course's light, named extremes (dim, bright, warm, cold) and N random lights and
+sensors drawn from a seed stream of their own (``--light-seed``), and prints one row per
+light: objects recognised of those with a cluster of their own ("visible"), and how many
+known objects were labelled unknown.
 """
 from __future__ import annotations
 
@@ -17,11 +23,16 @@ from dataclasses import dataclass
 from pr2_perception.classifier import ModelError, ModelNotFoundError, load_model
 from pr2_perception.paths import resolve_data_path
 from pr2_perception.frames import IDENTITY
+from pr2_perception.classifier import UNKNOWN_LABEL
 from pr2_perception.pipeline import cluster_objects, filter_scene, load_params, recognise
 from . import defaults
 from .ground_truth import NO_OWNER, match_clusters, select_catalogue
 
 NO_OBJECT = "(none)"
+DEFAULT_HELD_OUT_LIGHTS = 6
+DEFAULT_LIGHT_SEED = 1000
+# Not capture_features' light stream: held-out lights never coincide with training ones.
+_HELD_OUT_STREAM = 0xC4ECC
 
 
 @dataclass(frozen=True)
@@ -41,13 +52,25 @@ class SceneResult:
     def score(self) -> str:
         return f"{len(self.recognised)}/{len(self.objects)}"
 
+    @property
+    def visible(self) -> list[str]:
+        """The objects with a cluster of their own."""
+        return [o for o in self.objects if any(t == o for t, _, _, _ in self.detections)]
 
-def cluster_truth(clusters, frame) -> list[str]:
+    @property
+    def false_unknowns(self) -> int:
+        """Clusters of a known object labelled unknown."""
+        return sum(1 for t, p, _, _ in self.detections if t in self.objects and p == UNKNOWN_LABEL)
+
+
+def cluster_truth(clusters, frame, cloud=None) -> list[str]:
     """The object owning most points of each cluster (NO_OBJECT when under half are any's),
-    read off the frame's per-point object ids (furniture and haze points are nobody's)."""
+    read off the frame's per-point object ids (furniture and haze points are nobody's);
+    ``cloud``: the frame's cloud as the sensor gave it, when not ``frame.cloud``."""
     ids = frame.object_ids[:frame.n_camera_points]
     on_object = ids >= 0
-    owner, _ = match_clusters(clusters, frame.cloud.xyz[:frame.n_camera_points][on_object],
+    xyz = (frame.cloud if cloud is None else cloud).xyz
+    owner, _ = match_clusters(clusters, xyz[:frame.n_camera_points][on_object],
                               ids[on_object], len(frame.object_names))
     return [NO_OBJECT if o == NO_OWNER else frame.object_names[o] for o in owner]
 
@@ -58,20 +81,84 @@ def scene_names(text: str) -> list[str]:
 
 
 def check_scene(scene, model, params, catalogue=None, seed: int = defaults.SEED) -> SceneResult:
+    return check_scene_lights(scene, model, params, [None], catalogue, seed)[0]
+
+
+def check_scene_lights(scene, model, params, lights, catalogue=None,
+                       seed: int = defaults.SEED) -> list[SceneResult]:
+    """``check_scene`` of one scene under each of ``lights`` (pr2_sim.lighting.Conditions;
+    None: the world as built, the simulator's own frame), one simulator for all."""
+    import numpy as np
+    from pr2_sim.lighting import apply_light, apply_sensor
     from pr2_sim.simulator import Simulator
 
     sim = Simulator(scene, catalogue=catalogue, noise=True, seed=seed)
+    results = []
     try:
-        frame = sim.capture()
+        for number, conditions in enumerate(lights):
+            cloud = None
+            if conditions is None:
+                frame = sim.capture()
+            else:
+                # The camera renders afresh: the simulator's cached view had another light.
+                rng = np.random.default_rng([seed, number])
+                apply_light(sim.model, sim.data, conditions)
+                frame = sim.camera.frame(sim.data, sim.geom_to_object, list(sim.object_names), rng)
+                cloud = apply_sensor(frame.cloud, frame.n_camera_points, frame.pose.position,
+                                     conditions, rng)
+            scene_cloud = frame.cloud if cloud is None else cloud
+            objects, _, _ = filter_scene(scene_cloud, params, to_working=IDENTITY)  # world, z up
+            clusters, _ = cluster_objects(objects, params)
+            labels, confidences, _ = recognise(clusters, model, params)
+            truths = cluster_truth(clusters, frame, cloud)
+            detections = [(t, p, float(c), len(cl))
+                          for t, p, c, cl in zip(truths, labels, confidences, clusters)]
+            results.append(SceneResult(sim.scene.name, list(sim.object_names), detections))
     finally:
         sim.close()
-    objects, _, _ = filter_scene(frame.cloud, params, to_working=IDENTITY)  # sim: world, z up
-    clusters, _ = cluster_objects(objects, params)
-    labels, confidences, _ = recognise(clusters, model, params)
-    truths = cluster_truth(clusters, frame)
-    detections = [(t, p, float(c), len(cl))
-                  for t, p, c, cl in zip(truths, labels, confidences, clusters)]
-    return SceneResult(sim.scene.name, list(sim.object_names), detections)
+    return results
+
+
+def held_out_lights(count: int, seed: int = DEFAULT_LIGHT_SEED) -> dict:
+    """``{name: Conditions}``: the course's light, the named extremes of the training
+    ranges (perfect sensor: the light alone), and ``count`` random lights with random
+    sensors from a seed stream no capture uses."""
+    import dataclasses
+
+    import numpy as np
+    from pr2_sim.lighting import COURSE, sample_light, sample_sensor
+
+    lights = {
+        "course": None,  # the world as built: the simulator's own frame
+        "dim (0.4x, ambient 0.2)": dataclasses.replace(COURSE, intensity=0.4, ambient=0.2),
+        "bright (1.6x, ambient 0.6)": dataclasses.replace(COURSE, intensity=1.6, ambient=0.6),
+        "warm sun": dataclasses.replace(COURSE, temperature=-1.0, ambient_temperature=-0.6),
+        "cold sun": dataclasses.replace(COURSE, temperature=1.0, ambient_temperature=0.6),
+    }
+    rng = np.random.default_rng(np.random.SeedSequence([seed, _HELD_OUT_STREAM]))
+    for number in range(count):
+        light = sample_sensor(sample_light(rng), rng)
+        lights[f"random {number} (T {light.temperature:+.2f}, {light.intensity:.2f}x, "
+               f"exposure {light.exposure:.2f})"] = light
+    return lights
+
+
+def light_table(names, results_by_light) -> str:
+    """A markdown table: per light, each scene's recognised/visible, the total and the
+    false unknowns."""
+    scenes = [r.scene for r in next(iter(results_by_light.values()))]
+    header = ("| light | " + " | ".join(scenes) + " | recognised / visible | "
+              "known objects labelled unknown |")
+    lines = [header, "|" + "---|" * (len(scenes) + 3)]
+    for name in names:
+        results = results_by_light[name]
+        found = sum(len(r.recognised) for r in results)
+        visible = sum(len(r.visible) for r in results)
+        unknown = sum(r.false_unknowns for r in results)
+        cells = [f"{len(r.recognised)}/{len(r.visible)}" for r in results]
+        lines.append(f"| {name} | " + " | ".join(cells)
+                     + f" | {found}/{visible} ({100 * found / max(visible, 1):.1f} %) | {unknown} |")
+    return "\n".join(lines)
 
 
 def check_scenes(scenes, model, params, catalogue=None,
@@ -120,6 +207,13 @@ def main(argv=None) -> int:
                         help="also N random scenes (pr2_sim.scenes.random_scene, seeds 0..N-1)")
     parser.add_argument("--random-objects", type=int, default=6, metavar="K",
                         help="objects per random scene (default 6)")
+    parser.add_argument("--lights", type=int, nargs="?", const=DEFAULT_HELD_OUT_LIGHTS,
+                        metavar="N",
+                        help="also under held-out lights: the course's, dim, bright, warm, cold "
+                             f"and N random ones with random sensors (default N "
+                             f"{DEFAULT_HELD_OUT_LIGHTS}); prints a table per light")
+    parser.add_argument("--light-seed", type=int, default=DEFAULT_LIGHT_SEED,
+                        help=f"seed of the random held-out lights (default {DEFAULT_LIGHT_SEED})")
     args = parser.parse_args(argv)
     try:
         params = load_params(args.params or defaults.params_file())
@@ -132,10 +226,24 @@ def main(argv=None) -> int:
 
             scenes += [random_scene(args.random_objects, seed, catalogue)
                        for seed in range(args.random)]
-        results = check_scenes(scenes, model, params, catalogue, args.seed)
+        if args.lights is not None:
+            lights = held_out_lights(args.lights, args.light_seed)
+            by_scene = [check_scene_lights(scene, model, params, list(lights.values()),
+                                           catalogue, args.seed) for scene in scenes]
+            by_light = {name: [results[i] for results in by_scene]
+                        for i, name in enumerate(lights)}
+        else:
+            results = check_scenes(scenes, model, params, catalogue, args.seed)
     except (OSError, ValueError, ModelError, ModelNotFoundError) as error:
         print(f"scene_check: error: {error}", file=sys.stderr)
         return 2
+    if args.lights is not None:
+        for name, light_results in by_light.items():
+            print(f"== {name}")
+            print(report(light_results))
+        print(light_table(list(by_light), by_light))
+        every = [r for light_results in by_light.values() for r in light_results]
+        return 0 if all(len(r.recognised) == len(r.visible) for r in every) else 1
     print(report(results))
     print(summary(results))
     return 0 if all(len(r.recognised) == len(r.objects) for r in results) else 1

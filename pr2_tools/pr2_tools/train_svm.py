@@ -8,8 +8,13 @@ classifier_node feature_* parameters) is refused: its model would be refused on 
 
 Prints the stratified k-fold cross-validated accuracy (seeded), a classification report
 and the most confused pairs; writes the confusion matrix, raw and row-normalised, as PNG
-images to the report folder; then fits the classifier on the whole dataset and writes
-the model file (skops, see pr2_perception.classifier). ``--check-scenes`` finally
+images to the report folder. A dataset captured under several lights (capture_features
+--lights) is also cross-validated by light: each fold's lights are held out of its
+training, the test a new room puts the model to. Then the classifier is fitted on the
+whole dataset, its open-set test calibrated (pr2_perception.classifier.calibrate_open_set:
+thresholds at a percentile of held-out distances, across lights when there are several)
+and checked leaving each object out (the share of an object never trained on that comes
+out unknown), and the model file is written (skops, see pr2_perception.classifier). ``--check-scenes`` finally
 recognises the simulator's test scenes with the new model.
 """
 from __future__ import annotations
@@ -24,7 +29,9 @@ from pathlib import Path
 import numpy as np
 
 from pr2_perception.atomic import write_bytes_atomic
-from pr2_perception.classifier import TrainedClassifier, fit_classifier, predict, save_model
+from pr2_perception.classifier import (DEFAULT_PERCENTILE, UNKNOWN_LABEL, TrainedClassifier,
+                                       calibrate_open_set, fit_classifier, predict,
+                                       predict_open_set, save_model)
 from pr2_perception.pipeline import load_params
 from . import defaults
 from .dataset import DatasetError, read_dataset
@@ -36,6 +43,12 @@ DEFAULT_KERNEL = "rbf"
 DEFAULT_C = 10.0
 DEFAULT_GAMMA = "scale"
 DEFAULT_CLIP = 3.0
+# The open set is off unless asked for: on the shipped captures, with its thresholds at the
+# 99.5th percentile, it rejected 22-99 % of each object left out of training, but also
+# labelled some known objects unknown under lights no capture had (up to 5 of 76 visible
+# objects per light in scene_check --lights, one in test scene 3 under the course's own
+# light), while the closed-set labels were all right (docs/performance.md, "Recognition").
+DEFAULT_OPEN_SET_PERCENTILE = 0.0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -61,6 +74,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--clip", type=float, default=DEFAULT_CLIP,
                         help="clip standardised features to +-clip; 0 = no clipping "
                              f"(default {DEFAULT_CLIP:g})")
+    parser.add_argument("--open-set-percentile", type=float, default=DEFAULT_OPEN_SET_PERCENTILE,
+                        metavar="P",
+                        help="label clusters unlike every training capture 'unknown', with "
+                             "thresholds at this percentile of each class's held-out distances "
+                             f"(e.g. {DEFAULT_PERCENTILE:g}); 0: no open set (default "
+                             f"{DEFAULT_OPEN_SET_PERCENTILE:g})")
     parser.add_argument("--check-scenes", nargs="?", const=",".join(defaults.TEST_SCENES),
                         help="afterwards recognise these simulator scenes with the new model "
                              f"(default {','.join(defaults.TEST_SCENES)})")
@@ -102,6 +121,57 @@ def cross_validate(features, labels, feature_config, folds: int, seed: int, quie
         predicted[test] = fold_labels
         accuracies.append(float(np.mean(predicted[test] == labels[test])))
     return predicted, accuracies
+
+
+def light_groups(dataset) -> np.ndarray | None:
+    """Each row's light number when the dataset was captured under several lights, else None."""
+    light = dataset.capture.get("light")
+    if not light or len(light) != len(dataset.labels) or len(set(light)) < 2:
+        return None
+    return np.asarray(light, np.int64)
+
+
+def fit_open_set(features, labels, feature_config, groups=None,
+                 percentile: float = DEFAULT_PERCENTILE, **svc) -> TrainedClassifier:
+    """``fit_classifier`` then, with a percentile > 0, ``calibrate_open_set`` on the same rows."""
+    model = fit_classifier(features, labels, feature_config, **svc)
+    if percentile > 0:
+        model = calibrate_open_set(model, features, labels, groups, percentile)
+    return model
+
+
+def cross_validate_by_light(features, labels, groups, feature_config, folds: int,
+                            percentile: float = DEFAULT_PERCENTILE, quiet: bool = False, **svc):
+    """Out-of-fold ``(guesses, open-set labels)`` of a k-fold split by light (GroupKFold on
+    ``groups``): no capture under a fold's lights is in its training, threshold
+    calibration included."""
+    from sklearn.model_selection import GroupKFold
+    from tqdm import tqdm
+
+    guesses = np.empty(len(labels), dtype=object)
+    open_labels = np.empty(len(labels), dtype=object)
+    splits = GroupKFold(n_splits=folds).split(features, labels, groups)
+    for train, test in tqdm(splits, total=folds, desc="cross-validation by light", unit="fold",
+                            file=sys.stderr, leave=False, disable=True if quiet else None):
+        model = fit_open_set(features[train], labels[train], feature_config, groups[train],
+                             percentile, **svc)
+        fold_labels, _, fold_guesses, _ = predict_open_set(model, features[test])
+        guesses[test], open_labels[test] = fold_guesses, fold_labels
+    return guesses.astype(str), open_labels.astype(str)
+
+
+def leave_one_object_out(features, labels, groups, feature_config,
+                         percentile: float = DEFAULT_PERCENTILE, **svc) -> dict[str, float]:
+    """Per object, the share of its rows labelled unknown by a model trained (and
+    calibrated) on the other objects only: how well the open set rejects the unseen."""
+    shares = {}
+    for name in sorted(set(labels)):
+        others = labels != name
+        model = fit_open_set(features[others], labels[others], feature_config,
+                             None if groups is None else groups[others], percentile, **svc)
+        open_labels, _, _, _ = predict_open_set(model, features[~others])
+        shares[str(name)] = float(np.mean(np.asarray(open_labels) == UNKNOWN_LABEL))
+    return shares
 
 
 def confused_pairs(matrix: np.ndarray, names) -> list[tuple[str, str, int, float]]:
@@ -152,7 +222,8 @@ class TrainingResult:
 def train(dataset_path=None, params=None, *, model_path=None, report_dir=None,
           folds: int = DEFAULT_FOLDS, seed: int = defaults.SEED, kernel: str = DEFAULT_KERNEL,
           C: float = DEFAULT_C, gamma=DEFAULT_GAMMA, clip: float = DEFAULT_CLIP,
-          log=print, quiet: bool = False) -> TrainingResult:
+          open_set_percentile: float = DEFAULT_OPEN_SET_PERCENTILE, log=print,
+          quiet: bool = False) -> TrainingResult:
     """Cross-validate, write the confusion matrices, fit on all rows and save the model.
 
     Every argument defaults as the command's option does (``params``: those of
@@ -167,6 +238,9 @@ def train(dataset_path=None, params=None, *, model_path=None, report_dir=None,
         raise ValueError(f"--folds must be at least 2, got {folds}")
     if C <= 0:
         raise ValueError(f"--C must be positive, got {C}")
+    if not 0 <= open_set_percentile <= 100:
+        raise ValueError(f"--open-set-percentile must be within [0, 100], got "
+                         f"{open_set_percentile}")
     dataset = read_dataset(dataset_path)
     runtime = params.classifier.feature_config
     dataset.check_feature_config(runtime, dataset_path)
@@ -214,6 +288,29 @@ def train(dataset_path=None, params=None, *, model_path=None, report_dir=None,
                                       " (row-normalised)")):
         png = confusion_png(matrix, names, normalised, title + suffix)
         images.append(write_bytes_atomic(report_dir / name, png))
+    groups = light_groups(dataset)
+    light_cv = None
+    if groups is not None and len(set(groups)) >= folds:
+        start = time.monotonic()
+        guesses, open_labels = cross_validate_by_light(
+            features, labels, groups, runtime, folds, open_set_percentile, quiet, **svc)
+        light_cv = float(np.mean(guesses == labels))
+        false_unknown = float(np.mean(open_labels == UNKNOWN_LABEL))
+        with_open_set = (f"; with the open set {np.mean(open_labels == labels):.4f}, "
+                         f"{100 * false_unknown:.2f} % labelled unknown"
+                         if open_set_percentile > 0 else "")
+        log(f"{folds}-fold cross-validation by light ({len(set(groups))} lights, each fold's "
+            f"held out of its training): accuracy {light_cv:.4f}{with_open_set} "
+            f"({time.monotonic() - start:.1f} s)")
+        for true, guess, count, share in confused_pairs(
+                confusion_matrix(labels, guesses, labels=names), names):
+            log(f"  by light: {true} -> {guess}: {count} ({100 * share:.1f} % of {true})")
+    leave_out = None
+    if open_set_percentile > 0 and len(names) >= 3:
+        leave_out = leave_one_object_out(features, labels, groups, runtime,
+                                         open_set_percentile, **svc)
+        log("open set, each object left out of training: share labelled unknown: "
+            + ", ".join(f"{n} {100 * v:.1f} %" for n, v in leave_out.items()))
     start = time.monotonic()
     metadata = {
         "dataset": dataset_path.name, "samples": int(len(labels)),
@@ -221,10 +318,17 @@ def train(dataset_path=None, params=None, *, model_path=None, report_dir=None,
         "cv_folds": int(folds), "cv_seed": int(seed), "cv_accuracy": accuracy,
         "kernel": kernel, "C": float(C), "gamma": str(gamma),
         "capture": {k: dataset.capture[k] for k in ("source", "clouds_dir", "width", "height",
-                                                      "per_object", "lying_share", "tilt")
+                                                      "per_object", "lying_share", "tilt",
+                                                      "lights")
                     if k in dataset.capture},
+        "open_set_percentile": float(open_set_percentile),
     }
-    model = fit_classifier(features, labels, runtime, metadata=metadata, **svc)
+    if light_cv is not None:
+        metadata["light_cv_accuracy"] = light_cv
+    if leave_out is not None:
+        metadata["leave_one_object_out_unknown"] = leave_out
+    model = fit_open_set(features, labels, runtime, groups, open_set_percentile,
+                         metadata=metadata, **svc)
     save_model(model_path, model)
     fit_time = time.monotonic() - start
     log(f"confusion matrices: {images[0]}, {images[1]}")
@@ -265,7 +369,7 @@ def main(argv=None) -> int:
                            models_dir=args.models_dir, model_path=args.model,
                            report_dir=args.report_dir, folds=args.folds, seed=args.seed,
                            kernel=args.kernel, C=args.C, gamma=gamma, clip=args.clip,
-                           quiet=args.quiet)
+                           open_set_percentile=args.open_set_percentile, quiet=args.quiet)
 
 
 if __name__ == "__main__":
