@@ -19,6 +19,9 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>pr2_perception_interfaces</exec_depend>
+  <!-- foxglove_bridge forwards tf and the vision_msgs detections. -->
+  <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>vision_msgs</exec_depend>
   <!-- Python libraries by their keys in ros/rosdistro's rosdep/python.yaml; a -pip key installs with pip. -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
@@ -28,12 +31,16 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-websockets</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <!-- foxglove_bridge serves the Foxglove app through the Foxglove SDK's server. -->
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
   <!-- The repository's tests (test/, at its root) run the whole stack; their own libraries: -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-psutil</test_depend>
   <test_depend>python3-catkin-pkg-modules</test_depend>
   <test_depend>builtin_interfaces</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
+  <!-- test_foxglove_bridge decodes the bridge's messages with the schemas it advertises. -->
+  <test_depend>python3-protobuf</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -3,7 +3,7 @@ from setuptools import find_packages, setup
 
 PACKAGE = "pr2_tools"
 TOOLS = ("bringup", "demo", "detect_cloud", "capture_features", "train_svm", "scene_check",
-         "viewer", "save_cloud")
+         "viewer", "save_cloud", "foxglove_bridge")
 
 setup(
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),

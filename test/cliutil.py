@@ -1,11 +1,14 @@
 """Running the `ros2` subset from tests: its command line, environment and output."""
 import os
+import re
 import selectors
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 COMMAND_TIMEOUT = 30
+BIN = Path(sys.executable).parent
 
 
 def cli_env(**extra):
@@ -39,3 +42,23 @@ def wait_for_output(process, pattern, timeout):
             text += chunk
     selector.close()
     return text
+
+
+def start_tool(executable, module, args, log: Path, pattern: str, timeout: float):
+    """Start our `executable` (``python -m module`` where it is not installed) with `args`,
+    its output going to the file `log`, and wait for the regex `pattern` in that output.
+
+    Returns (process, the match). Fails with the output, the process killed, when it exits
+    or prints no match within `timeout`."""
+    script = BIN / executable
+    command = [str(script)] if script.is_file() else [sys.executable, "-m", module]
+    with open(log, "w") as out:
+        process = subprocess.Popen(command + list(args), stdout=out, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + timeout
+    while not (found := re.search(pattern, log.read_text())):
+        if process.poll() is not None or time.monotonic() > deadline:
+            process.kill()
+            process.wait()
+            raise AssertionError(f"{executable} did not print {pattern!r}:\n{log.read_text()}")
+        time.sleep(0.2)
+    return process, found

@@ -62,6 +62,8 @@ MODULE_KEYS = {
     "psutil": "python3-psutil",
     "catkin_pkg": "python3-catkin-pkg-modules",
     "rosbags": "python3-rosbags-pip",
+    "foxglove": "python3-foxglove-sdk-pip",
+    "google": "python3-protobuf",   # google.protobuf
 }
 # Imported but deliberately not a dependency.
 NOT_DEPENDENCIES = {

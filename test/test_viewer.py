@@ -11,10 +11,8 @@ import contextlib
 import io
 import itertools
 import json
-import re
 import shutil
 import subprocess
-import sys
 import time
 import urllib.request
 from pathlib import Path
@@ -24,10 +22,10 @@ import psutil
 import pytest
 from PIL import Image as PILImage
 
+from cliutil import start_tool
 from pr2_tools.viewer import (cloud_frame, decimate, detections_frame, encode_frame, image_frame,
                               image_rgb)
 
-BIN = Path(sys.executable).parent
 BACKGROUND = np.array([21, 24, 28])   # viewer.js BACKGROUND
 START_TIMEOUT = 60.0                  # viewer process up and serving
 DATA_TIMEOUT = 60.0                   # DDS discovery + first frames drawn
@@ -187,21 +185,12 @@ def stop_process_tree(process):
 @pytest.fixture
 def viewer(tmp_path):
     """`viewer` in its own process on a free port; yields its URL."""
-    log = tmp_path / "viewer.log"
-    script = BIN / "viewer"
-    command = [str(script)] if script.is_file() else [sys.executable, "-m", "pr2_tools.viewer"]
-    with open(log, "w") as out:
-        process = subprocess.Popen(
-            command + ["--ros-args", "-p", "port:=0", "-p", f"raw_max_points:={RAW_MAX_POINTS}"],
-            stdout=out, stderr=subprocess.STDOUT)
+    process, found = start_tool(
+        "viewer", "pr2_tools.viewer",
+        ["--ros-args", "-p", "port:=0", "-p", f"raw_max_points:={RAW_MAX_POINTS}"],
+        tmp_path / "viewer.log", r"live view at (http://\S+/)", START_TIMEOUT)
     try:
-        deadline, url = time.monotonic() + START_TIMEOUT, None
-        while url is None:
-            found = re.search(r"live view at (http://\S+/)", log.read_text())
-            url = found and found.group(1)
-            assert url or (time.monotonic() < deadline and process.poll() is None), log.read_text()
-            time.sleep(0.2)
-        yield url
+        yield found.group(1)
     finally:
         stop_process_tree(process)
 

@@ -29,6 +29,7 @@ NODES = [
     ("pr2_pick_place", "collision_map_node", "pr2_pick_place.nodes.collision_map_node:CollisionMapNode"),
     ("pr2_pick_place", "mover_node", "pr2_pick_place.nodes.mover_node:MoverNode"),
     ("pr2_tools", "viewer", "pr2_tools.viewer:ViewerNode"),
+    ("pr2_tools", "foxglove_bridge", "pr2_tools.foxglove_bridge:FoxgloveBridge"),
 ]
 # Every rclpy node has these; they are ROS's, not ours.
 STANDARD_TOPICS = {"/rosout", "/parameter_events"}
@@ -36,8 +37,8 @@ STANDARD_SERVICE_SUFFIXES = ("/describe_parameters", "/get_parameter_types", "/g
                              "/list_parameters", "/set_parameters", "/set_parameters_atomically",
                              "/get_type_description")
 STANDARD_PARAMETERS = {"use_sim_time", "start_type_description_service"}
-# Instead of the viewer's fixed port, any free one; the page shows the declared default.
-OVERRIDES = {"viewer": {"port": 0}}
+# Instead of the servers' fixed ports, any free one; the page shows the declared default.
+OVERRIDES = {"viewer": {"port": 0}, "foxglove_bridge": {"port": 0}}
 
 
 def declared_default(module, name: str):
