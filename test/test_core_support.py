@@ -1,12 +1,15 @@
-"""Support surfaces: the convex-hull shortcut gives the same polygon as the full hull, and
-the compiled passes are their NumPy references."""
+"""Support surfaces: the convex-hull shortcut gives the same polygon as the full hull, the
+compiled passes are their NumPy references, and a surface partly under another keeps the
+objects standing on it but not the higher one's slab and support."""
 import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
 import reference
+from pr2_perception.cloud import Cloud
 from pr2_perception.support import (_hull_candidates, _mark_standing, _outside_or_on, _surface,
-                                    _xy_covariance)
+                                    _xy_covariance, find_surfaces, points_above)
+from pr2_perception.synthetic import box_surface, plane_grid
 
 
 def _shapes():
@@ -75,3 +78,79 @@ def test_standing_point_marks_are_numpys(edge_margin):
     expected = reference.mark_standing(xyz, plane, edges, 0.01, 0.4, edge_margin, keep)
     assert np.array_equal(found, expected)
     assert keep.sum() < found.sum() < len(xyz)
+
+
+def _wall(x_range, y: float, z_range, spacing: float) -> np.ndarray:
+    """A vertical grid of points across x at ``y``."""
+    xs = np.arange(x_range[0], x_range[1] + spacing / 2, spacing)
+    zs = np.arange(z_range[0], z_range[1] + spacing / 2, spacing)
+    gx, gz = np.meshgrid(xs, zs, indexing="ij")
+    return np.column_stack([gx.ravel(), np.full(gx.size, y), gz.ravel()])
+
+
+def _overhang_scene():
+    """A shelf under an overhang, as a 5 mm grid of named parts: a lower step (z 0.55,
+    y 0.5 .. 1.0), an upper slab over its far half (top 0.825, 5 cm thick, from y 0.75) with
+    the near strip of its underside, the face of a support set back under it (y 0.90), a
+    box standing partly under the slab, a box on the slab, and a tall box just in front of
+    the slab's face, its top above the slab's underside."""
+    spacing = 0.005
+    parts = {
+        "lower": plane_grid((-0.5, 0.5), (0.5, 1.0), 0.55, spacing).xyz,
+        "slab": box_surface((0.0, 1.0, 0.80), (1.0, 0.5, 0.05), spacing).xyz,
+        "underside": plane_grid((-0.5, 0.5), (0.755, 0.78), 0.775, spacing).xyz,
+        "support": _wall((-0.5, 0.5), 0.90, (0.555, 0.77), spacing),
+        "under": box_surface((-0.2, 0.78, 0.625), (0.15, 0.16, 0.15), spacing).xyz,
+        "on_top": box_surface((0.2, 1.0, 0.885), (0.05, 0.05, 0.12), spacing).xyz,
+        "tall": box_surface((0.2, 0.69, 0.6675), (0.1, 0.1, 0.235), spacing).xyz,
+    }
+    names = list(parts)
+    part = np.concatenate([np.full(len(parts[n]), i) for i, n in enumerate(names)])
+    xyz = np.concatenate(list(parts.values())).astype(np.float32)
+    return Cloud(xyz, np.zeros(xyz.shape, np.uint8)), part, names
+
+
+def test_objects_under_an_overhang_are_kept_and_the_slab_and_its_support_are_not():
+    cloud, part, names = _overhang_scene()
+    surfaces, on_surface, _ = find_surfaces(cloud, 0.01, 200, max_angle_deg=20.0, min_points=2000,
+                                            patch_gap=0.01)
+    assert sorted(round(s.height, 3) for s in surfaces) == [0.55, 0.825]
+    # The shelf under the slab is the lower step's: one surface, its polygon reaching under.
+    lower = min(surfaces, key=lambda s: s.height)
+    assert (lower.edges @ [0.0, 0.85, 1.0] <= 0).all() and lower.area == pytest.approx(0.5)
+    kept = points_above(cloud, surfaces, min_height=0.01, max_height=0.4, edge_margin=0.015,
+                        on_surface=on_surface)
+    of = {name: part == i for i, name in enumerate(names)}
+    z, y = cloud.xyz[:, 2], cloud.xyz[:, 1]
+    # The slab (top, faces, underside) and the support are table.
+    for name in ("lower", "slab", "underside", "support"):
+        assert not kept[of[name]].any(), name
+    # The box partly under the slab is kept whole, its part under the slab too.
+    standing = of["under"] & (z > 0.565)  # above the lower plane's inliers
+    assert kept[standing].all() and (standing & (y > 0.76)).sum() > 500
+    assert kept[of["on_top"] & (z > 0.84)].all()
+    # The tall box loses the strip against the slab's face (within the margin of its edge),
+    # linked to the face.
+    tall = of["tall"] & (z > 0.565)
+    assert kept[tall & (y < 0.734)].all() and not kept[tall & (y > 0.736)].any()
+    assert not (kept & ~(of["under"] | of["on_top"] | of["tall"])).any()
+    # Without a margin there is no overhang test: the slab's face and support stay.
+    plain = points_above(cloud, surfaces, min_height=0.01, max_height=0.4, edge_margin=0.0,
+                         on_surface=on_surface)
+    assert plain[of["support"]].any() and plain[of["slab"]].any()
+
+
+def test_one_surface_keeps_what_stands_on_it_with_or_without_its_points_given():
+    """With one surface nothing is under another: the standing points are those of the
+    polygon test alone, and its own points are not among them."""
+    cloud, part, names = _overhang_scene()
+    lower = cloud.select(part == names.index("lower"))
+    box = box_surface((0.0, 0.7, 0.6), (0.1, 0.1, 0.1), 0.005)
+    scene = Cloud.concatenate([lower, box])
+    surfaces, on_surface, _ = find_surfaces(scene, 0.01, 200, max_angle_deg=20.0, min_points=2000,
+                                            patch_gap=0.01)
+    assert len(surfaces) == 1
+    options = dict(min_height=0.01, max_height=0.4, edge_margin=0.015)
+    kept = points_above(scene, surfaces, **options)
+    assert np.array_equal(kept, points_above(scene, surfaces, **options, on_surface=on_surface))
+    assert np.array_equal(kept, np.r_[np.zeros(len(lower), bool), box.xyz[:, 2] > 0.5625])

@@ -73,7 +73,7 @@ def test_furniture_matches_the_facts():
 def test_challenge_scene_uses_the_twin_table():
     scene = load_scene("challenge")
     table = scene.furniture.table("twin_table")
-    assert table.height == 0.825 and (table.x, table.yaw) == (0.6, 3.14)
+    assert table.height == 0.825 and (table.x, round(table.yaw, 2)) == (0.6, 3.14)
     assert scene.number == 4
     sides = {"left": 0, "right": 0}
     for placed in scene.objects:

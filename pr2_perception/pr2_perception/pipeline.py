@@ -144,7 +144,9 @@ class FilterParams(_NodeParams):
         "larger than the top of any object)", 3, 10_000_000)
     surface_edge_margin: float = _param(
         0.015, "a surface's polygon is shrunk by this much, m, so that the riser up to a higher "
-        "step, standing on its edge, is no object", 0.0, 1.0)
+        "step, standing on its edge, is no object; what hangs within this much of a higher "
+        "surface's edge (an overhang's face) or lies hidden under it linked to nothing "
+        "outside (its support) is no object either (0: no overhang test)", 0.0, 1.0)
     min_height: float = _param(
         0.01, "objects: lowest point height above their surface, m", 0.0, 10.0)
     max_height: float = _param(
@@ -330,6 +332,10 @@ def warm_up() -> None:
         surfaces, _, _ = find_surfaces(clean, 0.005, 10, max_angle_deg=10.0, min_points=50,
                                        patch_gap=0.01)
         points_above(clean, surfaces, min_height=0.005, max_height=0.1, edge_margin=0.0)
+        # The plate again 1 cm higher: the point is under it (the overhang's paths).
+        raised = [dataclasses.replace(s, plane=s.plane - (0.0, 0.0, 0.0, 0.01 * s.plane[2]))
+                  for s in surfaces]
+        points_above(clean, surfaces + raised, min_height=0.005, max_height=0.1, edge_margin=0.01)
     compute_features(plate, FeatureConfig())
 
 
@@ -414,7 +420,7 @@ def filter_scene(cloud: Cloud, params=None, *, to_working=None, crop: bool = Tru
         clean, p.plane_distance_threshold, p.plane_iterations, max_angle_deg=p.surface_max_angle_deg,
         min_points=p.surface_min_points, patch_gap=2 * p.voxel_leaf, seed=p.plane_seed)
     standing = points_above(clean, surfaces, min_height=p.min_height, max_height=p.max_height,
-                            edge_margin=p.surface_edge_margin)
+                            edge_margin=p.surface_edge_margin, on_surface=on_surface)
     objects, table = clean.select(standing), clean.select(on_surface)
     times["plane"] = _lap(start)
     points.update(surfaces=len(table), objects=len(objects))

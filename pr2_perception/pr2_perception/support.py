@@ -16,7 +16,10 @@ polygon, between ``min_height`` and ``max_height`` above its plane.
 Risers (the vertical face from a lower step up to a higher one) stand on the
 lower step's edge, so each polygon is shrunk by ``edge_margin`` before the
 test. The alternative, dropping points of vertical planes, would also drop the
-flat sides of box-shaped objects, which are vertical planes too.
+flat sides of box-shaped objects, which are vertical planes too. A higher
+surface may overhang a lower one (a slab over a shelf, held by a support set
+back underneath): what hangs from the higher surface's edge and what is hidden
+under it, linked to nothing outside, is table too (:func:`points_above`).
 """
 from __future__ import annotations
 
@@ -29,6 +32,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from .checks import check_cloud, check_float, check_int
 from .cloud import Cloud
+from .neighbours import radius_components
 from .segmentation import fit_plane
 
 MAX_SURFACES = 8  # bounds the time spent on clutter; the challenge table has 6 tops
@@ -173,9 +177,27 @@ def _outside_or_on(xy, edges, margin):
 
 
 def points_above(cloud: Cloud, surfaces: list[Surface], *, min_height: float, max_height: float,
-                 edge_margin: float) -> np.ndarray:
+                 edge_margin: float, on_surface: np.ndarray | None = None) -> np.ndarray:
     """Mask of the points inside a surface's polygon (shrunk by ``edge_margin``) and between
-    ``min_height`` and ``max_height`` above its plane."""
+    ``min_height`` and ``max_height`` above its plane, less the points ``on_surface`` (the
+    surfaces' own: a higher one's top is above a lower one) and what holds a higher surface
+    up.
+
+    A surface may lie partly under a higher one (a shelf under an overhang): its points
+    there are its own, and so are objects standing on it, but the higher surface's slab is
+    not an object. Of the points lower than a higher surface (less than ``min_height``
+    above its plane), with chains of steps of at most ``edge_margin`` (about the gap
+    between two objects, cluster_node's default tolerance) linking them:
+
+    - those under its polygon or within ``edge_margin`` outside it that hang from it
+      (linked among themselves to a point less than ``edge_margin`` below its plane) are
+      the slab: its front face, its underside, a riser under its edge;
+    - the other ones under it are dropped when every point linked to them is under it or
+      the slab: a support set back under the slab. An object standing partly under an
+      overhang is kept whole, from its part outside.
+
+    With ``edge_margin`` 0 there are neither edge faces nor links: nothing is dropped.
+    """
     check_cloud(cloud)
     keep = np.zeros(len(cloud), bool)
     if not len(cloud):
@@ -183,7 +205,45 @@ def points_above(cloud: Cloud, surfaces: list[Surface], *, min_height: float, ma
     for surface in surfaces:
         _mark_standing(cloud.xyz, surface.plane, surface.edges, min_height, max_height,
                        edge_margin, keep)
+    if on_surface is not None:
+        keep &= ~on_surface
+    if len(surfaces) < 2 or edge_margin <= 0:  # nothing lies under another surface, or no margin
+        return keep
+    candidates = np.flatnonzero(keep)
+    under, depth = _below(cloud.xyz[candidates].astype(np.float64), surfaces, min_height, edge_margin)
+    slab = np.flatnonzero(np.isfinite(depth))
+    face = np.zeros(len(candidates), bool)
+    if len(slab):
+        component = radius_components(cloud.xyz[candidates[slab]], edge_margin)
+        top = np.full(len(slab), np.inf)
+        np.minimum.at(top, component, depth[slab])
+        face[slab[top[component] < edge_margin]] = True
+    drop = face
+    if under.any():
+        component = radius_components(cloud.xyz[candidates], edge_margin)
+        seen = np.zeros(len(candidates), bool)
+        seen[component[~(under | face)]] = True  # the components with a point outside the slabs
+        drop = face | ~seen[component]
+    keep[candidates[drop]] = False
     return keep
+
+
+def _below(xyz: np.ndarray, surfaces: list[Surface], min_height: float, edge_margin: float
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """``(under, depth)`` of (N, 3) points against the surfaces they are lower than (less
+    than ``min_height`` above the plane): under one's polygon, and the least depth below the
+    plane of one whose polygon they are under or within ``edge_margin`` outside of (inf for
+    none). The polygon's edge rows have unit normals, so a point's largest edge value is its
+    distance outside the polygon (near a corner, a lower bound)."""
+    under = np.zeros(len(xyz), bool)
+    depth = np.full(len(xyz), np.inf)
+    for surface in surfaces:
+        above = xyz @ surface.plane[:3] + surface.plane[3]
+        outside = (xyz[:, :2] @ surface.edges[:, :2].T + surface.edges[:, 2]).max(axis=1)
+        near = (above < min_height) & (outside <= edge_margin)
+        under |= near & (outside <= 0.0)
+        depth = np.where(near, np.minimum(depth, np.maximum(-above, 0.0)), depth)
+    return under, depth
 
 
 @njit(cache=True, nogil=True)

@@ -74,13 +74,20 @@ def _package_catalogue() -> dict[str, ObjectModel]:
 
 
 def furniture_boxes(layout: furniture.Layout) -> list[Box]:
-    """The layout's tables and bins as boxes. A table is its tops extruded to the floor:
-    from the camera that is its top and its front face; the legs of the MuJoCo table would
-    cost a ray-casting pass each and change nothing above the table. Bins are the walls
-    the MuJoCo world builds (furniture.Bin.boxes)."""
+    """The layout's tables and bins as boxes. A table is its solids, or else its tops
+    extruded to the floor: from the camera that is its top and its front face; the legs of
+    the MuJoCo table would cost a ray-casting pass each and change nothing above the table.
+    Bins are the walls the MuJoCo world builds (furniture.Bin.boxes)."""
     boxes = []
     for table in layout.tables:
         rotation = yaw_rotation(table.yaw)
+        if table.solids:  # slabs over open shelves, supports, pedestals; a cylinder as its box
+            for solid in table.solids:
+                centre = rotation @ np.array([*solid.centre, (solid.z0 + solid.z1) / 2])
+                boxes.append(Box(tuple(centre + (table.x, table.y, 0.0)),
+                                 (2 * solid.half[0], 2 * solid.half[1], solid.z1 - solid.z0),
+                                 rotation, _rgb(table.rgba)))
+            continue
         for (x0, x1, y0, y1), height in zip(table.tops, table.heights):
             centre = rotation @ np.array([(x0 + x1) / 2, (y0 + y1) / 2, height / 2])
             boxes.append(Box(tuple(centre + (table.x, table.y, 0.0)), (x1 - x0, y1 - y0, height),

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -22,16 +23,53 @@ FurnitureBox = tuple[str, tuple[float, float, float], tuple[float, float, float]
 """(geom name, half size, centre) of one box of a piece, in the piece's own frame."""
 
 
+# MuJoCo has no elliptic cylinder: an elliptic solid is a polygon prism (a convex mesh).
+# Its vertices at equal steps of the ellipse's parameter lie on the ellipse; between them a
+# chord sags at most a * step^2 / 8 (at the ends of the major axis a): 0.16 mm for the
+# twin table's 0.5 m semi-axis with 128 vertices.
+ELLIPSE_VERTICES = 128
+
+
+@dataclass(frozen=True)
+class Solid:
+    """One solid of a table, in the table's frame: a box or a vertical cylinder, elliptic
+    where its two semi-axes differ. ``centre`` and ``half`` are its (x, y) centre and half
+    sizes (the semi-axes of a cylinder); it spans heights ``z0`` .. ``z1``."""
+
+    name: str
+    shape: Literal["box", "cylinder"]
+    centre: tuple[float, float]
+    half: tuple[float, float]
+    z0: float
+    z1: float
+
+    def __post_init__(self):
+        if self.shape not in ("box", "cylinder"):
+            raise ValueError(f"solid {self.name!r}: shape {self.shape!r} is not 'box' or 'cylinder'")
+        if min(self.half) <= 0 or self.z1 <= self.z0:
+            raise ValueError(f"solid {self.name!r}: needs positive half sizes and z1 > z0")
+
+    @property
+    def is_elliptic(self) -> bool:
+        return self.shape == "cylinder" and self.half[0] != self.half[1]
+
+    def outline(self, vertices: int = ELLIPSE_VERTICES) -> np.ndarray:
+        """(vertices, 2) points of a cylinder's cross-section, centred on the origin: a
+        polygon inscribed in the ellipse."""
+        angle = np.arange(vertices) * (2 * np.pi / vertices)
+        return np.stack([self.half[0] * np.cos(angle), self.half[1] * np.sin(angle)], axis=1)
+
+
 @dataclass(frozen=True)
 class Table:
     """A table: one or more rectangular tops, placed at (x, y, yaw) on the floor.
 
     ``tops`` are (x_min, x_max, y_min, y_max) rectangles in the table's own frame, all at
     ``height`` unless ``top_heights`` gives each its own (a stepped table; ``height`` is
-    then the highest). Tops may overlap: where they do, the highest is the surface (a step
-    is a lower block reaching under a higher one). A ``solid`` table is its tops extruded
-    to the floor (blocks, as the challenge's twin table is); otherwise a top stands on
-    four legs.
+    then the highest). Tops may overlap: where they do, a higher top lies over a lower one
+    (a step reaching under an upper slab, or a shelf under an overhang). ``solids``, when
+    given, are what the table is built of (slabs, supports, pedestals); otherwise each top is
+    a 4 cm slab standing on four legs.
     """
 
     name: str
@@ -42,7 +80,7 @@ class Table:
     yaw: float
     rgba: tuple[float, float, float, float] = TABLE_GREY
     top_heights: tuple[float, ...] | None = None
-    solid: bool = False
+    solids: tuple[Solid, ...] = ()
 
     def __post_init__(self):
         if self.top_heights is not None and (len(self.top_heights) != len(self.tops)
@@ -77,10 +115,14 @@ class Table:
         """Whether each (x, y) world point lies over one of the tops (shrunk by ``margin``)."""
         return self._inside_tops(points_xy, margin).any(axis=1)
 
-    def height_at(self, points_xy: np.ndarray) -> np.ndarray:
-        """The surface height under each (x, y) world point: the highest top over it
-        (NaN where there is none)."""
+    def height_at(self, points_xy: np.ndarray, below: float | np.ndarray | None = None) -> np.ndarray:
+        """The surface height under each (x, y) world point: the highest top over it, or,
+        with ``below``, the highest top not above ``below`` (per point or one for all): the
+        surface under a point at that height, a lower step under an overhang. NaN where
+        there is none."""
         heights = np.where(self._inside_tops(points_xy, 0.0), np.asarray(self.heights), -np.inf)
+        if below is not None:
+            heights = np.where(heights <= np.reshape(below, (-1, 1)), heights, -np.inf)
         highest = heights.max(axis=1)
         return np.where(np.isfinite(highest), highest, np.nan)
 
@@ -174,24 +216,45 @@ TABLETOP = Layout(
     work_table="front_table",
 )
 
-# The course's challenge world (its challenge.world): one twin table at (0.6, 0, yaw 3.14),
-# solid blocks with six horizontal surfaces at three heights. The tops are the facts'
-# surfaces, written in the table's frame (turned round: local x = 0.6 - world x, local y =
-# -world y); lower steps reach under the upper ones, as the facts measure them. World extents:
-#   centre block upper  z 0.825  x  0.60 .. 1.10  y -0.50 .. 0.50
-#   centre front step   z 0.556  x  0.35 .. 0.85  y -0.50 .. 0.50
-#   left wing lower     z 0.55   x -0.65 .. 0.35  y  0.50 .. 1.00
-#   left wing upper     z 0.825  x -0.65 .. 0.35  y  0.75 .. 1.25
-#   right wing lower    z 0.55   x -0.65 .. 0.35  y -1.00 .. -0.50
-#   right wing upper    z 0.825  x -0.65 .. 0.35  y -1.25 .. -0.75
+# The course's challenge world (its challenge.world): one twin table at (0.6, 0), turned
+# round (the course's yaw 3.14 is its half turn to two decimals; with pi the table's frame
+# maps the facts' world rectangles exactly), with six horizontal surfaces at three heights.
+# Tops and solids are written in world coordinates (reference/tabletop-facts.md) and turned
+# into the table's frame (local x = 0.6 - world x, local y = -world y). Lower steps reach
+# under the upper slabs: each upper slab overhangs its lower step, held by an elliptic
+# support set back underneath.
+TWIN_TABLE_X = 0.6
 TWIN_TABLE_HEIGHT = 0.825
+
+
+def _twin_local(x: tuple[float, float], y: tuple[float, float]) -> tuple[float, float, float, float]:
+    """A world rectangle (x range, y range) in the turned-round twin table's frame."""
+    return (TWIN_TABLE_X - x[1], TWIN_TABLE_X - x[0], -y[1], -y[0])
+
+
+# name: (world x range, world y range, top z)
 TWIN_TABLE_SURFACES = {
-    "centre_upper": ((-0.5, 0.0, -0.5, 0.5), 0.825),
-    "centre_front_step": ((-0.25, 0.25, -0.5, 0.5), 0.556),
-    "left_lower": ((0.25, 1.25, -1.0, -0.5), 0.55),
-    "left_upper": ((0.25, 1.25, -1.25, -0.75), 0.825),
-    "right_lower": ((0.25, 1.25, 0.5, 1.0), 0.55),
-    "right_upper": ((0.25, 1.25, 0.75, 1.25), 0.825),
+    "centre_upper": ((0.60, 1.10), (-0.50, 0.50), 0.825),
+    "centre_front_step": ((0.35, 0.85), (-0.50, 0.50), 0.556),
+    "left_lower": ((-0.65, 0.35), (0.50, 1.00), 0.55),
+    "left_upper": ((-0.65, 0.35), (0.75, 1.25), 0.825),
+    "right_lower": ((-0.65, 0.35), (-1.00, -0.50), 0.55),
+    "right_upper": ((-0.65, 0.35), (-1.25, -0.75), 0.825),
+}
+# name: (shape, world (x, y) centre, half sizes or semi-axes (x, y), z range)
+TWIN_TABLE_SOLIDS = {
+    "left_lower_slab": ("box", (-0.15, 0.75), (0.5, 0.25), (0.45, 0.55)),
+    "right_lower_slab": ("box", (-0.15, -0.75), (0.5, 0.25), (0.45, 0.55)),
+    "left_upper_slab": ("box", (-0.15, 1.0), (0.5, 0.25), (0.775, 0.825)),
+    "right_upper_slab": ("box", (-0.15, -1.0), (0.5, 0.25), (0.775, 0.825)),
+    "left_support": ("cylinder", (-0.15, 0.95), (0.5, 0.05), (0.50, 0.80)),
+    "right_support": ("cylinder", (-0.15, -0.95), (0.5, 0.05), (0.50, 0.80)),
+    "centre_front_step": ("box", (0.60, 0.0), (0.25, 0.5), (0.456, 0.556)),
+    "centre_upper_slab": ("box", (0.85, 0.0), (0.25, 0.5), (0.775, 0.825)),
+    "centre_support": ("cylinder", (0.80, 0.0), (0.05, 0.5), (0.50, 0.80)),
+    "centre_pedestal": ("cylinder", (0.60, 0.0), (0.10, 0.10), (0.0, 0.50)),
+    "left_pedestal": ("cylinder", (-0.15, 0.75), (0.10, 0.10), (0.0, 0.50)),
+    "right_pedestal": ("cylinder", (-0.15, -0.75), (0.10, 0.10), (0.0, 0.50)),
 }
 # The iRobot Create bases of the course's world: 0.33 m across, 7 cm high, dark grey.
 CREATE_RADIUS, CREATE_HEIGHT = 0.165, 0.07
@@ -205,9 +268,12 @@ CHALLENGE_BIN_SIZE = (0.22, 0.42, 0.15)
 TWIN_TABLE = Layout(
     name="twin_table",
     tables=(
-        Table("twin_table", tuple(top for top, _ in TWIN_TABLE_SURFACES.values()),
-              TWIN_TABLE_HEIGHT, 0.6, 0.0, 3.14,
-              top_heights=tuple(height for _, height in TWIN_TABLE_SURFACES.values()), solid=True),
+        Table("twin_table", tuple(_twin_local(x, y) for x, y, _ in TWIN_TABLE_SURFACES.values()),
+              TWIN_TABLE_HEIGHT, TWIN_TABLE_X, 0.0, math.pi,
+              top_heights=tuple(z for _, _, z in TWIN_TABLE_SURFACES.values()),
+              # turned round, a solid's centre and its x/y half sizes swap nothing but signs
+              solids=tuple(Solid(name, shape, (TWIN_TABLE_X - cx, -cy), half, *z)
+                           for name, (shape, (cx, cy), half, z) in TWIN_TABLE_SOLIDS.items())),
     ),
     dropboxes=(
         Bin("left", "red", "left", CHALLENGE_BIN_SIZE, (0.475, 0.25, 0.556), 0.0, RED),

@@ -69,6 +69,8 @@ def _assets(models: list[ObjectModel], layout: furniture.Layout | None) -> list[
     if layout is not None:
         for table in layout.tables:
             lines.append(f'    <material name="{table.name}" rgba="{_f(table.rgba)}" specular="0.05"/>')
+            lines += [f'    <mesh name="{_solid_name(table, solid)}" vertex="{_f(_prism_vertices(solid))}"/>'
+                      for solid in table.solids if solid.is_elliptic]
         for box in layout.dropboxes:
             lines.append(f'    <material name="dropbox_{box.name}" rgba="{_f(box.rgba)}" specular="0.1"/>')
     lines.append('    <material name="stand" rgba="0.3 0.3 0.3 1" specular="0.05"/>')
@@ -101,15 +103,41 @@ def _light() -> str:
             f'specular="0.2 0.2 0.2"/>')
 
 
+def _solid_name(table: furniture.Table, solid: furniture.Solid) -> str:
+    return f"{table.name}_{solid.name}"
+
+
+def _prism_vertices(solid: furniture.Solid) -> np.ndarray:
+    """An elliptic solid's polygon prism, centred on its own origin (MuJoCo builds the
+    convex hull of a mesh's vertices)."""
+    outline = solid.outline()
+    half_height = (solid.z1 - solid.z0) / 2
+    return np.concatenate([np.column_stack([outline, np.full(len(outline), z)])
+                           for z in (-half_height, half_height)]).ravel()
+
+
+def _solid_geom(table: furniture.Table, solid: furniture.Solid) -> str:
+    (hx, hy), half_height = solid.half, (solid.z1 - solid.z0) / 2
+    pos = f'pos="{_f([*solid.centre, (solid.z0 + solid.z1) / 2])}"'
+    if solid.is_elliptic:
+        shape = f'type="mesh" mesh="{_solid_name(table, solid)}"'
+    elif solid.shape == "cylinder":
+        shape = f'type="cylinder" size="{_f([hx, half_height])}"'
+    else:
+        shape = f'type="box" size="{_f([hx, hy, half_height])}"'
+    return (f'      <geom name="{_solid_name(table, solid)}" {shape} {pos} material="{table.name}" '
+            f'{WORLD_COLLISION}/>')
+
+
 def _table(table: furniture.Table) -> list[str]:
     top, leg = 0.04, 0.025
     lines = [f'    <body name="{table.name}" pos="{_f([table.x, table.y, 0])}" euler="0 0 {table.yaw:.6g}">']
+    if table.solids:  # built of its own slabs, supports and pedestals
+        lines += [_solid_geom(table, solid) for solid in table.solids]
+        lines.append("    </body>")
+        return lines
     for i, ((x0, x1, y0, y1), height) in enumerate(zip(table.tops, table.heights)):
         cx, cy, hx, hy = (x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 2, (y1 - y0) / 2
-        if table.solid:  # a block from the floor up; overlapping blocks make the steps
-            lines.append(f'      <geom name="{table.name}_top{i}" type="box" size="{_f([hx, hy, height / 2])}" '
-                         f'pos="{_f([cx, cy, height / 2])}" material="{table.name}" {WORLD_COLLISION}/>')
-            continue
         lines.append(f'      <geom name="{table.name}_top{i}" type="box" size="{_f([hx, hy, top / 2])}" '
                      f'pos="{_f([cx, cy, height - top / 2])}" material="{table.name}" {WORLD_COLLISION}/>')
         leg_h = (height - top) / 2

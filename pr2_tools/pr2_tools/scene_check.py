@@ -1,12 +1,19 @@
 """scene_check: recognise the objects of simulator scenes with a model, against ground truth.
 
     python -m pr2_tools.scene_check [--model M] [--scenes test1,test2,test3]
-        [--random N] [--lights [N]]
+        [--random N] [--lights [N]] [--turn YAWS]
 
 For each scene: one full-resolution noisy frame -> filter_scene -> cluster_objects ->
 recognise (the runtime path), then each cluster's true object is read off the
 simulator's per-point object ids (the object owning most of its points). An object
 counts as recognised when a cluster of its own carries its label.
+
+A scene whose pick list turns the robot to look (turn_to_look of
+pr2_pick_place/config/pick_list_N.yaml: the challenge turns to each wing) is checked
+once per turn, with the robot's world joint at that yaw: each view's objects are
+those the camera sees (at least cluster_min_size of their points). ``--turn``
+gives the yaws for every scene instead. A scene with a perception file of its own
+(pr2_tools.defaults.SCENE_CONFIG) is checked with it unless ``--params`` is given.
 
 ``--lights [N]`` renders every scene again under lights and sensors no training capture
 had: the course's light, named extremes (dim, bright, warm, cold) and N random lights and
@@ -80,14 +87,33 @@ def scene_names(text: str) -> list[str]:
     return [name.strip() for name in text.split(",") if name.strip()]
 
 
-def check_scene(scene, model, params, catalogue=None, seed: int = defaults.SEED) -> SceneResult:
-    return check_scene_lights(scene, model, params, [None], catalogue, seed)[0]
+def check_scene(scene, model, params, catalogue=None, seed: int = defaults.SEED,
+                turn: float | None = None) -> SceneResult:
+    return check_scene_lights(scene, model, params, [None], catalogue, seed, turn)[0]
+
+
+def scene_turns(scene) -> list[float]:
+    """The yaws (rad) the scene's pick list turns the robot to look, without the turn back
+    to 0 (none for a scene without a pick list or turns): the views the runtime sees."""
+    import yaml
+
+    from pr2_perception.paths import config_dir
+
+    name = getattr(scene, "name", scene)
+    number = defaults.SCENE_NUMBERS.get(name)
+    pick_list = config_dir("pr2_pick_place") / f"pick_list_{number}.yaml"
+    if number is None or not pick_list.is_file():
+        return []
+    mover = (yaml.safe_load(pick_list.read_text()) or {}).get("mover_node", {})
+    turns = (mover.get("ros__parameters") or {}).get("turn_to_look") or []
+    return [float(yaw) for yaw in turns if float(yaw) != 0.0]
 
 
 def check_scene_lights(scene, model, params, lights, catalogue=None,
-                       seed: int = defaults.SEED) -> list[SceneResult]:
+                       seed: int = defaults.SEED, turn: float | None = None) -> list[SceneResult]:
     """``check_scene`` of one scene under each of ``lights`` (pr2_sim.lighting.Conditions;
-    None: the world as built, the simulator's own frame), one simulator for all."""
+    None: the world as built, the simulator's own frame), one simulator for all; ``turn``:
+    the robot's world-joint yaw (rad), the view's objects then those the camera sees."""
     import numpy as np
     from pr2_sim.lighting import apply_light, apply_sensor
     from pr2_sim.simulator import Simulator
@@ -95,6 +121,12 @@ def check_scene_lights(scene, model, params, lights, catalogue=None,
     sim = Simulator(scene, catalogue=catalogue, noise=True, seed=seed)
     results = []
     try:
+        name, in_view = sim.scene.name, list(sim.object_names)
+        if turn is not None:
+            sim.command_world_joint(turn)
+            while not sim.advance_world_joint(1.0):
+                pass
+            name = f"{name} (yaw {turn:g})"
         for number, conditions in enumerate(lights):
             cloud = None
             if conditions is None:
@@ -113,7 +145,10 @@ def check_scene_lights(scene, model, params, lights, catalogue=None,
             truths = cluster_truth(clusters, frame, cloud)
             detections = [(t, p, float(c), len(cl))
                           for t, p, c, cl in zip(truths, labels, confidences, clusters)]
-            results.append(SceneResult(sim.scene.name, list(sim.object_names), detections))
+            if turn is not None:  # the objects in view
+                seen = np.bincount(frame.object_ids[frame.object_ids >= 0], minlength=len(sim.object_names))
+                in_view = [o for o, n in zip(sim.object_names, seen) if n >= params.cluster.cluster_min_size]
+            results.append(SceneResult(name, in_view, detections))
     finally:
         sim.close()
     return results
@@ -163,8 +198,17 @@ def light_table(names, results_by_light) -> str:
 
 def check_scenes(scenes, model, params, catalogue=None,
                  seed: int = defaults.SEED) -> list[SceneResult]:
-    """``check_scene`` of each scene (a name, a YAML path or a pr2_sim Scene), in order."""
-    return [check_scene(scene, model, params, catalogue, seed) for scene in scenes]
+    """``check_scene`` of each scene (a name, a YAML path or a pr2_sim Scene), in order;
+    ``scenes`` may hold (scene, turn) pairs (see ``scene_views``)."""
+    views = [scene if isinstance(scene, tuple) else (scene, None) for scene in scenes]
+    return [check_scene(scene, model, params, catalogue, seed, turn) for scene, turn in views]
+
+
+def scene_views(scenes, turns: list[float] | None = None) -> list[tuple[object, float | None]]:
+    """(scene, turn) per view: each scene at each of ``turns``, or, when None, at its pick
+    list's turns (``scene_turns``) or straight ahead."""
+    return [(scene, turn) for scene in scenes
+            for turn in ((scene_turns(scene) or [None]) if turns is None else turns)]
 
 
 def report(results) -> str:
@@ -214,26 +258,36 @@ def main(argv=None) -> int:
                              f"{DEFAULT_HELD_OUT_LIGHTS}); prints a table per light")
     parser.add_argument("--light-seed", type=int, default=DEFAULT_LIGHT_SEED,
                         help=f"seed of the random held-out lights (default {DEFAULT_LIGHT_SEED})")
+    parser.add_argument("--turn", metavar="YAWS",
+                        help="comma-separated world-joint yaws (rad) to check every scene at, "
+                             "one view each (default: the scene's pick list's turn_to_look, "
+                             "e.g. 1.57,-1.57 for the challenge; straight ahead without)")
     args = parser.parse_args(argv)
     try:
-        params = load_params(args.params or defaults.params_file())
-        model_path = resolve_data_path(args.model) if args.model else defaults.model_path(params)
-        model = load_model(model_path, params.classifier.feature_config)
-        catalogue = select_catalogue(args.models_dir, None) if args.models_dir else None
+        turns = None if args.turn is None else _yaws(args.turn)
         scenes = scene_names(args.scenes)
+        catalogue = select_catalogue(args.models_dir, None) if args.models_dir else None
         if args.random:
             from pr2_sim.scenes import random_scene
 
             scenes += [random_scene(args.random_objects, seed, catalogue)
                        for seed in range(args.random)]
+        views = scene_views(scenes, turns)
+        by_views = _params_groups(views, args.params)
+        results, by_scene = [], []
+        lights = held_out_lights(args.lights, args.light_seed) if args.lights is not None else {}
+        for params_path, group in by_views.items():
+            params = load_params(params_path)
+            model_path = resolve_data_path(args.model) if args.model else defaults.model_path(params)
+            model = load_model(model_path, params.classifier.feature_config)
+            if args.lights is not None:
+                by_scene += [check_scene_lights(scene, model, params, list(lights.values()),
+                                                catalogue, args.seed, turn) for scene, turn in group]
+            else:
+                results += check_scenes(group, model, params, catalogue, args.seed)
         if args.lights is not None:
-            lights = held_out_lights(args.lights, args.light_seed)
-            by_scene = [check_scene_lights(scene, model, params, list(lights.values()),
-                                           catalogue, args.seed) for scene in scenes]
             by_light = {name: [results[i] for results in by_scene]
                         for i, name in enumerate(lights)}
-        else:
-            results = check_scenes(scenes, model, params, catalogue, args.seed)
     except (OSError, ValueError, ModelError, ModelNotFoundError) as error:
         print(f"scene_check: error: {error}", file=sys.stderr)
         return 2
@@ -247,6 +301,26 @@ def main(argv=None) -> int:
     print(report(results))
     print(summary(results))
     return 0 if all(len(r.recognised) == len(r.objects) for r in results) else 1
+
+
+def _yaws(text: str) -> list[float]:
+    try:
+        return [float(yaw) for yaw in scene_names(text)]
+    except ValueError:
+        raise ValueError(f"--turn {text!r}: give comma-separated yaws in rad, e.g. 1.57,-1.57") from None
+
+
+def _params_groups(views, params: str | None) -> dict:
+    """The views by the perception params file they are checked with: ``params`` for all,
+    else each scene's own (pr2_tools.defaults.SCENE_CONFIG) or config/perception.yaml."""
+    from pr2_perception.paths import config_dir
+
+    groups: dict = {}
+    for scene, turn in views:
+        own = defaults.SCENE_CONFIG.get(getattr(scene, "name", scene), {}).get("perception")
+        path = params or (config_dir() / own if own else defaults.params_file())
+        groups.setdefault(path, []).append((scene, turn))
+    return groups
 
 
 if __name__ == "__main__":
