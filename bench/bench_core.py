@@ -67,6 +67,38 @@ def course_order(cloud, o3d):
     return n_clusters, times
 
 
+def hops(objects, clusters, repeats: int) -> None:
+    """What a hop between two nodes costs on this frame, as DDS carries it: the objects cloud
+    (filter -> cluster) and the clusters (cluster -> classifier). perception_container hands
+    both over decoded (ros/intra_process.py): none of these run there, but for a subscriber
+    in another process (then only the encode and the serialisation, once)."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import PointCloud2
+
+    from pr2_perception.ros.pointcloud2 import cloud_to_msg, msg_to_cloud
+    from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
+
+    def clusters_msg():
+        return DetectedObjectArray(objects=[DetectedObject(cloud=cloud_to_msg(c)) for c in clusters])
+    print(f"\nbetween nodes (median / min, ms): what the in-process hand-off skips")
+    total = 0.0
+    for name, build, kind, decode in (
+            (f"objects cloud ({len(objects)} points)", lambda: cloud_to_msg(objects), PointCloud2,
+             msg_to_cloud),
+            (f"clusters ({len(clusters)})", clusters_msg, DetectedObjectArray,
+             lambda m: [msg_to_cloud(o.cloud) for o in m.objects])):
+        msg, *t_encode = timed(build, repeats)
+        data, *t_serialise = timed(lambda: serialize_message(msg), repeats)
+        _, *t_deserialise = timed(lambda: deserialize_message(data, kind), repeats)
+        _, *t_decode = timed(lambda: decode(msg), repeats)
+        parts = {"encode": t_encode, "serialise": t_serialise, "deserialise": t_deserialise,
+                 "decode": t_decode}
+        total += sum(t[0] for t in parts.values())
+        print(f"  {name:28s} " + ", ".join(f"{k} {v[0]:.2f} / {v[1]:.2f}" for k, v in parts.items())
+              + f"  ({len(data) / 1e3:.0f} kB)")
+    print(f"  both hops, median sum      {total:.2f}")
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scene", type=int, default=3, choices=(1, 2, 3))
@@ -175,6 +207,8 @@ def main(argv=None) -> None:
                    f"{ours_ms:.0f} ms vs {course_ms:.0f} ms ({course_ms / ours_ms:.1f}x faster)",
                    recognition=f"clusters: {len(found)} vs {course_runs[0][0]}, scene has "
                                f"{len(scene.names)} objects")
+
+    hops(objects2, found, r)
 
     print("\nalternatives measured for each stage (median ms)")
     points = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cropped.xyz.astype(np.float64)))

@@ -1,10 +1,12 @@
 """Latency of the perception nodes over Fast DDS at full size (a benchmark, not a test).
 
-    python bench/bench_latency.py [--mode separate|container|both] [--frames 150] [--rate 15]
+    python bench/bench_latency.py [--mode separate|container|container-dds|both|hand-off]
+                                  [--rounds 1] [--frames 150] [--rate 15]
                                   [--source simulator|driver] [--scene test3]
                                   [--model models/classifier/model.skops]
                                   [--transport large-data|default] [--executor single|multi]
                                   [--params config/perception.yaml]
+                                  [--watch-stages on|off] [--results latency_runs.csv]
 
 The clouds come from --source:
   simulator  (the default) the simulator node itself, tabletop_sim, on the same
@@ -15,8 +17,12 @@ The clouds come from --source:
   driver     this process publishes one rendered simulator frame again and again,
              each time with a fresh stamp (the simulator's own cost left out).
 This process subscribes to /pr2/detected_objects and the nodes' StageTimes
-topics. The nodes run either as three processes (filter_node, cluster_node,
-classifier_node) or in one perception_container.
+topics. The nodes run as three processes (filter_node, cluster_node,
+classifier_node: mode `separate`), or in one perception_container, whose nodes hand
+messages over in the process (`container`) or, for comparison, through DDS
+(`container-dds`, its --intra-process off). `both` runs separate and container,
+`hand-off` container-dds and container; --rounds repeats the modes interleaved, so a
+before/after comparison sees the same load.
 
 Reported per mode:
   - each node's work per frame: StageTimes total (the callback, from decode
@@ -30,7 +36,10 @@ Reported per mode:
     stamp -> objects minus the filter's work);
   - recognition: the frames whose detections are exactly the scene's visible
     objects, each labelled right;
-  - frames published, and how many reached each node and the end.
+  - frames published, and how many reached each node and the end;
+  - the goal of the mode (GOALS) and whether it was met.
+Each measured case is appended as one row to bench/results/<--results> (series 3; see
+bench/results/README.md), unless --results ''.
 --transport large-data (the default) gives every process, this one and the
 simulator included, config/fastdds_large_data.xml (as the nodes pick by themselves);
 default runs all of them on Fast DDS's built-in transports.
@@ -49,6 +58,8 @@ import threading
 import time
 from pathlib import Path
 
+import datetime
+
 import numpy as np
 import summary
 from pr2_perception.machine import describe as describe_machine
@@ -56,6 +67,11 @@ from pr2_perception.ros.process import isolate_graph
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
+# Per mode: (median, p90) publication -> detections, ms, with every frame answered. The
+# container with the hand-off aims at half a 15 Hz frame; the others at one frame.
+GOALS = {"separate": (66, 80), "container-dds": (66, 80), "container": (33, 40)}
+MODE_SETS = {"both": ["separate", "container"], "hand-off": ["container-dds", "container"]}
+SERIES = "3"  # the rows this benchmark appends itself (bench/results/README.md)
 NODE_TOPICS = {"filter_node": "/pr2/filter/timing", "cluster_node": "/pr2/cluster/timing",
                "classifier_node": "/pr2/classifier/timing"}
 
@@ -131,8 +147,10 @@ def stats(values) -> str:
 class Driver:
     """Publishes the scene cloud at a fixed rate and records what comes back."""
 
-    def __init__(self, cloud, rate_hz: float):
-        """``cloud``: what to publish, or None when the simulator publishes."""
+    def __init__(self, cloud, rate_hz: float, watch_stages: bool = True):
+        """``cloud``: what to publish, or None when the simulator publishes; ``watch_stages``:
+        subscribe to the filter's and the cluster node's outputs too (then they go through
+        DDS to this process, even from a container)."""
         import rclpy
         from rclpy.node import Node
         from sensor_msgs.msg import CameraInfo, PointCloud2
@@ -166,10 +184,11 @@ class Driver:
         self.published_set: set[int] = set()
         self.node.create_subscription(DetectedObjectArray, "/pr2/detected_objects",
                                       self.on_detections, qos.CLOUD)
-        self.node.create_subscription(PointCloud2, "/pr2/objects/points",
-                                      lambda m: self.on_stage("/pr2/objects/points", m), qos.CLOUD)
-        self.node.create_subscription(DetectedObjectArray, "/pr2/clusters",
-                                      lambda m: self.on_stage("/pr2/clusters", m), qos.CLOUD)
+        if watch_stages:
+            self.node.create_subscription(PointCloud2, "/pr2/objects/points",
+                                          lambda m: self.on_stage("/pr2/objects/points", m), qos.CLOUD)
+            self.node.create_subscription(DetectedObjectArray, "/pr2/clusters",
+                                          lambda m: self.on_stage("/pr2/clusters", m), qos.CLOUD)
         for node_name, topic in NODE_TOPICS.items():
             self.node.create_subscription(
                 StageTimes, topic, lambda m, n=node_name: self.on_timing(n, m), qos.DETECTIONS)
@@ -276,6 +295,7 @@ def start_nodes(mode: str, params_files: list[Path], log_dir: Path, executor: st
         commands = {name: [str(BIN / name)] + ros_args for name in NODE_TOPICS}
     else:
         extra = ["--executor", executor] if executor else []
+        extra += ["--intra-process", "off" if mode == "container-dds" else "on"]
         commands = {"perception_container": [str(BIN / "perception_container")] + extra + ros_args}
     processes = {}
     for name, command in commands.items():
@@ -302,7 +322,7 @@ def start_simulator(args, log_dir: Path) -> subprocess.Popen:
 
 
 def run_mode(mode: str, driver: Driver, args, params_files: list[Path], log_dir: Path,
-             others: dict) -> None:
+             others: dict, log: dict) -> None:
     """One layout's run; ``others``: processes that keep running (the simulator), whose
     CPU time is reported too."""
     processes = start_nodes(mode, params_files, log_dir, args.executor)
@@ -325,13 +345,14 @@ def run_mode(mode: str, driver: Driver, args, params_files: list[Path], log_dir:
         cpu = {name: process_cpu_seconds(p) - cpu_before[name] for name, p in measured.items()}
     finally:
         stop_nodes(processes)
-    report(mode, driver, cpu, wall, args)
+    report(mode, driver, cpu, wall, args, log)
 
 
-def report(mode: str, driver: Driver, cpu: dict, wall: float, args) -> None:
+def report(mode: str, driver: Driver, cpu: dict, wall: float, args, log: dict) -> None:
     published = len(driver.published)
     title = ("three processes (filter_node, cluster_node, classifier_node)" if mode == "separate"
-             else f"one perception_container (executor: {args.executor or 'default'})")
+             else f"one perception_container (executor: {args.executor or 'default'}, hand-off "
+                  f"in the process {'off' if mode == 'container-dds' else 'on'})")
     title += f", transport: {args.transport}"
     seconds = args.frames / args.rate
     print(f"\n== {title}: {published} frames published in {seconds:.0f} s "
@@ -348,8 +369,10 @@ def report(mode: str, driver: Driver, cpu: dict, wall: float, args) -> None:
                           if stage in m.stages]
                 parts.append(f"{stage} {np.median(values):.1f}")
             print(f"{'':16s} stages (median ms): {', '.join(parts)}")
+    answered = len(driver.arrived)
     for name, seconds in cpu.items():
-        print(f"CPU {name:22s} {seconds / max(published, 1) * 1e3:6.1f} ms per published frame "
+        print(f"CPU {name:22s} {seconds / max(published, 1) * 1e3:6.1f} ms per published frame, "
+              f"{seconds / max(answered, 1) * 1e3:6.1f} per answered one "
               f"({seconds / wall * 100:.0f} % of one core)")
     for topic, table in driver.stage_arrival.items():
         print(f"stamp -> {topic:20s} here   frames {len(table):4d}/{published}  "
@@ -366,17 +389,40 @@ def report(mode: str, driver: Driver, cpu: dict, wall: float, args) -> None:
         print(f"recognition: {right}/{published} frames with exactly the scene's "
               f"{len(driver.expected)} visible objects, each labelled right ({', '.join(driver.expected)})")
         recognition = f"{right}/{published} frames with all {len(driver.expected)} objects right"
-    layout = "three processes" if mode == "separate" else "one container"
+    layout = {"separate": "three processes", "container": "one container",
+              "container-dds": "one container, hand-off off"}[mode]
     values = np.asarray(latencies, float)
     if values.size:
+        median, p90 = float(np.median(values)), float(np.percentile(values, 90))
+        goal_median, goal_p90 = GOALS[mode]
+        met = median <= goal_median and p90 <= goal_p90 and len(latencies) == published
+        goal = f"median <= {goal_median} ms, p90 <= {goal_p90} ms, every frame answered"
+        print(f"goal ({mode}): {goal}: {'met' if met else 'missed'}")
         summary.record("latency", f"publication -> detections, {layout}, {args.source} at {args.rate:g} Hz",
-                       f"median {np.median(values):.0f} ms, p90 {np.percentile(values, 90):.0f} ms; "
-                       f"{len(latencies)}/{published} frames answered", recognition=recognition)
+                       f"median {median:.0f} ms, p90 {p90:.0f} ms; "
+                       f"{len(latencies)}/{published} frames answered", recognition=recognition,
+                       goal=goal, met=met)
+        if args.results:
+            watched = "" if args.watch_stages == "on" else "; --watch-stages off"
+            cpu_text = "; ".join(f"{name} {seconds / max(published, 1) * 1e3:.1f}"
+                                 for name, seconds in cpu.items())
+            path = summary.append_row(args.results, {
+                "series": SERIES, "run": log["run"], "date": log["date"], "machine": log["machine"],
+                "mode": mode, "source": args.source, "frames": published,
+                "median_ms": f"{median:.0f}", "p90_ms": f"{p90:.0f}",
+                "notes": f"answered {len(latencies)}/{published}; {recognition or 'recognition n/a'}; "
+                         f"CPU ms per frame: {cpu_text}; load after "
+                         f"{', '.join(f'{v:.2f}' for v in os.getloadavg())}; goal "
+                         f"{'met' if met else 'missed'}{watched}; {log['command']}"})
+            print(f"appended to {path}")
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--mode", choices=["separate", "container", "both"], default="both")
+    parser.add_argument("--mode", choices=[*GOALS, *MODE_SETS], default="both",
+                        help="the layout(s) to measure (default: %(default)s; see above)")
+    parser.add_argument("--rounds", type=int, default=1,
+                        help="run the modes this many times, interleaved (default: 1)")
     parser.add_argument("--frames", type=int, default=150, help="measured frames per mode")
     parser.add_argument("--warmup", type=int, default=15, help="frames sent before measuring")
     parser.add_argument("--rate", type=float, default=15.0, help="publication rate, Hz")
@@ -390,10 +436,26 @@ def main(argv=None) -> int:
     parser.add_argument("--params", default=str(ROOT / "pr2_perception/config/perception.yaml"),
                         help="the nodes' params file (default: the shipped one, whose workspace "
                              "hint is the simulator's front table); --model overrides its model_path")
+    parser.add_argument("--watch-stages", choices=("on", "off"), default="on",
+                        help="also time the arrival of the filter's and the cluster node's outputs "
+                             "here (default: on); off leaves a container's intermediate topics "
+                             "without a subscriber in another process, as in the demo")
+    parser.add_argument("--results", default="latency_runs.csv",
+                        help="bench/results file each case is appended to ('' for none)")
     args = parser.parse_args(argv)
+    if args.rounds < 1:
+        parser.error(f"--rounds must be at least 1, got {args.rounds}")
+    if args.results and not (summary.RESULTS / args.results).is_file():
+        parser.error(f"--results {args.results}: no such file in {summary.RESULTS}; name one of its "
+                     f"CSV files (latency_runs.csv) or give '' to record nothing")
     isolate_graph(private=True)
     os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-    print(f"{describe_machine()}; RMW {os.environ.get('RMW_IMPLEMENTATION')}")
+    machine = describe_machine()
+    print(f"{machine}; RMW {os.environ.get('RMW_IMPLEMENTATION')}")
+    log = {"run": summary.next_run(args.results, SERIES) if args.results else 0,
+           "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+           "machine": machine, "command": "python bench/bench_latency.py " + " ".join(
+               argv if argv is not None else sys.argv[1:])}
     print(f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}; OMP_NUM_THREADS in the nodes: "
           f"{os.environ.get('OMP_NUM_THREADS', '1 (set by the nodes)')}")
 
@@ -425,13 +487,13 @@ def main(argv=None) -> int:
             cloud, source, expected = scene_cloud(args.scene)
             print(f"input: this process republishing {source}, {len(cloud)} points "
                   f"({len(cloud) * 16 / 1e6:.1f} MB as PointCloud2)")
-        driver = Driver(cloud, args.rate)
+        driver = Driver(cloud, args.rate, watch_stages=args.watch_stages == "on")
         if cloud is not None:
             driver.expected = expected
         try:
-            modes = ["separate", "container"] if args.mode == "both" else [args.mode]
+            modes = MODE_SETS.get(args.mode, [args.mode]) * args.rounds
             for mode in modes:
-                run_mode(mode, driver, args, params_files, work, others)
+                run_mode(mode, driver, args, params_files, work, others, log)
                 time.sleep(1.0)
         finally:
             driver.close()

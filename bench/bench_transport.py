@@ -17,6 +17,10 @@ of the messages published as messages (the nodes' way), and this process's
 CPU per published frame. No node code is involved: this
 is the floor under every cloud hop of the perception pipeline (the
 stamp -> filter callback part of bench_latency's end-to-end numbers).
+Then, in this process alone: publish() of the same message on a topic nobody
+subscribes to (what rclpy and DDS cost with no reader), and the in-process
+hand-off's publish() to a subscription of this process (ros/intra_process.py,
+which skips DDS when no other process listens).
 """
 from __future__ import annotations
 
@@ -105,9 +109,32 @@ def publish(points: int, frames: int, rate: float) -> dict:
         seconds[way].append(time.perf_counter() - start)
         time.sleep(max(0.0, 1.0 / rate - (time.perf_counter() - start)))
     cpu = time.process_time() - cpu_start
+    alone = unheard_publish(node, msg, 30)
     node.destroy_node()
     rclpy.shutdown()
-    return {"publish": seconds, "cpu_per_frame": cpu / frames, "bytes": len(msg.data)}
+    return {"publish": seconds, "cpu_per_frame": cpu / frames, "bytes": len(msg.data), **alone}
+
+
+def unheard_publish(node, msg, frames: int) -> dict:
+    """publish() wall times (s) of ``msg`` with no subscriber, and through the in-process
+    hand-off to a subscription of this process only."""
+    import rclpy
+    from sensor_msgs.msg import PointCloud2
+
+    from pr2_perception.ros import intra_process, qos
+
+    plain = node.create_publisher(PointCloud2, TOPIC + "_unheard", qos.CLOUD)
+    local = intra_process.Publisher(node, PointCloud2, TOPIC + "_local", qos.CLOUD)
+    got = []
+    intra_process.Subscription(node, PointCloud2, TOPIC + "_local", got.append, qos.CLOUD)
+    times = {"no subscriber": [], "hand-off, no remote": []}
+    for _ in range(frames):
+        for way, publisher in (("no subscriber", plain), ("hand-off, no remote", local)):
+            start = time.perf_counter()
+            publisher.publish(msg)
+            times[way].append(time.perf_counter() - start)
+        rclpy.spin_once(node, timeout_sec=0.0)
+    return {"alone": times}
 
 
 def main(argv=None) -> int:
@@ -141,9 +168,9 @@ def main(argv=None) -> int:
     megabytes = result["bytes"] / 1e6
     print(f"\n== one {args.points // 1000}k-point cloud ({megabytes:.1f} MB) at {args.rate:g} Hz, "
           f"two processes, large-data profile ==")
-    for way, values in result["publish"].items():
+    for way, values in {**result["publish"], **result["alone"]}.items():
         ms = np.array(values) * 1e3
-        print(f"  publish() of a {way:10s} median {np.median(ms):6.2f} ms  p90 "
+        print(f"  publish() {way:21s} median {np.median(ms):6.2f} ms  p90 "
               f"{np.percentile(ms, 90):6.2f}  ({len(ms)} frames)")
     print(f"  publisher CPU per frame     {result['cpu_per_frame'] * 1e3:6.2f} ms (serialising "
           f"the second way's frames included)")

@@ -30,6 +30,7 @@ HERE = Path(__file__).resolve().parent
 # In order; each with the arguments that keep `make bench` at a few minutes.
 BENCHMARKS = [
     ("bench_core", []),
+    ("bench_curves", []),  # cost against objects on the table and against cloud size
     ("bench_sim", []),  # before the latency runs: the renderer is the most sensitive to load
     ("bench_latency", []),  # the simulator node publishing, as the goal is stated
     ("bench_latency", ["--source", "driver"]),  # the same without the simulator's own cost
@@ -105,6 +106,7 @@ def main(argv=None) -> int:
 
     rows_file = Path(tempfile.mkdtemp(prefix="bench_")) / "summary.jsonl"
     os.environ[summary.VARIABLE] = str(rows_file)
+    load_start = os.getloadavg()
     print("== machine ==")
     machine = machine_report()
     print(machine, flush=True)
@@ -121,6 +123,8 @@ def main(argv=None) -> int:
     print(summary.table(summary.read(rows_file)))
     print("\n" + "\n".join(f"    {line}" for line in machine.splitlines()[:5]))
     print(f"    load now: {', '.join(f'{v:.2f}' for v in os.getloadavg())} (1, 5, 15 min)")
+    # One line per run in bench/results/bench_runs.jsonl (bench/results/README.md).
+    print(f"    appended to {summary.append_run(summary.read(rows_file), machine, results, load_start)}")
     print("\n== summary ==")
     for name, code, wall in results:
         status = "ok" if code == 0 else (f"overran {args.timeout:g} s, stopped" if code is None

@@ -33,7 +33,7 @@ def test_the_safety_net_survives_a_warning_logged_before(ros, monkeypatch, capfd
 
     node = ros.add(ClusterNode(context=ros.context))
     published = []
-    monkeypatch.setattr(node.clusters_pub, "publish", published.append)
+    monkeypatch.setattr(node.clusters_pub, "publish", lambda msg, **_: published.append(msg))
     node.on_cloud(cloud_to_msg(Cloud.empty()))  # a warning: no clusters
     zero = objects_cloud()
     node.on_cloud(cloud_to_msg(Cloud(zero.xyz, zero.rgb, np.zeros(len(zero), np.float32))))

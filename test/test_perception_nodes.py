@@ -126,6 +126,11 @@ def test_nodes_find_and_label_the_scene_objects(ros, scene, model_path, expected
         timing = probe.frames(topic, 1)[0]
         assert stage in timing.stages and timing.total_milliseconds >= sum(timing.milliseconds) * 0.99
     assert probe.frames("/pr2/filter/timing", 1)[0].input_points == len(scene.cloud)
+    # In one process the nodes hand their outputs over decoded (ros/intra_process.py): only
+    # the filter, whose input came through DDS, decodes a cloud.
+    assert "decode" in probe.frames("/pr2/filter/timing", 1)[0].stages
+    assert "decode" not in probe.frames("/pr2/cluster/timing", 1)[0].stages
+    assert "decode" not in probe.frames("/pr2/classifier/timing", 1)[0].stages
 
 
 def test_without_a_model_every_object_is_unknown_with_one_warning(ros, scene, tmp_path):
@@ -150,11 +155,14 @@ def test_without_a_model_every_object_is_unknown_with_one_warning(ros, scene, tm
     assert len(warned) == 1 and "train_svm" in warned[0]  # rate-limited: 3 frames, one warning
 
 
-def test_perception_container_gives_the_same_result(ros, scene, model_path, expected, tmp_path):
+@pytest.mark.parametrize("intra_process", ["on", "off"])
+def test_perception_container_gives_the_same_result(ros, scene, model_path, expected, tmp_path,
+                                                    intra_process):
     params = tmp_path / "params.yaml"
     params.write_text(f"classifier_node:\n  ros__parameters:\n    model_path: {model_path}\n")
     log = open(tmp_path / "container.log", "w")
-    container = subprocess.Popen([str(CONTAINER), "--ros-args", "--params-file", str(params)],
+    container = subprocess.Popen([str(CONTAINER), "--intra-process", intra_process,
+                                  "--ros-args", "--params-file", str(params)],
                                  stdout=log, stderr=subprocess.STDOUT,
                                  env=dict(os.environ, PYTHONFAULTHANDLER="1"))
     try:
@@ -171,6 +179,10 @@ def test_perception_container_gives_the_same_result(ros, scene, model_path, expe
                         f"{(tmp_path / 'container.log').read_text()}")
         assert_same(result(probe.frames("/pr2/detected_objects", second)[0]), expected)
         assert len(probe.frames("/pr2/clusters", second)[0].objects) == 3
+        # The cluster node decodes its input only when it came through DDS.
+        assert probe.ros.spin_until(lambda: probe.frames("/pr2/cluster/timing", second), 5)
+        stages = probe.frames("/pr2/cluster/timing", second)[0].stages
+        assert ("decode" in stages) == (intra_process == "off"), stages
         assert container.poll() is None
     finally:
         container.terminate()

@@ -19,7 +19,7 @@ from rclpy.node import Node
 from vision_msgs.msg import Detection3DArray
 from visualization_msgs.msg import MarkerArray
 
-from pr2_perception.ros import qos
+from pr2_perception.ros import intra_process, qos
 from pr2_perception.boxes import oriented_box
 from pr2_perception.classifier import UNKNOWN_LABEL, ModelError, ModelNotFoundError, load_model
 from pr2_perception.ros.detections import detections_3d
@@ -55,8 +55,14 @@ class ClassifierNode(Node):
         self.detections_pub = self.create_publisher(Detection3DArray, "pr2/detections_3d", qos.DETECTIONS)
         self.timing_pub = self.create_publisher(StageTimes, "pr2/classifier/timing", qos.DETECTIONS)
         # Messages name topics as resolved (under the namespace, after remapping).
-        self.input_topic = self.create_subscription(DetectedObjectArray, INPUT_TOPIC, self.on_clusters,
-                                                    qos.CLOUD).topic_name
+        # In a container, the clusters come from cluster_node with their clouds decoded.
+        self.input_topic = intra_process.Subscription(
+            self, DetectedObjectArray, INPUT_TOPIC, self.on_clusters, qos.CLOUD,
+            on_payload=self.on_clusters_frame).topic_name
+
+    def destroy_node(self):
+        intra_process.release(self)
+        return super().destroy_node()
 
     def set_params(self, params) -> None:
         """Install new settings; (re)load the model when its path or the features changed."""
@@ -79,8 +85,13 @@ class ClassifierNode(Node):
         self.get_logger().info(f"loaded {path}: {len(self.model.labels)} labels ({', '.join(self.model.labels)})")
 
     @guarded(INPUT_TOPIC)
+    def on_clusters_frame(self, frame: intra_process.ClustersFrame) -> None:
+        """Clusters handed over in this process: their clouds are already decoded."""
+        kept = [(obj, cluster) for obj, cluster in zip(frame.msg.objects, frame.clusters) if len(cluster)]
+        self.classify(frame.msg, [c for _, c in kept], [o for o, _ in kept], StageClock())
+
+    @guarded(INPUT_TOPIC)
     def on_clusters(self, msg: DetectedObjectArray) -> None:
-        params, model = self.params, self.model
         clock = StageClock()
         clusters, kept = [], []
         with clock("decode"):
@@ -98,6 +109,10 @@ class ClassifierNode(Node):
                 if len(cluster):
                     clusters.append(cluster)
                     kept.append(obj)
+        self.classify(msg, clusters, kept, clock)
+
+    def classify(self, msg: DetectedObjectArray, clusters, kept, clock: StageClock) -> None:
+        params, model = self.params, self.model
         if model is None and clusters:
             self.warn("model", self.model_problem)
         labels, confidences, core_times = recognise(clusters, model, params)

@@ -15,7 +15,7 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
-from pr2_perception.ros import qos
+from pr2_perception.ros import intra_process, qos
 from pr2_perception.cloud import Cloud
 from pr2_perception.ros.diagnostics import NodeDiagnostics, StageClock, ThrottledWarning, guarded
 from pr2_perception.ros.params import core_parameters, declare_all, on_set
@@ -50,19 +50,30 @@ class ClusterNode(Node):
         warm_up()
         self.diagnostics = NodeDiagnostics(self, "clustering", input_topic=INPUT_TOPIC)
         self.warn = ThrottledWarning(self, report=self.diagnostics.problem)
-        self.clusters_pub = self.create_publisher(DetectedObjectArray, "pr2/clusters", qos.CLOUD)
-        self.points_pub = self.create_publisher(PointCloud2, "pr2/clusters/points", qos.CLOUD)
+        # Through the in-process hand-off (ros/intra_process.py): in a container the objects
+        # cloud comes from filter_node decoded, and the clusters go to classifier_node with
+        # their clouds decoded too.
+        self.clusters_pub = intra_process.Publisher(self, DetectedObjectArray, "pr2/clusters", qos.CLOUD)
+        self.points_pub = intra_process.Publisher(self, PointCloud2, "pr2/clusters/points", qos.CLOUD)
         self.timing_pub = self.create_publisher(StageTimes, "pr2/cluster/timing", qos.DETECTIONS)
         # Messages name topics as resolved (under the namespace, after remapping).
-        self.input_topic = self.create_subscription(PointCloud2, INPUT_TOPIC, self.on_cloud,
-                                                    qos.CLOUD).topic_name
+        self.input_topic = intra_process.Subscription(self, PointCloud2, INPUT_TOPIC, self.on_cloud,
+                                                      qos.CLOUD, on_payload=self.on_objects).topic_name
+
+    def destroy_node(self):
+        intra_process.release(self)
+        return super().destroy_node()
 
     def set_params(self, params) -> None:
         self.params = params
 
     @guarded(INPUT_TOPIC)
+    def on_objects(self, frame: intra_process.CloudFrame) -> None:
+        """The filter's objects handed over in this process: already decoded."""
+        self.cluster(frame.cloud, frame.header, StageClock())
+
+    @guarded(INPUT_TOPIC)
     def on_cloud(self, msg: PointCloud2) -> None:
-        params = self.params
         clock = StageClock()
         if not has_colour(msg):
             self.warn("colour", f"dropping a cloud without colour on {self.input_topic}: objects are "
@@ -77,13 +88,16 @@ class ClusterNode(Node):
                       dropped=True)
             self.diagnostics.frame()
             return
+        self.cluster(cloud, msg.header, clock)
+
+    def cluster(self, cloud: Cloud, header, clock: StageClock) -> None:
+        params = self.params
         clusters, core_times = cluster_objects(cloud, params)
         clock.add({name: seconds * 1000.0 for name, seconds in core_times.items()})
         if not clusters:
             self.warn("none", f"no clusters of {params.cluster_min_size}..{params.cluster_max_size} "
                               f"points in {len(cloud)} object points (is anything on the table?); "
                               f"publishing an empty {self.clusters_pub.topic_name}")
-        header = msg.header
         with clock("encode"):
             array = DetectedObjectArray(header=header)
             for cluster in clusters:
@@ -98,7 +112,7 @@ class ClusterNode(Node):
                 points = cloud_to_msg(colour_by_cluster(clusters), frame_id=header.frame_id,
                                       stamp=header.stamp)
         with clock("publish"):
-            self.clusters_pub.publish(array)
+            self.clusters_pub.publish(array, payload=intra_process.ClustersFrame(array, tuple(clusters)))
             if points is not None:
                 self.points_pub.publish(points)
         self.timing_pub.publish(clock.message(header, self.get_name(), len(cloud), len(clusters)))

@@ -4,7 +4,13 @@ The Python counterpart of `ros2 component load`: nodes are found by name in
 the `pr2_perception.nodes` entry-point group, so a package of one's own can
 add nodes to it. Usage:
     perception_container [--nodes filter,cluster,classifier] [--executor pipeline]
-                         [--ros-args ...]
+                         [--intra-process on|off] [--ros-args ...]
+
+Messages between the composed nodes are handed over as objects, without serialising
+or DDS (ros/intra_process.py: rclcpp's intra-process communication for rclpy); the
+filter's objects and the clusters go with their clouds already decoded. Subscribers
+in other processes still get every message through DDS. `--intra-process off` sends
+everything through DDS, as between processes (for comparison).
 
 Executors: Python callbacks hold the GIL, so threads cannot run two nodes'
 work at once. `pipeline` (the default) runs callbacks one at a time in one
@@ -29,6 +35,7 @@ import rclpy
 from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor, ShutdownException,
                              SingleThreadedExecutor, TimeoutException)
 
+from pr2_perception.ros import intra_process
 from pr2_perception.ros.process import configure_process, init_ros, report_bad_ros_args, settle_heap
 
 GROUP = "pr2_perception.nodes"
@@ -98,6 +105,9 @@ def parse_args(argv):
     )
     parser.add_argument("--executor", choices=EXECUTORS, default="pipeline",
                         help="how callbacks are run (default: pipeline; see the module docstring)")
+    parser.add_argument("--intra-process", choices=("on", "off"), default="on",
+                        help="hand messages between the nodes over in the process (default: on; "
+                             "see the module docstring)")
     parser.add_argument("--list", action="store_true", help="list the loadable nodes and exit")
     return parser.parse_args(ros_args[1:])
 
@@ -124,6 +134,7 @@ def main(argv=None) -> int:
         return 2
     if not init_ros(argv):
         return 1
+    intra_process.set_enabled(options.intra_process == "on")
     executor = make_executor(options.executor)
     nodes = []
     status = 0

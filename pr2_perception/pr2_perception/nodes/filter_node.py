@@ -24,6 +24,7 @@ an empty scene rather than a stale one.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
@@ -34,7 +35,7 @@ from sensor_msgs.msg import PointCloud2
 from pr2_perception.cloud import Cloud
 from pr2_perception.frames import IDENTITY
 from pr2_perception.pipeline import FilterParams, filter_scene, warm_up
-from pr2_perception.ros import qos
+from pr2_perception.ros import intra_process, qos
 from pr2_perception.ros.diagnostics import NodeDiagnostics, StageClock, ThrottledWarning, guarded
 from pr2_perception.ros.params import Param, core_parameters, declare_all, on_set
 from pr2_perception.ros.pointcloud2 import cloud_to_msg, compile_decoder, has_colour, msg_to_cloud
@@ -87,13 +88,16 @@ class FilterNode(Node):
         self.camera_pose_topic = self.create_subscription(PoseStamped, CAMERA_POSE_TOPIC, self.on_camera_pose,
                                                           qos.LATCHED).topic_name
         self.frame_source: str | None = None  # what the last frame's transform came from
-        self.objects_pub = self.create_publisher(PointCloud2, "pr2/objects/points", qos.CLOUD)
-        self.table_pub = self.create_publisher(PointCloud2, "pr2/table/points", qos.CLOUD)
+        # Through the in-process hand-off: in a container, cluster_node takes the decoded
+        # objects cloud without a PointCloud2 in between (ros/intra_process.py).
+        self.objects_pub = intra_process.Publisher(self, PointCloud2, "pr2/objects/points", qos.CLOUD)
+        self.table_pub = intra_process.Publisher(self, PointCloud2, "pr2/table/points", qos.CLOUD)
         self.timing_pub = self.create_publisher(StageTimes, "pr2/filter/timing", qos.DETECTIONS)
         self.cloud_sub = qos.AnyReliabilitySubscription(self, PointCloud2, INPUT_TOPIC, self.on_cloud)
         self.input_topic = self.cloud_sub.subscription.topic_name
 
     def destroy_node(self):
+        intra_process.release(self)
         self.tf_listener.close()
         return super().destroy_node()
 
@@ -187,15 +191,19 @@ class FilterNode(Node):
                 clock: StageClock, input_points: int) -> None:
         """Both outputs in the working frame, stamped like the input, and the frame's timing."""
         working = settings.working_frame
+        encode_objects = partial(cloud_to_msg, objects, frame_id=working, stamp=header.stamp)
         with clock("encode"):
-            objects_msg = cloud_to_msg(objects, frame_id=working, stamp=header.stamp)
+            # Only for DDS or a subscriber without the payload hand-off (none in a container).
+            objects_msg = encode_objects() if self.objects_pub.wants_message() else None
             # The surfaces are for viewing and the collision map: built only while someone
             # listens (the topic is volatile, so a new listener just gets the next frame).
             table_msg = None
             if self.table_pub.get_subscription_count() > 0:
                 table_msg = cloud_to_msg(surfaces, frame_id=working, stamp=header.stamp)
         with clock("publish"):
-            self.objects_pub.publish(objects_msg)
+            # The outputs' header (std_msgs/Header, the input's type): the working frame.
+            frame = intra_process.CloudFrame(type(header)(frame_id=working, stamp=header.stamp), objects)
+            self.objects_pub.publish(objects_msg, payload=frame, encode=encode_objects)
             if table_msg is not None:
                 self.table_pub.publish(table_msg)
         self.timing_pub.publish(clock.message(header, self.get_name(), input_points, len(objects)))

@@ -34,8 +34,10 @@ def pose_msg(position, quaternion) -> Pose:
     return pose
 
 
-def box_msg(box: OrientedBox) -> BoundingBox3D:
-    bbox = BoundingBox3D(center=pose_msg(box.center, box.quaternion))
+def box_msg(box: OrientedBox, quaternion) -> BoundingBox3D:
+    """The box as a BoundingBox3D, turned by ``quaternion`` (the box's, which OrientedBox
+    computes from its matrix on every access: the caller takes it once)."""
+    bbox = BoundingBox3D(center=pose_msg(box.center, quaternion))
     bbox.size.x, bbox.size.y, bbox.size.z = (float(v) for v in box.size)
     return bbox
 
@@ -44,8 +46,9 @@ def detection_msg(obj: DetectedObject, box: OrientedBox, header) -> Detection3D:
     centroid = (obj.centroid.x, obj.centroid.y, obj.centroid.z)
     result = ObjectHypothesisWithPose(
         hypothesis=ObjectHypothesis(class_id=obj.label, score=float(obj.confidence)))
-    result.pose.pose = pose_msg(centroid, box.quaternion)
-    return Detection3D(header=header, results=[result], bbox=box_msg(box))
+    quaternion = box.quaternion  # once for both poses
+    result.pose.pose = pose_msg(centroid, quaternion)
+    return Detection3D(header=header, results=[result], bbox=box_msg(box, quaternion))
 
 
 def check_boxes(array: DetectedObjectArray, boxes: Sequence[OrientedBox]) -> None:
