@@ -293,6 +293,56 @@ def test_a_user_s_perception_file_goes_over_the_simulator_s(tmp_path):
     assert own == {"voxel_leaf": 0.01}
 
 
+def test_the_camera_side_and_the_perception_side_split_the_graph_at_the_filter():
+    """side:=camera runs what must sit beside the camera (the simulator, the filter that
+    shrinks its clouds), side:=perception the rest; between them, every process of side:=all."""
+    from pr2_tools.bringup import DEFAULTS, graph_commands
+
+    everything = graph_commands(dict(DEFAULTS))
+    camera = graph_commands(dict(DEFAULTS, side="camera"))
+    perception = graph_commands(dict(DEFAULTS, side="perception"))
+    assert camera == [
+        everything[0],
+        [exe("perception_container"), "--nodes", "filter", "--ros-args",
+         "--params-file", str(CONFIG / "perception.yaml"), "-p", "filter_node:working_frame:=world"]]
+    assert perception == [
+        [exe("perception_container"), "--nodes", "cluster,classifier,collision_map", "--ros-args",
+         "--params-file", str(CONFIG / "perception.yaml"), "-p", "collision_map_node:frame_id:=world"],
+        everything[2]]
+    separate = [Path(c[0]).name for side in ("camera", "perception")
+                for c in graph_commands(dict(DEFAULTS, side=side, composed="false"))]
+    assert separate == [Path(c[0]).name for c in graph_commands(dict(DEFAULTS, composed="false"))]
+    # A real robot's camera host: the filter on the robot's cloud topic, no simulator.
+    assert graph_commands(dict(DEFAULTS, side="camera", sim="false", cloud_topic=CAMERA_TOPIC,
+                               working_frame="base_link")) == [
+        [exe("perception_container"), "--nodes", "filter", "--ros-args",
+         "-p", "filter_node:working_frame:=base_link", "-r", f"filter_node:/pr2/world/points:={CAMERA_TOPIC}"]]
+
+
+@pytest.mark.parametrize("arguments, message", [
+    ({"side": "robot"}, "side must be one of all, camera, perception, got 'robot'"),
+    ({"side": "camera", "pick_list": "/some/pick_list.yaml"}, "the mover, which runs on side:=perception"),
+])
+def test_a_side_that_does_not_exist_or_does_not_run_the_mover_is_refused(arguments, message):
+    from pr2_tools.bringup import DEFAULTS, graph_commands
+
+    with pytest.raises(ValueError, match=re.escape(message)):
+        graph_commands(dict(DEFAULTS, **arguments))
+
+
+@pytest.mark.parametrize("environ, warned", [
+    ({"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}, True),
+    ({"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_STATIC_PEERS": "192.168.1.20"}, False),
+    ({"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}, False),
+    ({"ROS_AUTOMATIC_DISCOVERY_RANGE": "OFF", "ROS_STATIC_PEERS": "192.168.1.20"}, True),
+])
+def test_a_side_whose_discovery_cannot_reach_another_host_is_warned_about(environ, warned):
+    from pr2_tools.bringup import discovery_warning
+
+    assert bool(discovery_warning("camera", environ)) == warned
+    assert discovery_warning("all", environ) == ""
+
+
 @pytest.mark.parametrize("arguments, message", [
     ({"pick_list": "PICK_LIST_WITHOUT_BINS"}, "no dropboxes for the mover"),
     ({"dropboxes": "DROPBOXES"}, "dropboxes:= is for the mover, which runs only with a pick list"),

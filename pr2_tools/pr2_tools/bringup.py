@@ -2,6 +2,7 @@
 
     bringup scene:=test2 [seed:=0] [rate:=15.0] [noise:=true] [execute_picks:=true]
             [width:=1024] [height:=576] [output_dir:=outputs] [composed:=true] [ns:=robot1]
+            [side:=all|camera|perception]
     bringup sim:=false cloud_topic:=/camera/depth/points [working_frame:=base_link]
             [pick_list:=my_pick_list.yaml] [dropboxes:=my_dropboxes.yaml]
             [perception_params:=my_perception.yaml] [execute_picks:=false]
@@ -22,6 +23,13 @@ the simulator runs elsewhere: that scene's pick list, perception files and dropb
 with the simulator here.
 Ctrl-C stops them all. Then, in another terminal: `ros2 topic list`,
 `ros2 topic echo /pr2/detected_objects --once`, `ros2 param set /filter_node ...`.
+
+side:=camera and side:=perception split the graph between two hosts (docs/across-machines.md):
+the camera's host runs the simulator (with sim:=true) and the filter, so that only the filter's
+small outputs cross the network, not the 9 MB clouds; the perception host runs the cluster and
+classifier nodes, the collision map and the mover. side:=all (the default) runs both here. Both
+hosts need the same ROS_DOMAIN_ID and discovery that reaches the other one
+(ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET, or ROS_STATIC_PEERS); bringup warns when it is LOCALHOST.
 
 ns:=robot1 runs the whole graph under the namespace /robot1 (`-r __ns:=/robot1` for every
 process): /robot1/pr2/world/points, /robot1/pick_place_routine, /robot1/tf, /robot1/filter_node
@@ -54,12 +62,16 @@ DEFAULTS = {"scene": "", "seed": str(SEED), "rate": "15.0", "noise": "true",
             "execute_picks": "true", "width": "1024", "height": "576", "output_dir": OUTPUT_DIR,
             "composed": "true", "sim": "true", "cloud_topic": "pr2/world/points",
             "working_frame": "world", "pick_list": "", "dropboxes": "", "perception_params": "",
-            "ns": ""}
+            "ns": "", "side": "all"}
 """Every argument and its value when not given. An empty scene is test1 with the simulator, and
 with sim:=false a real robot, which uses none of the simulator's files (see scene_of)."""
 SIMULATED_SCENE = TEST_SCENES[0]
 PERCEPTION_NODES = ("filter", "cluster", "classifier", "collision_map")
 """The perception graph's nodes: composable names, and executables with ``_node`` appended."""
+SIDES = {"all": PERCEPTION_NODES, "camera": PERCEPTION_NODES[:1], "perception": PERCEPTION_NODES[1:]}
+"""The perception nodes each side:= runs. The camera's side has the simulator too, the perception
+side the mover: beside the camera, the filter shrinks each 9 MB cloud to its table and object
+points (about 0.6 MB a frame in scene 1, bench/bench_two_hosts.py) before anything crosses."""
 FILTER_INPUT = "pr2/world/points"
 """The filter's input topic, relative (filter_node.INPUT_TOPIC; not imported: it would load the node)."""
 FRAME_PARAMETERS = {"filter_node": "working_frame", "collision_map_node": "frame_id", "mover_node": "frame_id"}
@@ -180,6 +192,13 @@ class ParamsFiles:
         return ["--params-file", str(path)]
 
 
+def side_of(settings: dict) -> str:
+    side = settings["side"]
+    if side not in SIDES:
+        raise ValueError(f"side must be one of {', '.join(SIDES)}, got '{side}'")
+    return side
+
+
 def scene_of(settings: dict) -> str:
     """The simulated scene whose files the graph uses: the scene given, else test1 with the
     simulator here; '' for a real robot (sim:=false and no scene), which uses none of them."""
@@ -219,6 +238,10 @@ def graph_commands(settings: dict, params_dir: Path | None = None) -> list[list[
     then the user's (pick_list, dropboxes, perception_params); the frame parameters come last.
     """
     simulated = true(settings, "sim")
+    side = side_of(settings)
+    nodes = SIDES[side]
+    if side == "camera" and (settings["pick_list"] or settings["dropboxes"]):
+        raise ValueError("pick_list:= and dropboxes:= are for the mover, which runs on side:=perception")
     scene = scene_of(settings)
     if scene:
         check_scene(scene)
@@ -240,27 +263,27 @@ def graph_commands(settings: dict, params_dir: Path | None = None) -> list[list[
     # The perception nodes' own arguments, prefixed with their names so that, in the
     # container, the other nodes neither get the parameter (they would warn about it) nor
     # the remapping.
+    framed = [f"{node}_node" for node in nodes if f"{node}_node" in FRAME_PARAMETERS]
     perception_params = ["--ros-args", *(arg for path in perception_files for arg in files.file(path)),
-                         *(arg for node in ("filter_node", "collision_map_node")
+                         *(arg for node in framed
                            for arg in files.node_values(node, {FRAME_PARAMETERS[node]: frame}))]
     filter_input = f"/{ns}/{FILTER_INPUT}" if ns else f"/{FILTER_INPUT}"
-    if settings["cloud_topic"] not in (FILTER_INPUT, filter_input):
+    if "filter" in nodes and settings["cloud_topic"] not in (FILTER_INPUT, filter_input):
         # The rule names the input as it resolves (remap rules match fully qualified names).
         perception_params += ["-r", f"filter_node:{filter_input}:={settings['cloud_topic']}"]
     if true(settings, "composed"):
-        perception = [[executable("perception_container"), "--nodes", ",".join(PERCEPTION_NODES)]
-                      + perception_params]
+        perception = [[executable("perception_container"), "--nodes", ",".join(nodes)] + perception_params]
     else:
-        perception = [[executable(f"{name}_node")] + perception_params for name in PERCEPTION_NODES]
+        perception = [[executable(f"{name}_node")] + perception_params for name in nodes]
     commands = perception
-    if simulated:
+    if simulated and side != "perception":
         simulator = dict(settings, scene=scene)
         commands = [[executable("tabletop_sim"), "--ros-args"] + [
             arg for name in ("scene", "seed", "rate", "noise", "width", "height")
             for arg in ("-p", f"{name}:={simulator[name]}")]] + perception
     number = PICK_LISTS.get(scene)
-    pick_list = users_file(settings, "pick_list", "pick list") or (
-        number is not None and str(task_config / f"pick_list_{number}.yaml"))
+    pick_list = side != "camera" and (users_file(settings, "pick_list", "pick list") or (
+        number is not None and str(task_config / f"pick_list_{number}.yaml")))
     if settings["dropboxes"] and not pick_list:
         raise ValueError("dropboxes:= is for the mover, which runs only with a pick list: give pick_list:=FILE")
     if pick_list:
@@ -367,7 +390,21 @@ def main(argv=None) -> int:
         except ValueError as error:
             print(f"bringup: {error}", file=sys.stderr)
             return 2
+        if warning := discovery_warning(settings["side"]):
+            print(f"bringup: {warning}", file=sys.stderr)
         return run(settings, commands)
+
+
+def discovery_warning(side: str, environ=os.environ) -> str:
+    """Why one side of a split graph would not find the other host's ('' when it can)."""
+    reach = environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "").upper()
+    # Static peers are found from LOCALHOST too, never from OFF (the ROS 2 discovery tables).
+    if side == "all" or reach not in ("LOCALHOST", "OFF") or \
+            (reach == "LOCALHOST" and environ.get("ROS_STATIC_PEERS")):
+        return ""
+    return (f"side:={side} with ROS_AUTOMATIC_DISCOVERY_RANGE={environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')}: "
+            "only a side on this host will find it; for two hosts export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET "
+            "(or ROS_STATIC_PEERS=<the other host>) on both")
 
 
 def run(settings: dict, commands) -> int:
@@ -378,7 +415,10 @@ def run(settings: dict, commands) -> int:
         graph = Graph.start_commands(commands)
         what = f"scene {scene_of(settings)}" if settings["sim"].lower() == "true" else \
             f"perception on {settings['cloud_topic']} (frame {settings['working_frame']}), no simulator"
-        if not any(os.path.basename(command[0]) == "mover_node" for command in commands):
+        if settings["side"] != "all":
+            what += f", the {settings['side']} side"
+        if settings["side"] != "camera" and \
+                not any(os.path.basename(command[0]) == "mover_node" for command in commands):
             what += ", no mover (no pick list)"
         where = f" in namespace /{namespace(settings)}" if namespace(settings) else ""
         print(f"bringup: {what} running{where} ({len(commands)} processes); Ctrl-C stops", file=sys.stderr)
