@@ -210,6 +210,17 @@ def test_the_simulated_scene_s_command_lines():
                                  "--params-file", str(TASK_CONFIG / "dropbox_challenge.yaml")]
 
 
+def test_foxglove_true_adds_the_bridge_under_the_graph_s_namespace(tmp_path):
+    """foxglove:=true: one more process, the Foxglove bridge on its defaults, namespaced with
+    the rest so that it serves this robot's topics."""
+    from pr2_tools.bringup import DEFAULTS, graph_commands
+
+    plain = graph_commands(dict(DEFAULTS))
+    assert graph_commands(dict(DEFAULTS, foxglove="true")) == plain + [[exe("foxglove_bridge"), "--ros-args"]]
+    assert graph_commands(dict(DEFAULTS, foxglove="true", ns="robot1"), tmp_path)[-1] == [
+        exe("foxglove_bridge"), "--ros-args", "-r", "__ns:=/robot1"]
+
+
 def test_a_real_robot_s_command_lines_use_no_simulator_file(tmp_path):
     """sim:=false with no scene: the built-in perception parameters (no crop of the
     simulator's table, auto_level on), the working frame for the filter, the collision map

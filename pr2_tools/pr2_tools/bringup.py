@@ -2,7 +2,7 @@
 
     bringup scene:=test2 [seed:=0] [rate:=15.0] [noise:=true] [execute_picks:=true]
             [width:=1024] [height:=576] [output_dir:=outputs] [composed:=true] [ns:=robot1]
-            [side:=all|camera|perception]
+            [side:=all|camera|perception] [foxglove:=true]
     bringup sim:=false cloud_topic:=/camera/depth/points [working_frame:=base_link]
             [pick_list:=my_pick_list.yaml] [dropboxes:=my_dropboxes.yaml]
             [perception_params:=my_perception.yaml] [execute_picks:=false]
@@ -30,6 +30,9 @@ small outputs cross the network, not the 9 MB clouds; the perception host runs t
 classifier nodes, the collision map and the mover. side:=all (the default) runs both here. Both
 hosts need the same ROS_DOMAIN_ID and discovery that reaches the other one
 (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET, or ROS_STATIC_PEERS); bringup warns when it is LOCALHOST.
+
+foxglove:=true adds the Foxglove bridge (foxglove_bridge, docs/foxglove.md) on its defaults:
+ws://localhost:8765 for the Foxglove app, this host only.
 
 ns:=robot1 runs the whole graph under the namespace /robot1 (`-r __ns:=/robot1` for every
 process): /robot1/pr2/world/points, /robot1/pick_place_routine, /robot1/tf, /robot1/filter_node
@@ -62,7 +65,7 @@ DEFAULTS = {"scene": "", "seed": str(SEED), "rate": "15.0", "noise": "true",
             "execute_picks": "true", "width": "1024", "height": "576", "output_dir": OUTPUT_DIR,
             "composed": "true", "sim": "true", "cloud_topic": "pr2/world/points",
             "working_frame": "world", "pick_list": "", "dropboxes": "", "perception_params": "",
-            "ns": "", "side": "all"}
+            "ns": "", "side": "all", "foxglove": "false"}
 """Every argument and its value when not given. An empty scene is test1 with the simulator, and
 with sim:=false a real robot, which uses none of the simulator's files (see scene_of)."""
 SIMULATED_SCENE = TEST_SCENES[0]
@@ -304,6 +307,8 @@ def graph_commands(settings: dict, params_dir: Path | None = None) -> list[list[
             "-p", f"execute_picks:={settings['execute_picks']}",
             "-p", f"{FRAME_PARAMETERS['mover_node']}:={frame}",
         ])
+    if true(settings, "foxglove"):
+        commands.append([executable("foxglove_bridge"), "--ros-args"])
     if ns:  # every command has its --ros-args section already: the rule joins it
         commands = [command + ["-r", f"__ns:=/{ns}"] for command in commands]
     return commands
