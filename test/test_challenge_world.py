@@ -334,7 +334,7 @@ def test_scene_4_end_to_end(tmp_path):
     assert demo.returncode == 0, demo.stdout[-3000:] + demo.stderr[-3000:]
     entries = yaml.safe_load((tmp_path / "output_4.yaml").read_text())["object_list"]
     assert [e["object_name"] for e in entries] == [
-        "biscuits", "book", "eraser", "glue", "snacks", "soap", "soap2", "sticky_notes"]  # pick-list order
+        "eraser", "biscuits", "book", "glue", "soap2", "soap", "sticky_notes", "snacks"]  # pick-list order
     for entry in entries:
         assert list(entry) == ["test_scene_num", "arm_name", "object_name", "pick_pose", "place_pose"]
         assert entry["test_scene_num"] == 4

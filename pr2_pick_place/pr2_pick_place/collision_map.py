@@ -96,15 +96,18 @@ def _rows_in(rows: np.ndarray, table: np.ndarray) -> np.ndarray:
 
 
 def connected_object(points: np.ndarray, keys: np.ndarray, centre, radius: float,
-                     seed_distance: float) -> np.ndarray:
+                     seed_distance: float, seed_height: float | None = None) -> np.ndarray:
     """Indices of the object at ``centre`` among object voxels (centres ``points``, cells
     ``keys``): the voxels 26-connected to one within ``seed_distance`` of ``centre``'s
-    vertical line (a centroid may lie inside a hollow object's points), clipped to the
-    vertical cylinder of ``radius`` about it."""
+    vertical line (a centroid may lie inside a hollow object's points), and within
+    ``seed_height`` of its height when given (an overhang over the object, on that line
+    too, is no part of it), clipped to the vertical cylinder of ``radius`` about it."""
     centre = np.asarray(centre, float).reshape(3)
     horizontal = np.hypot(points[:, 0] - centre[0], points[:, 1] - centre[1])
     candidates = np.flatnonzero(horizontal <= radius)
     seeds = horizontal[candidates] <= seed_distance
+    if seed_height is not None:
+        seeds &= np.abs(points[candidates, 2] - centre[2]) <= seed_height
     if not seeds.any():
         return np.empty(0, np.int64)
     # Neighbours (faces, edges, corners) are within sqrt(3) cells of each other.
@@ -116,14 +119,16 @@ def connected_object(points: np.ndarray, keys: np.ndarray, centre, radius: float
 
 
 def clear_grasp(points: np.ndarray, centre, voxel_size: float, object_radius: float,
-                support_radius: float, seed_distance: float = 0.03) -> np.ndarray:
+                support_radius: float, seed_distance: float = 0.03,
+                seed_height: float | None = None) -> np.ndarray:
     """``points`` (an unlabelled map's voxel centres) without what a grasp at ``centre`` must
     touch or come close to: the support under the target within ``support_radius`` (its
     most populated voxel layer below ``centre``, and the layers either side, which its
     noisy points reach: the fingertips come down to a few centimetres over it) and whatever
     stands on it connected to ``centre``
     within ``object_radius`` (the target, if the map's publisher has not removed it;
-    clipped, so a neighbour merged with it by smeared edges keeps its far side)."""
+    clipped, so a neighbour merged with it by smeared edges keeps its far side; seeded
+    within ``seed_height`` of ``centre``'s height when given, see connected_object)."""
     points = np.asarray(points, float).reshape(-1, 3)
     centre = np.asarray(centre, float).reshape(3)
     keys = np.floor(points / voxel_size).astype(np.int64)
@@ -135,6 +140,20 @@ def clear_grasp(points: np.ndarray, centre, voxel_size: float, object_radius: fl
     support = layers[np.argmax(counts)]
     on_support = (horizontal <= support_radius) & (np.abs(keys[:, 2] - support) <= 1)
     above = np.flatnonzero(keys[:, 2] > support + 1)
-    target = above[connected_object(points[above], keys[above], centre, object_radius, seed_distance)]
+    target = above[connected_object(points[above], keys[above], centre, object_radius, seed_distance,
+                                    seed_height)]
     on_support[target] = True
     return points[~on_support]
+
+
+def over_footprint(points: np.ndarray, centre, axes, widths, top: float, height: float,
+                   margin: float = 0.0) -> np.ndarray:
+    """The voxels of ``points`` (a map without the target) over the target's footprint, the
+    rectangle about ``centre`` (x, y) along the columns of ``axes`` (2, 2) with ``widths``
+    (2,), grown by ``margin``, between its ``top`` and ``height`` above it: what a hand
+    coming straight down onto it would pass through. Empty when the space is clear; an
+    overhang (a shelf above a lower step) or a neighbour leaning over the target fills it."""
+    points = np.asarray(points, float).reshape(-1, 3)
+    local = (points[:, :2] - np.asarray(centre, float)[:2]) @ np.asarray(axes, float)
+    inside = (np.abs(local) <= np.asarray(widths, float) / 2 + margin).all(axis=1)
+    return points[inside & (points[:, 2] > top) & (points[:, 2] <= top + height)]

@@ -113,6 +113,14 @@ def gripper_rotation(finger_direction_yaw: float, down: np.ndarray | None = None
     return np.stack([x_axis, y_axis, z_axis], axis=1)
 
 
+def side_rotation(approach_yaw: float, flip: bool = False) -> np.ndarray:
+    """Gripper orientation approaching horizontally along ``approach_yaw`` with the fingers
+    closing horizontally across it (an upright object stays upright in the hand); ``flip``
+    rolls the hand over (the same grasp, the wrist turned half a turn)."""
+    approach = np.array([math.cos(approach_yaw), math.sin(approach_yaw), 0.0])
+    return gripper_rotation(approach_yaw + (-math.pi / 2 if flip else math.pi / 2), down=approach)
+
+
 @dataclass(frozen=True)
 class IKResult:
     q: np.ndarray
@@ -121,6 +129,20 @@ class IKResult:
 
     def ok(self, position_tol: float = 0.01, rotation_tol: float = 0.1) -> bool:
         return self.position_error <= position_tol and self.rotation_error <= rotation_tol
+
+
+@dataclass(frozen=True)
+class Reach:
+    """The reach check's answer for a list of poses: ``miss`` is the index of the first pose
+    the arm cannot reach (None: all reached), ``worst`` the IK result with the largest
+    position error (the one of ``miss`` when there is one)."""
+
+    miss: int | None
+    worst: IKResult
+
+    @property
+    def ok(self) -> bool:
+        return self.miss is None
 
 
 class ArmKinematics:
@@ -159,13 +181,15 @@ class ArmKinematics:
                 self.scratch.site_xmat[self.site_id].reshape(3, 3).copy())
 
     def solve(self, target_pos, target_rot, base_qpos, initial: np.ndarray | None = None,
-              axis_only: bool = False, iterations: int = 150) -> IKResult:
-        """Best IK solution over the initial guess and the seed postures.
+              axis_only: bool = False, iterations: int = 150, seeded: bool = True) -> IKResult:
+        """Best IK solution over the initial guess and the seed postures (only the initial
+        guess when not ``seeded``: a solution on the same branch as it, for a path).
 
         ``axis_only``: constrain only the approach axis (gripper x), leaving its roll free.
         """
         best = None
-        guesses = ([np.asarray(initial, float)] if initial is not None else []) + self.seeds
+        guesses = ([np.asarray(initial, float)] if initial is not None else []) + \
+            (self.seeds if seeded or initial is None else [])
         for guess in guesses:
             result = self._solve_from(np.asarray(target_pos, float), np.asarray(target_rot, float),
                                       base_qpos, guess, axis_only, iterations)
@@ -175,6 +199,21 @@ class ArmKinematics:
             if result.ok(0.002, 0.02):
                 break
         return best
+
+    def reach(self, poses, base_qpos, position_tol: float = 0.01, rotation_tol: float = 0.08) -> Reach:
+        """The reach check before a move: IK (on scratch data, the robot does not move) for
+        each (position, rotation) of ``poses`` in order, each seeded by the solution before
+        it as the arm would go from one to the next, with the rest of the robot at
+        ``base_qpos`` (the world joint where the robot will stand)."""
+        worst, q = None, None
+        for index, (position, rotation) in enumerate(poses):
+            result = self.solve(position, rotation, base_qpos, initial=q)
+            if worst is None or result.position_error > worst.position_error:
+                worst = result
+            if not result.ok(position_tol, rotation_tol):
+                return Reach(index, result)
+            q = result.q
+        return Reach(None, worst)
 
     def _solve_from(self, target_pos, target_rot, base_qpos, q, axis_only, iterations) -> IKResult:
         model, data = self.model, self.scratch

@@ -134,6 +134,7 @@ class TabletopSimNode(Node):
         self.sim = build_simulator(settings["scene"], settings["seed"], settings["n_objects"],
                                    settings["width"], settings["height"], settings["shadows"],
                                    settings["objects_dirs"], settings["head_pan"])
+        self.sim.settle()  # the first frame shows the scene at rest
         self.settings = settings
         # Types and ranges are the descriptors' to check; the head's joint range is the simulator's.
         on_set(self, PARAMETERS, check_settings, self.apply_settings)
@@ -339,6 +340,7 @@ class TabletopSimNode(Node):
             response.message = (f"refused: a pick-place is running ({max(pending, 1)} queued or running); "
                                 "call again once it has answered")
         else:
+            self.sim.settle()
             response.success = True
             response.message = (f"scene {self.sim.scene.name} reset: {len(self.sim.object_names)} objects "
                                 "at their scene poses, the arms home")

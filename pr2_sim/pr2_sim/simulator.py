@@ -106,6 +106,7 @@ class Simulator:
         self._head_pan = self._checked_head_pan(head_pan)
         world_joint = self.model.joint(robot.WORLD_JOINT)
         self._world_qpos, self._world_dof = int(world_joint.qposadr[0]), int(world_joint.dofadr[0])
+        self._world_joint_id = int(world_joint.id)
         self._world_range = tuple(float(v) for v in world_joint.range)
         self._world_actuator = self.model.actuator(robot.WORLD_JOINT_ACTUATOR).id
         self._world_target = 0.0
@@ -233,6 +234,13 @@ class Simulator:
         with self._physics:
             mujoco.mj_step(self.model, self.data, nstep=steps)
 
+    def settle(self, seconds: float = 1.0) -> None:
+        """Let physics run for ``seconds`` with the robot holding still, so the objects come to
+        rest before anyone looks: placed at a pose it cannot keep (the challenge's snacks box,
+        tilted at the course's pose, rocks back onto its base), an object would otherwise move
+        in the first pick-place's physics, after perception had seen it elsewhere."""
+        self.step(seconds)
+
     @property
     def time(self) -> float:
         return float(self.data.time)
@@ -293,7 +301,8 @@ class Simulator:
             return False
         position = self.object_position(name)
         for table in self.layout.tables:
-            surface = table.height_at(position[None, :2])[0]  # NaN off the table: compares False
+            # the surface under it (a lower step under an overhang); NaN off the table compares False
+            surface = table.height_at(position[None, :2], below=position[2] + 0.03)[0]
             if surface - 0.03 <= position[2] <= surface + 0.15:
                 return True
         return False
@@ -401,10 +410,20 @@ class Simulator:
         """IK and forward kinematics of ``arm`` (on scratch data: never moves the robot)."""
         return self._kinematics[arm]
 
-    def joint_positions(self) -> np.ndarray:
-        """The whole robot-and-world joint state (MjData.qpos), e.g. as IK's base posture."""
+    def joint_positions(self, world_joint: float | None = None) -> np.ndarray:
+        """The whole robot-and-world joint state (MjData.qpos), e.g. as IK's base posture;
+        ``world_joint`` puts the base's yaw there instead (where a pick will turn it)."""
         with self._physics:
-            return self.data.qpos.copy()
+            qpos = self.data.qpos.copy()
+        if world_joint is not None:
+            qpos[self._world_qpos] = world_joint
+        return qpos
+
+    @property
+    def base_centre(self) -> np.ndarray:
+        """Where the world joint turns the robot about, (x, y) in the world."""
+        with self._physics:
+            return self.data.xanchor[self._world_joint_id, :2].copy()
 
     def arm_joints(self, arm: str) -> np.ndarray:
         """The arm's 7 joint angles (robot.ARM_JOINTS order)."""
@@ -483,14 +502,15 @@ class Simulator:
     HAND_OUTLINE = ((0.02, 0.055), (0.02, -0.055), (-0.045, 0.055), (-0.045, -0.055),
                     (-0.045, 0.045), (-0.045, -0.045), (-0.125, 0.045), (-0.125, -0.045))
 
-    def arm_link_points(self, arm: str, joints: np.ndarray, per_link: int = 5) -> np.ndarray:
+    def arm_link_points(self, arm: str, joints: np.ndarray, per_link: int = 5,
+                        base: np.ndarray | None = None) -> np.ndarray:
         """Points along ``arm``'s chain, shoulder to tool frame, then the open hand's outline
         (HAND_OUTLINE), for each of the (W, 7) joint vectors ``joints`` (W, P, 3): what a
         planner keeps clear of obstacles (the last 1 + len(HAND_OUTLINE) are the tool frame
         and the hand). Forward kinematics on the arm's scratch data, the rest of the robot as
-        it stands now."""
+        it stands now, or as ``base`` (a qpos) has it."""
         kin = self._kinematics[arm]
-        base = self.joint_positions()
+        base = self.joint_positions() if base is None else base
         chain = self._arm_bodies[arm][:-2]  # the finger links' origins are at the palm
         frames, hands = [], []
         for q in np.asarray(joints, float).reshape(-1, 7):

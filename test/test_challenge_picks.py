@@ -1,0 +1,188 @@
+"""Picks in the challenge world: the robot turns its body for each pick, the grasp comes from
+above or from the side as the collision map allows, and a reach check says before anything
+moves whether the arm gets there."""
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from pr2_pick_place.collision_map import OBJECTS, SURFACES, CollisionMap, over_footprint
+from pr2_pick_place.results import GraspKind, PickReason
+from pr2_sim import robot
+from pr2_sim.simulator import Simulator
+
+LEFT_BIN = (0.0, 0.71, 0.605)
+
+
+def box_points(low, high, step=0.01):
+    axes = [np.arange(a, b + 1e-9, step) for a, b in zip(low, high)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+
+
+@pytest.fixture(scope="module")
+def front_table():
+    simulator = Simulator("test1", width=64, height=36, noise=False, shadows=False)
+    yield simulator
+    simulator.close()
+
+
+def synthetic_map(sim, name, overhang: bool):
+    """The front table's top around ``name`` and a 6 x 4 x 10 cm block of voxels where it
+    stands (its long side along x, pointing away from the robot), as a perceived map (the mover's exclusion not yet applied), and, with
+    ``overhang``, a shelf of voxels 8 cm over the block's top."""
+    x, y, _ = sim.object_centre(name)
+    table = sim.layout.tables[0].height
+    voxels = [box_points((x - 0.2, y - 0.2, table - 0.005), (x + 0.2, y + 0.2, table - 0.005)),
+              box_points((x - 0.03, y - 0.02, table + 0.005), (x + 0.03, y + 0.02, table + 0.095))]
+    if overhang:
+        voxels.append(box_points((x - 0.15, y - 0.15, table + 0.185), (x + 0.15, y + 0.15, table + 0.185)))
+    return np.concatenate(voxels), np.array([x, y, table + 0.05])
+
+
+@pytest.mark.parametrize("overhang, first", [(False, GraspKind.TOP), (True, GraspKind.SIDE)])
+def test_the_grasp_is_from_above_when_the_map_is_clear_over_the_object_else_from_the_side(
+        front_table, overhang, first):
+    sim = front_table
+    points, pick = synthetic_map(sim, "soap2", overhang)
+    sim.set_collision_map(points)
+    try:
+        grasps = sim.start_pick_place("soap2", "left", pick, LEFT_BIN).grasp_choice()
+    finally:
+        sim.set_collision_map(None)
+    assert grasps[0].kind is first
+    # Both kinds are offered, the other one after (a side grasp may be out of reach, or a top
+    # grasp's descent blocked: the plan then tries the next).
+    assert {g.kind for g in grasps} == {GraspKind.TOP, GraspKind.SIDE}
+    side = next(g for g in grasps if g.kind is GraspKind.SIDE)
+    # Level, away from the robot (base centre at the origin), along the 6 cm side (closing
+    # across the 4 cm one), its tool frame 3 cm in from the block's near face (x - 3.5 cm).
+    approach = np.array(side.approach)
+    assert approach[2] == 0 and abs(np.linalg.norm(approach) - 1) < 1e-9
+    assert approach[0] > 0.99
+    assert abs(side.grip[0] - (pick[0] - 0.035 + 0.03)) < 0.011 and abs(side.grip[1] - pick[1]) < 0.011
+    assert abs(side.grip[2] - (pick[2] + 0.045 - 0.03)) < 0.011  # as high as a top grasp holds it
+    top = next(g for g in grasps if g.kind is GraspKind.TOP)
+    assert np.allclose(top.approach, (0.0, 0.0, -1.0)) and abs(top.grip[1] - pick[1]) < 0.011
+
+
+def test_over_footprint_finds_a_shelf_over_the_object_and_nothing_beside_it():
+    centre, axes, widths, top = np.array([0.5, 0.0]), np.eye(2), np.array([0.04, 0.06]), 0.7
+    shelf = box_points((0.4, -0.1, 0.78), (0.6, 0.1, 0.78))
+    beside = box_points((0.4, 0.1, 0.6), (0.6, 0.2, 0.9))  # a tall neighbour, not over it
+    assert len(over_footprint(shelf, centre, axes, widths, top, 0.3)) > 0
+    assert len(over_footprint(beside, centre, axes, widths, top, 0.3)) == 0
+    assert len(over_footprint(shelf, centre, axes, widths, top, 0.05)) == 0  # above the space looked at
+    # The footprint is the rectangle along its axes: a voxel 2.5 cm out along x is beside the
+    # 4 cm side, over the 6 cm one once the rectangle is turned a quarter.
+    point = np.array([[0.525, 0.0, 0.75]])
+    assert len(over_footprint(point, centre, axes, widths, top, 0.3)) == 0
+    assert len(over_footprint(point, centre, axes[:, ::-1], widths, top, 0.3)) == 1
+
+
+def test_the_reach_check_says_whether_the_arm_gets_there_with_the_robot_turned(front_table):
+    sim = front_table
+    kin = sim.kinematics("left")
+    down = robot.gripper_rotation(math.pi / 2)
+
+    def reach(point, yaw):
+        point = np.asarray(point, float)
+        return kin.reach([(point + (0, 0, 0.15), down), (point, down)], sim.joint_positions(world_joint=yaw))
+
+    assert reach((0.55, 0.2, 0.75), 0.0).ok  # in front of the left shoulder
+    far = reach((1.3, 0.2, 0.75), 0.0)  # beyond the table
+    assert far.miss == 0 and far.worst.position_error > 0.3
+    # Behind the left shoulder, where the challenge world's biscuits stand: out of reach facing
+    # the front (the pose after the pre-grasp misses), in reach turned to the left wing.
+    behind = (-0.35, 0.65, 0.65)
+    assert not reach(behind, 0.0).ok
+    assert reach(behind, 1.57).ok
+    # The check never moves the robot.
+    assert sim.world_joint == 0.0 and np.allclose(sim.arm_joints("left"), [robot.HOME[j] for j in robot.ARMS["left"].joints])
+
+
+def test_an_out_of_reach_pick_is_refused_before_anything_moves(front_table):
+    sim = front_table
+    home = sim.arm_joints("right")
+    # Soap2 stands in front of the left shoulder: asked of the right arm with the bin on the
+    # left, the place is out of the right arm's reach from every heading.
+    result = sim.pick_place("soap2", "right", sim.object_centre("soap2"), LEFT_BIN)
+    assert result.reason is PickReason.UNREACHABLE and "unreachable for the right arm" in result.message, result
+    assert result.grasp is None and result.touched == ()
+    assert sim.world_joint == 0.0 and np.allclose(sim.arm_joints("right"), home)
+    assert sim.is_on_table("soap2")
+
+
+# The challenge world's picks as the graph runs them, without ROS: the scene at rest, the
+# robot turned to each wing and back, the filter's surfaces and objects over three noisy frames
+# of each view in a map (a voxel seen in three), each object's cluster taken out of the map
+# before its pick, whose pose is the cluster's centroid. Clusters are named by the simulator's
+# ground truth: recognition is not what is tested here.
+PICKS = {  # pick-list order (config/pick_list_4.yaml): name -> grasp kind, whether the robot turned
+    "eraser": (GraspKind.TOP, True), "biscuits": (GraspKind.SIDE, True), "book": (GraspKind.SIDE, True),
+    "glue": (GraspKind.SIDE, True), "soap2": (GraspKind.TOP, True),
+    # Turned to the wing, every plan for soap on the right upper step misses the reach check
+    # or passes the arm too close to the map (the snacks box's top, turning back); facing the
+    # front, the right arm reaches out sideways to it from above.
+    "soap": (GraspKind.TOP, False),
+    "sticky_notes": (GraspKind.SIDE, True), "snacks": (GraspKind.TOP, True)}
+
+
+def look_at_the_wings(sim):
+    from pr2_perception.frames import IDENTITY
+    from pr2_perception.paths import resolve_data_path
+    from pr2_perception.pipeline import cluster_objects, filter_scene, load_params
+    from pr2_tools.scene_check import cluster_truth
+
+    params = load_params(resolve_data_path("config/perception_challenge.yaml"))
+    cmap, clusters_of = CollisionMap(0.01, min_hits=3), {}
+    for yaw in (1.57, -1.57, 0.0):
+        sim.command_world_joint(yaw)
+        while not sim.advance_world_joint(1.0):
+            pass
+        for _ in range(3):
+            frame = sim.capture()
+            result = filter_scene(frame.cloud, params, to_working=IDENTITY)
+            cmap.add(SURFACES, result.surfaces.xyz)
+            cmap.add(OBJECTS, result.objects.xyz)
+        clusters, _ = cluster_objects(result.objects, params)
+        clusters_of.update((name, cluster) for name, cluster in zip(cluster_truth(clusters, frame), clusters))
+    return cmap, clusters_of
+
+
+@pytest.mark.slow
+def test_scene_4_every_object_lands_turned_to_its_wing_with_no_arm_contact():
+    from pr2_perception import paths
+
+    with open(paths.config_dir("pr2_pick_place") / "pick_list_4.yaml") as stream:
+        pick_list = yaml.safe_load(stream)["mover_node"]["ros__parameters"]["pick_list"]["objects"]
+    assert pick_list == list(PICKS)
+    sim = Simulator("challenge", noise=True, seed=0, shadows=False)
+    try:
+        sim.settle()
+        cmap, clusters = look_at_the_wings(sim)
+        assert set(PICKS) <= set(clusters)
+        sim.set_collision_map(cmap.points())
+        outcomes, headings = {}, {}
+        for name in PICKS:
+            cluster = clusters[name]
+            arm = "left" if cluster.centroid()[1] > 0 else "right"
+            cmap.remove_cluster(cluster.xyz)
+            sim.set_collision_map(cmap.points())
+            task = sim.start_pick_place(name, arm, cluster.centroid(), sim.layout.dropbox_for_arm(arm).position)
+            turned = 0.0
+            while task.step():
+                turned = max(turned, abs(sim.world_joint))
+            outcomes[name] = (task.result.reason, task.result.grasp, task.result.arm_contacts)
+            headings[name] = (turned, sim.world_joint)
+        assert outcomes == {name: (PickReason.PLACED, kind, 0) for name, (kind, _) in PICKS.items()}
+        for name, (turned, after) in headings.items():
+            # Every object stands beside the robot: it turned to the wing (at least 0.5 rad), and
+            # back to the bins.
+            assert (turned > 0.5) == PICKS[name][1] and abs(after) < 0.001, (name, turned, after)
+            assert turned < 0.01 or turned > 0.5, (name, turned)  # turned to the wing, or not at all
+        for name in PICKS:
+            box = sim.dropbox_containing(name)
+            assert box is not None and box.arm == ("left" if clusters[name].centroid()[1] > 0 else "right"), name
+    finally:
+        sim.close()
