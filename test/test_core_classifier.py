@@ -6,7 +6,8 @@ import pytest
 
 from pr2_perception.classifier import (FeatureConfigMismatch, ModelError, ModelNotFoundError,
                                        fit_classifier, load_model, predict, save_model)
-from pr2_perception.features import FeatureConfig
+from pr2_perception.classifier import calibrate_open_set
+from pr2_perception.features import SHAPE_LENGTH, FeatureConfig
 
 CONFIG = FeatureConfig()
 
@@ -144,6 +145,8 @@ def test_shipped_model_passes_validation():
     # The shipped model goes with the shipped parameters' features.
     model = load_model(path, load_params(defaults.params_file()).classifier.feature_config)
     assert len(model.labels) >= 2
+    # ... and ships with the open set on.
+    assert model.open_set is not None and model.open_set.thresholds.shape == (len(model.labels), 2)
 
 
 @pytest.mark.parametrize("payload", ["estimator", "ufunc"])
@@ -195,6 +198,36 @@ def test_a_cluster_unlike_every_training_object_is_unknown_and_a_known_one_is_no
     assert predict_open_set(loaded, stranger)[0] == [UNKNOWN_LABEL]
 
 
+def test_a_cluster_of_known_colours_but_another_size_is_unknown_unless_smaller():
+    from pr2_perception.classifier import UNKNOWN_LABEL, novelties, predict_open_set
+
+    features, labels = _data()
+    rng = np.random.default_rng(3)
+    # Every soap about 10 x 6 x 5 cm (each view shows 80 to 125 % of each extent); the
+    # others anything in the data.
+    soap = labels == "soap"
+    features[soap, -SHAPE_LENGTH:] = (0.10, 0.06, 0.05) * rng.uniform(0.8, 1.25, (20, 3))
+    model = fit_classifier(features, labels, CONFIG)
+    # Thresholds at 1.5 times the largest held-out distance (20 captures a class).
+    model = calibrate_open_set(model, features, labels, percentile=100.0, tolerance=1.5)
+    row = features[np.flatnonzero(soap)[:1]].copy()
+    twice = row.copy()
+    twice[0, -SHAPE_LENGTH:] *= 2.0  # soap's colours, twice its size
+    names, _, guesses, _ = predict_open_set(model, twice)
+    assert guesses == ["soap"] and names == [UNKNOWN_LABEL]
+    colour, size = novelties(model, twice, guesses)[0]
+    assert colour <= 1 < size  # the size test alone found it
+    # A soap half hidden (its height halved) is smaller than every capture, and a
+    # shortfall counts less than an excess: still soap.
+    hidden = row.copy()
+    hidden[0, -1] *= 0.5
+    assert predict_open_set(model, hidden)[0] == ["soap"]
+    # The same shortfall counted in full would not be.
+    strict = calibrate_open_set(fit_classifier(features, labels, CONFIG), features, labels,
+                                percentile=100.0, tolerance=1.5, shortfall_weight=1.0)
+    assert predict_open_set(strict, hidden)[0] == [UNKNOWN_LABEL]
+
+
 def test_thresholds_come_from_held_out_distances_and_groups_hold_out_more():
     from pr2_perception.classifier import calibrate_open_set
 
@@ -209,6 +242,11 @@ def test_thresholds_come_from_held_out_distances_and_groups_hold_out_more():
     assert (grouped.thresholds >= tight.thresholds).all()
     with pytest.raises(ValueError, match="percentile"):
         calibrate_open_set(model, features, labels, percentile=0.0)
+    # The tolerance scales both thresholds.
+    wider = calibrate_open_set(model, features, labels, percentile=50.0, tolerance=2.0).open_set
+    assert np.allclose(wider.thresholds, 2.0 * tight.thresholds / tight.tolerance)
+    with pytest.raises(ValueError, match="tolerance"):
+        calibrate_open_set(model, features, labels, tolerance=0.5)
 
 
 @pytest.mark.parametrize("field, value, message", [
@@ -219,6 +257,8 @@ def test_thresholds_come_from_held_out_distances_and_groups_hold_out_more():
     ("references", "float32", "references must be a 2-D float64"),
     ("columns", 10_000, "columns must be"),
     ("percentile", 150.0, "percentile must be"),
+    ("tolerance", 0.5, "tolerance must be"),
+    ("sizes", "short", "references has shape"),
     ("extra", 1, "must be a dict with exactly the keys"),
 ])
 def test_a_damaged_open_set_is_refused_naming_the_field(tmp_path, field, value, message):

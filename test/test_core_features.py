@@ -4,8 +4,8 @@ import pytest
 
 import reference
 from pr2_perception.cloud import Cloud
-from pr2_perception.features import (FeatureConfig, compute_features, estimate_normals,
-                                     rgb_to_hsv)
+from pr2_perception.features import (SHAPE_LENGTH, FeatureConfig, compute_features,
+                                     estimate_normals, rgb_to_hsv, shape_features)
 from pr2_perception.synthetic import box_surface, plane_grid
 
 VIEWPOINT = (0.0, 0.0, 1.4)
@@ -27,8 +27,9 @@ def _l1(a, b):
 def test_feature_vector_layout_and_normalisation():
     config = FeatureConfig()
     features = compute_features(_box(), config, VIEWPOINT)
-    assert features.shape == (config.length,) == (6 * 32,)
-    for block in features.reshape(6, 32):
+    assert features.shape == (config.length,) == (6 * 32 + SHAPE_LENGTH,)
+    assert config.appearance_length == 6 * 32  # the histograms, which the SVC sees
+    for block in features[:6 * 32].reshape(6, 32):
         assert block.sum() == pytest.approx(1.0)  # each histogram is a distribution
 
 
@@ -37,7 +38,7 @@ def test_normals_are_binned_over_minus_one_to_one_and_face_the_viewpoint():
     normals = estimate_normals(plane, 0.02, VIEWPOINT)
     assert np.allclose(normals, [0, 0, 1], atol=1e-4)
     features = compute_features(plane, FeatureConfig(), VIEWPOINT)
-    nx, ny, nz = features[96:].reshape(3, 32)
+    nx, ny, nz = features[96:192].reshape(3, 32)
     assert nz[-1] == pytest.approx(1.0)  # nz = +1: the top bin (a (0, 256) range would say bin 0)
     assert nx[16] == pytest.approx(1.0) and ny[16] == pytest.approx(1.0)  # 0 is mid-range
     below = estimate_normals(plane, 0.02, (0.6, 0.0, 0.0))
@@ -76,6 +77,28 @@ def test_colour_part_is_invariant_to_a_rotation_about_z():
     assert _l1(upright[96:96 + 64], rotated[96:96 + 64]) > 10 * nz_change
 
 
+def test_the_size_is_the_box_s_extents_whatever_its_pose_and_density():
+    # The box is 12 x 6 x 10 cm; the trimmed extents leave out 2 % of the points at either
+    # end of each axis (haze), within the faces at either end here.
+    for yaw in (0.0, 0.4, 1.1, 2.5):
+        size = shape_features(_box(yaw=yaw).xyz)
+        assert size.shape == (SHAPE_LENGTH,)
+        assert np.allclose(size, (0.12, 0.1, 0.06), rtol=0.08), (yaw, size)
+    # Tilted or lying on a face, the principal axes turn with it.
+    c, s = np.cos(0.3), np.sin(0.3)
+    about_x = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+    c, s = np.cos(1.2), np.sin(1.2)
+    about_y = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    tilted = _box().xyz @ (about_x @ about_y).T
+    assert np.allclose(shape_features(tilted), shape_features(_box().xyz), rtol=0.02)
+    dense = shape_features(_box(spacing=0.002).xyz)
+    assert np.allclose(dense, shape_features(_box().xyz), rtol=0.03)
+    # The size is the last values of the feature vector; a point gives the floor.
+    features = compute_features(_box(yaw=0.4), FeatureConfig(), VIEWPOINT)
+    assert np.array_equal(features[-SHAPE_LENGTH:], shape_features(_box(yaw=0.4).xyz))
+    assert (shape_features(np.zeros((5, 3))) > 0).all()
+
+
 def test_rgb_to_hsv_matches_known_colours():
     hsv = rgb_to_hsv(np.array([[255, 0, 0], [0, 255, 0], [0, 0, 255], [128, 128, 128],
                                [0, 0, 0]]))
@@ -89,7 +112,7 @@ def test_feature_config_differences_and_validation():
     b = FeatureConfig(colour_bins=16, normal_radius=0.03)
     assert a.differences(b) == {"colour_bins": (32, 16), "normal_radius": (0.0125, 0.03)}
     assert FeatureConfig.from_dict(b.to_dict()) == b
-    assert FeatureConfig(use_normals=False).length == 96
+    assert FeatureConfig(use_normals=False).length == 96 + SHAPE_LENGTH
     with pytest.raises(ValueError, match="colour_space"):
         FeatureConfig(colour_space="lab")
     with pytest.raises(ValueError, match="colour_bins"):
@@ -100,6 +123,9 @@ def test_feature_config_differences_and_validation():
     old = dict(a.to_dict(), version=1, normal_max_nn=30)
     with pytest.raises(ValueError, match="version 1.*retrain the model"):
         FeatureConfig.from_dict(old)
+    # Version 2 had no size: its models are refused the same way.
+    with pytest.raises(ValueError, match="version 2.*size appended.*retrain the model"):
+        FeatureConfig.from_dict(dict(a.to_dict(), version=2))
     with pytest.raises(ValueError, match="empty"):
         compute_features(Cloud.empty(), a)
 

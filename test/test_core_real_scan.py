@@ -25,29 +25,36 @@ def test_the_mug_scan_gives_one_object_at_the_mug(tmp_path, capsys, monkeypatch)
     (mug,) = report["detections"]
     centroid = [mug["centroid"][axis] for axis in "xyz"]
     assert np.linalg.norm(np.subtract(centroid, MUG_CENTROID)) <= 0.02
-    # The shipped model has no open set: the label is one of what it knows, not faked.
-    assert mug["label"] in report["model_knows"] and 0 <= mug["confidence"] <= 1
+    # The catalogue has no mug: the shipped model's open set calls it unknown, with the
+    # label the SVC alone would have given it.
+    assert mug["label"] == "unknown" and mug["novelty"] > 1
+    assert mug["nearest"] in report["model_knows"] and "unlike every object" in mug["note"]
+    assert 0 <= mug["confidence"] <= 1
 
 
-def test_a_model_with_the_open_set_calls_the_mug_unknown(tmp_path, capsys):
-    # Trained on the shipped captures as `train_svm --open-set-percentile 99.5` trains it:
-    # no parameter is tuned to the mug.
-    from pr2_perception.classifier import DEFAULT_PERCENTILE, save_model
-    from pr2_perception.pipeline import load_params
+def test_it_is_the_mug_s_size_that_no_object_of_its_nearest_class_has():
+    # Trained on the shipped captures as `train_svm` trains it: no parameter is tuned to
+    # the mug.
+    from pr2_perception.classifier import novelties, predict
+    from pr2_perception.pipeline import (cluster_objects, featurise, filter_scene,
+                                         in_working_frame, load_params)
     from pr2_tools import defaults
     from pr2_tools.dataset import read_dataset
     from pr2_tools.train_svm import fit_open_set, light_groups
 
     dataset = read_dataset(defaults.dataset_path())
     config = load_params(defaults.params_file()).classifier.feature_config
-    model = fit_open_set(dataset.features, dataset.labels, config, light_groups(dataset),
-                         DEFAULT_PERCENTILE)
-    path = tmp_path / "open_set.skops"
-    save_model(path, model)
-    assert detect_cloud.main([str(SCAN), "--model", str(path)]) == 0
-    (mug,) = yaml.safe_load(capsys.readouterr().out)["detections"]
-    assert mug["label"] == "unknown" and mug["novelty"] > 1
-    assert mug["nearest"] in model.labels and "unlike every object" in mug["note"]
+    model = fit_open_set(dataset.features, dataset.labels, config, light_groups(dataset))
+    xyz, rgb = read_cloud_arrays(SCAN)
+    params = load_params(None)  # detect_cloud's defaults: the scan is auto-levelled
+    result = filter_scene(Cloud(xyz, rgb), params)
+    (cluster,) = cluster_objects(result.objects, params)[0]
+    features = featurise(cluster, config, in_working_frame(params, result).classifier.viewpoint)
+    # About 13 x 10 x 8 cm along its principal axes, with its handle.
+    assert np.allclose(features[-3:], (0.13, 0.10, 0.08), atol=0.015)
+    guess, _ = predict(model, features)
+    colour, size = novelties(model, features, guess)[0]
+    assert size > 2  # far beyond the largest held-out distance, tolerance included
 
 
 def test_a_cloud_without_colour_gives_one_warning_and_notes(tmp_path, capsys):

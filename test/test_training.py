@@ -236,3 +236,27 @@ def test_table_captures_rest_on_the_front_table_inside_the_crop():
         assert upright.object_cloud.xyz[:, 2].max() > 0.61 + 0.15  # the 0.206 m book stands
     finally:
         station.close()
+
+
+# --------------------------------------------------------------------------- the shipped model
+
+def test_each_shipped_object_left_out_of_training_comes_out_unknown():
+    # Each object in turn left out of training and calibration, as train_svm reports it (all
+    # the captures: the thresholds depend on how densely the captures cover the views).
+    dataset = read_dataset(defaults.dataset_path())
+    shares = train_svm.leave_one_object_out(dataset.features, dataset.labels,
+                                            train_svm.light_groups(dataset),
+                                            dataset.feature_config)
+    assert set(shares) == set(dataset.counts)
+    assert min(shares.values()) >= 0.9, shares
+
+
+def test_the_shipped_model_knows_every_object_of_the_test_scenes():
+    from pr2_tools.scene_check import check_scenes
+
+    params = load_params(defaults.params_file())
+    model = load_model(defaults.model_path(params), params.classifier.feature_config)
+    assert model.open_set is not None
+    for result in check_scenes(defaults.TEST_SCENES, model, params):
+        assert result.recognised == result.objects, result.scene
+        assert result.false_unknowns == 0, result.scene

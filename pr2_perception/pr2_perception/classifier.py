@@ -9,8 +9,9 @@ one dict::
     labels: [str, ...], feature_config: {FeatureConfig fields}, metadata: {...},
     clip: float or None (standardised features are clipped to +-clip),
     open_set: None or {columns: int, references: float64 (n, columns),
-                       reference_classes: int64 (n,), thresholds: float64 (n_classes,),
-                       percentile: float} (optional: files written before it have none)
+                       sizes: float64 (n, SHAPE_LENGTH), reference_classes: int64 (n,),
+                       thresholds: float64 (n_classes, 2), percentile: float,
+                       tolerance: float, shortfall_weight: float}
 
 ``load_model`` refuses files with any type outside :data:`TRUSTED_TYPES` and
 :data:`DATA_TYPES` (checked in the archive's schema before anything is built:
@@ -29,13 +30,21 @@ probability.
 
 Open set: an SVC gives every input one of its labels, however unlike the training
 objects it is (a mug it never saw comes out as glue, confidently). ``OpenSet`` adds the
-test the SVC lacks: the distance from a cluster's standardised colour histograms to the
-nearest training capture of the class it was given. ``calibrate_open_set`` sets each
-class's threshold at a percentile of the same distance measured on held-out captures of
-that class (each capture against the others, or against those of other lights), so a
-known object under a new light stays known while an object whose colours no training
-capture of that class had becomes ``unknown``. ``novelty`` is that distance over the
-threshold: above 1 is unknown.
+tests the SVC lacks, each against the training captures of the class it was given:
+
+* colour: the distance from the cluster's standardised hue and saturation histograms to
+  the nearest capture's;
+* size: the distance from the logarithms of the cluster's extents (features.shape_features)
+  to the nearest capture's, a shortfall counting ``shortfall_weight`` times an excess: a
+  partly hidden object looks smaller than every capture of it, never larger, while the
+  objects a class is mistaken for are of every size.
+
+``calibrate_open_set`` sets each class's two thresholds at ``tolerance`` times a
+percentile of the same distances measured on held-out captures of that class (each
+capture against the others, or against those of other lights): a capture is one whole
+object alone, and the tolerance covers what no capture shows, a known object partly hidden
+in clutter or under a light no capture had. ``novelty`` is the larger of the two
+distances over their thresholds: above 1 is unknown.
 """
 from __future__ import annotations
 
@@ -45,7 +54,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .features import FeatureConfig
+from .features import MIN_EXTENT, SHAPE_LENGTH, FeatureConfig
 
 FORMAT = "pr2_perception.classifier"
 FORMAT_VERSION = 1
@@ -97,40 +106,67 @@ class FeatureConfigMismatch(ModelError):
 
 @dataclass(frozen=True)
 class OpenSet:
-    """The nearest-neighbour novelty test (see the module docstring)."""
+    """The nearest-neighbour novelty tests (see the module docstring)."""
 
     columns: int
     """The first ``columns`` standardised features are compared: the colour histograms."""
     references: np.ndarray
     """(n, columns) float64: the standardised training captures."""
+    sizes: np.ndarray
+    """(n, SHAPE_LENGTH) float64: the logarithms of the training captures' extents."""
     reference_classes: np.ndarray
     """(n,) int64: each reference's class, an index into the model's labels."""
     thresholds: np.ndarray
-    """(n_classes,) float64: the distance above which a cluster given that class is unknown."""
+    """(n_classes, 2) float64: per class, the colour and the size distance above which a
+    cluster given that class is unknown."""
     percentile: float
-    """The percentile of the held-out distances the thresholds were set at."""
+    """The percentile of the held-out distances the thresholds were set at ..."""
+    tolerance: float
+    """... times this."""
+    shortfall_weight: float
+    """How much a size below every reference's counts, relative to one above."""
 
-    def distances(self, standardised: np.ndarray, classes: np.ndarray) -> np.ndarray:
-        """Distance of each standardised row to the nearest reference of its class."""
+    def novelties(self, standardised: np.ndarray, sizes: np.ndarray,
+                  classes: np.ndarray) -> np.ndarray:
+        """(n, 2): each row's colour and size distance to the nearest reference of its
+        class, over that class's thresholds. ``sizes``: log extents (``log_sizes``)."""
         rows = standardised[:, :self.columns]
-        result = np.empty(len(rows))
+        result = np.empty((len(rows), 2))
         for c in np.unique(classes):
-            mine = classes == c
-            references = self.references[self.reference_classes == c]
-            result[mine] = _nearest(rows[mine], references)
-        return result
+            mine, theirs = classes == c, self.reference_classes == c
+            result[mine, 0] = np.sqrt(_squared_distances(rows[mine], self.references[theirs])
+                                      .min(axis=1))
+            result[mine, 1] = np.sqrt(_size_distances(sizes[mine], self.sizes[theirs],
+                                                      self.shortfall_weight).min(axis=1))
+        return result / self.thresholds[classes]
 
     def to_dict(self) -> dict:
         return {"columns": int(self.columns), "references": self.references,
-                "reference_classes": self.reference_classes, "thresholds": self.thresholds,
-                "percentile": float(self.percentile)}
+                "sizes": self.sizes, "reference_classes": self.reference_classes,
+                "thresholds": self.thresholds, "percentile": float(self.percentile),
+                "tolerance": float(self.tolerance),
+                "shortfall_weight": float(self.shortfall_weight)}
 
 
-def _nearest(rows: np.ndarray, references: np.ndarray) -> np.ndarray:
-    """Euclidean distance of each of ``rows`` to its nearest of ``references``."""
+def _squared_distances(rows: np.ndarray, references: np.ndarray) -> np.ndarray:
+    """(len(rows), len(references)) squared Euclidean distances."""
     squared = ((rows ** 2).sum(1)[:, None] + (references ** 2).sum(1)[None, :]
                - 2.0 * rows @ references.T)
-    return np.sqrt(np.maximum(squared.min(axis=1), 0.0))
+    return np.maximum(squared, 0.0)
+
+
+def _size_distances(sizes: np.ndarray, references: np.ndarray, shortfall_weight: float
+                    ) -> np.ndarray:
+    """(len(sizes), len(references)) squared size distances: per extent, the excess of
+    the log size over the reference's in full, a shortfall times ``shortfall_weight``."""
+    difference = sizes[:, None, :] - references[None, :, :]
+    scaled = np.where(difference > 0, difference, shortfall_weight * difference)
+    return (scaled ** 2).sum(axis=2)
+
+
+def log_sizes(features: np.ndarray) -> np.ndarray:
+    """The logarithms of the extents, the last SHAPE_LENGTH columns of (n, length) features."""
+    return np.log(np.maximum(features[:, -SHAPE_LENGTH:], MIN_EXTENT))
 
 
 @dataclass(frozen=True)
@@ -149,15 +185,24 @@ class TrainedClassifier:
     """The novelty test; None: every cluster gets one of ``labels`` (models without one)."""
 
     def standardise(self, features: np.ndarray) -> np.ndarray:
-        z = self.scaler.transform(features)
+        """The histograms of (n, length) features (the SVC's input), standardised, clipped."""
+        z = self.scaler.transform(features[:, :self.feature_config.appearance_length])
         return z if self.clip is None else np.clip(z, -self.clip, self.clip)
 
 
-DEFAULT_PERCENTILE = 99.5
+# The 99th, not the largest: a class's one capture in a view no other capture has would
+# otherwise set its thresholds alone.
+DEFAULT_PERCENTILE = 99.0
+# Held-out captures are whole objects, alone: known objects partly hidden in a scene or
+# under a light no capture had lie farther from the references than they do, and objects
+# left out of training lie much farther still (measured: docs/performance.md,
+# "Recognition").
+DEFAULT_TOLERANCE = 2.0
+DEFAULT_SHORTFALL_WEIGHT = 0.3
 
 
 def open_set_columns(config: FeatureConfig) -> int:
-    """How many leading feature values the open-set test compares: the hue and saturation
+    """How many leading feature values the colour test compares: the hue and saturation
     histograms of HSV features (a light's intensity and the exposure move the value
     histogram, not these), every colour histogram of RGB ones."""
     bins = config.colour_bins
@@ -165,41 +210,51 @@ def open_set_columns(config: FeatureConfig) -> int:
 
 
 def calibrate_open_set(model: TrainedClassifier, features, labels, groups=None,
-                       percentile: float = DEFAULT_PERCENTILE) -> TrainedClassifier:
+                       percentile: float = DEFAULT_PERCENTILE,
+                       tolerance: float = DEFAULT_TOLERANCE,
+                       shortfall_weight: float = DEFAULT_SHORTFALL_WEIGHT) -> TrainedClassifier:
     """``model`` with an OpenSet fitted on its training ``features`` and ``labels``.
 
-    Each class's threshold is the ``percentile`` of its captures' held-out distances: of
-    each capture to the nearest other capture of its class, and with ``groups`` (one
-    value per row, e.g. the light it was captured under) to the nearest capture of its
-    class in another group, so that the threshold covers a light the references never
-    had. The columns compared are the colour histograms (``3 * colour_bins``).
+    Each class's two thresholds are ``tolerance`` times the ``percentile`` of its
+    captures' held-out distances: of each capture to the nearest other capture of its
+    class, and with ``groups`` (one value per row, e.g. the light it was captured under)
+    to the nearest capture of its class in another group, so that the threshold covers a
+    light the references never had.
     """
     features = np.asarray(features, np.float64)
     labels = np.asarray([str(label) for label in labels])
     if not 0.0 < percentile <= 100.0:
         raise ValueError(f"percentile must be within (0, 100], got {percentile!r}")
+    if not tolerance >= 1.0:
+        raise ValueError(f"tolerance must be >= 1, got {tolerance!r}")
+    if not 0.0 <= shortfall_weight <= 1.0:
+        raise ValueError(f"shortfall_weight must be within [0, 1], got {shortfall_weight!r}")
     columns = open_set_columns(model.feature_config)
     standardised = model.standardise(features)[:, :columns]
+    sizes = log_sizes(features)
     classes = np.array([model.labels.index(label) for label in labels], np.int64)
     group = None if groups is None else np.asarray(groups)
     if group is not None and len(group) != len(labels):
         raise ValueError(f"groups ({len(group)}) must match labels ({len(labels)})")
-    thresholds = np.empty(len(model.labels))
+    thresholds = np.empty((len(model.labels), 2))
     for c in range(len(model.labels)):
         rows = np.flatnonzero(classes == c)
         if len(rows) < 2:
             raise ValueError(f"open-set calibration needs two captures of "
                              f"'{model.labels[c]}', got {len(rows)}")
-        mine = standardised[rows]
-        squared = ((mine ** 2).sum(1)[:, None] + (mine ** 2).sum(1)[None, :]
-                   - 2.0 * mine @ mine.T)
-        np.fill_diagonal(squared, np.inf)
+        held_out = np.eye(len(rows), dtype=bool)
         if group is not None and len(np.unique(group[rows])) > 1:
-            squared[group[rows][:, None] == group[rows][None, :]] = np.inf
-        distances = np.sqrt(np.maximum(squared.min(axis=1), 0.0))
-        thresholds[c] = max(float(np.percentile(distances, percentile)), 1e-6)
-    open_set = OpenSet(columns, np.ascontiguousarray(standardised), classes, thresholds,
-                       float(percentile))
+            held_out |= group[rows][:, None] == group[rows][None, :]
+        for test, squared in enumerate((
+                _squared_distances(standardised[rows], standardised[rows]),
+                _size_distances(sizes[rows], sizes[rows], shortfall_weight))):
+            squared[held_out] = np.inf
+            nearest = np.sqrt(squared.min(axis=1))
+            thresholds[c, test] = max(tolerance * float(np.percentile(nearest, percentile)),
+                                      1e-6)
+    open_set = OpenSet(columns, np.ascontiguousarray(standardised), np.ascontiguousarray(sizes),
+                       classes, thresholds, float(percentile), float(tolerance),
+                       float(shortfall_weight))
     return TrainedClassifier(model.classifier, model.scaler, model.labels,
                              model.feature_config, model.metadata, model.clip, open_set)
 
@@ -207,7 +262,8 @@ def calibrate_open_set(model: TrainedClassifier, features, labels, groups=None,
 def fit_classifier(features, labels, feature_config: FeatureConfig, *, kernel: str = "rbf",
                    C: float = 10.0, gamma="scale", clip: float | None = 3.0,
                    metadata: dict | None = None) -> TrainedClassifier:
-    """Standardise ``features`` (n_samples, feature_config.length), clip, and fit an SVC."""
+    """Standardise the histograms of ``features`` (n_samples, feature_config.length), clip,
+    and fit an SVC on them (the size columns are for the open set, calibrate_open_set)."""
     from sklearn.preprocessing import StandardScaler
     from sklearn.svm import SVC
 
@@ -223,7 +279,7 @@ def fit_classifier(features, labels, feature_config: FeatureConfig, *, kernel: s
         raise ValueError("a classifier needs at least two different labels")
     if clip is not None and not clip > 0:
         raise ValueError(f"clip must be > 0 or None, got {clip!r}")
-    scaler = StandardScaler().fit(features)
+    scaler = StandardScaler().fit(features[:, :feature_config.appearance_length])
     svc = SVC(kernel=kernel, C=C, gamma=gamma, decision_function_shape="ovr")
     model = TrainedClassifier(svc, scaler, (), feature_config, dict(metadata or {}),
                               None if clip is None else float(clip))
@@ -298,10 +354,11 @@ def load_model(path, runtime_feature_config: FeatureConfig | None = None) -> Tra
         config = FeatureConfig.from_dict(dict(content.get("feature_config") or {}))
     except (TypeError, ValueError) as error:
         raise invalid(f"bad feature_config: {error}") from None
-    if scaler.n_features_in_ != config.length or svc.n_features_in_ != config.length:
+    histograms = config.appearance_length
+    if scaler.n_features_in_ != histograms or svc.n_features_in_ != histograms:
         raise invalid(f"it expects {svc.n_features_in_} features, its feature_config gives "
-                      f"{config.length}")
-    problem = _fitted_problem(svc, scaler, config.length)
+                      f"{histograms} histogram values")
+    problem = _fitted_problem(svc, scaler, histograms)
     if problem:
         raise invalid(problem)
     if not isinstance(labels, list) or [str(c) for c in svc.classes_] != labels:
@@ -325,36 +382,45 @@ def _open_set(values, n_classes: int, config: FeatureConfig) -> OpenSet | None:
     """The OpenSet of a file's ``open_set`` entry, checked field by field (ValueError)."""
     if values is None:
         return None
-    expected = {"columns", "references", "reference_classes", "thresholds", "percentile"}
+    expected = {"columns", "references", "sizes", "reference_classes", "thresholds",
+                "percentile", "tolerance", "shortfall_weight"}
     if not isinstance(values, dict) or set(values) != expected:
         raise ValueError(f"must be a dict with exactly the keys {sorted(expected)}")
     columns = values["columns"]
     if not isinstance(columns, int) or isinstance(columns, bool) \
-            or not 1 <= columns <= config.length:
-        raise ValueError(f"columns must be a whole number within [1, {config.length}], "
-                         f"got {columns!r}")
-    percentile = values["percentile"]
-    if not isinstance(percentile, float) or not 0.0 < percentile <= 100.0:
-        raise ValueError(f"percentile must be a float within (0, 100], got {percentile!r}")
-    references, classes, thresholds = (values["references"], values["reference_classes"],
-                                       values["thresholds"])
+            or not 1 <= columns <= config.appearance_length:
+        raise ValueError(f"columns must be a whole number within "
+                         f"[1, {config.appearance_length}], got {columns!r}")
+    for name, low, high in (("percentile", 0.0, 100.0), ("tolerance", 1.0, np.inf),
+                            ("shortfall_weight", 0.0, 1.0)):
+        value = values[name]
+        if not isinstance(value, float) or not low <= value <= high \
+                or (name == "percentile" and value == 0.0):
+            raise ValueError(f"{name} must be a float within [{low}, {high}], got {value!r}")
+    references, sizes, classes, thresholds = (values["references"], values["sizes"],
+                                              values["reference_classes"], values["thresholds"])
     for name, value, dtype, ndim in (("references", references, np.float64, 2),
+                                     ("sizes", sizes, np.float64, 2),
                                      ("reference_classes", classes, np.int64, 1),
-                                     ("thresholds", thresholds, np.float64, 1)):
+                                     ("thresholds", thresholds, np.float64, 2)):
         if not isinstance(value, np.ndarray) or value.dtype != dtype or value.ndim != ndim:
             raise ValueError(f"{name} must be a {ndim}-D {np.dtype(dtype)} array")
         if not value.flags.c_contiguous or not np.isfinite(value).all():
             raise ValueError(f"{name} must be C-ordered and finite")
-    if references.shape[1] != columns or len(classes) != len(references):
-        raise ValueError(f"references has shape {references.shape}, reference_classes "
-                         f"{classes.shape}; expected (n, {columns}) and (n,)")
-    if thresholds.shape != (n_classes,) or not (thresholds > 0).all():
-        raise ValueError(f"thresholds must be {n_classes} values > 0")
+    n = len(references)
+    if references.shape[1] != columns or sizes.shape != (n, SHAPE_LENGTH) \
+            or classes.shape != (n,):
+        raise ValueError(f"references has shape {references.shape}, sizes {sizes.shape}, "
+                         f"reference_classes {classes.shape}; expected (n, {columns}), "
+                         f"(n, {SHAPE_LENGTH}) and (n,)")
+    if thresholds.shape != (n_classes, 2) or not (thresholds > 0).all():
+        raise ValueError(f"thresholds must be {n_classes} pairs of values > 0")
     if len(classes) and (classes.min() < 0 or classes.max() >= n_classes):
         raise ValueError(f"reference_classes must index the {n_classes} labels")
     if len(np.unique(classes)) != n_classes:
         raise ValueError("every class needs at least one reference")
-    return OpenSet(columns, references, classes, thresholds, percentile)
+    return OpenSet(columns, references, sizes, classes, thresholds, values["percentile"],
+                   values["tolerance"], values["shortfall_weight"])
 
 
 def _untrusted_types(path) -> list[str]:
@@ -482,17 +548,22 @@ def predict(model: TrainedClassifier, features) -> tuple[list[str], np.ndarray]:
     return labels, probabilities[np.arange(len(best)), best]
 
 
-def novelty(model: TrainedClassifier, features, labels) -> np.ndarray:
-    """Per row, the open-set distance over its class's threshold (above 1: unknown); zeros
-    for a model without an open set. ``labels`` are the rows' classes (``predict``'s)."""
+def novelties(model: TrainedClassifier, features, labels) -> np.ndarray:
+    """(n, 2): per row, the colour and the size test's distance over its class's threshold
+    (see the module docstring); zeros for a model without an open set. ``labels`` are the
+    rows' classes (``predict``'s)."""
     features = np.asarray(features, np.float64)
     if features.ndim == 1:
         features = features[None, :]
     if model.open_set is None or not len(features):
-        return np.zeros(len(features))
+        return np.zeros((len(features), 2))
     classes = np.array([model.labels.index(label) for label in labels], np.int64)
-    distances = model.open_set.distances(model.standardise(features), classes)
-    return distances / model.open_set.thresholds[classes]
+    return model.open_set.novelties(model.standardise(features), log_sizes(features), classes)
+
+
+def novelty(model: TrainedClassifier, features, labels) -> np.ndarray:
+    """Per row, the larger of ``novelties``: above 1 is unknown."""
+    return novelties(model, features, labels).max(axis=1)
 
 
 def predict_open_set(model: TrainedClassifier, features

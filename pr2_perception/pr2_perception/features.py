@@ -7,7 +7,11 @@ The feature vector of a cluster is the concatenation of
   (none by default, the course's features), and
 * one histogram per normal component (nx, ny, nz, ``normal_bins`` each,
   binned over [-1, 1]: a unit normal's components live there; the course
-  code's (0, 256) range put every normal into the first bin or two).
+  code's (0, 256) range put every normal into the first bin or two), and
+* the cluster's size (:func:`shape_features`, :data:`SHAPE_LENGTH` values, metres): the
+  extents of its points along their three principal axes. The SVC does not
+  see them (a partly hidden object looks smaller, not different); the open-set test of
+  :mod:`.classifier` does: a mug is not glue-sized whatever its colours.
 
 Every histogram is divided by the number of points, so it is a distribution
 and a cluster's point count does not change the vector. The whole
@@ -29,7 +33,15 @@ from .neighbours import radius_normals
 # Bump when the feature computation changes in a way the fields below do not
 # describe; a model trained with another version is then refused.
 # Version 2: normals from every point within normal_radius (was: Open3D's up-to-30 nearest).
-FEATURE_VERSION = 2
+# Version 3: the cluster's size appended (shape_features).
+FEATURE_VERSION = 3
+SHAPE_LENGTH = 3
+# The share of points left out at either end of each axis by shape_features: a cluster
+# that survived the filter still carries a few haze points beside it.
+SHAPE_TRIM = 0.02
+# Extents below this (m) are read as this: below the sensor's resolution, and the
+# open-set test compares logarithms.
+MIN_EXTENT = 0.002
 COLOUR_SPACES = ("hsv", "rgb")
 # How a cluster's colours are normalised before their histograms (see normalise_colours):
 #   none                   the colours as sensed (the course's features)
@@ -77,9 +89,14 @@ class FeatureConfig:
         check_int(self.version, "version", 1)
 
     @property
-    def length(self) -> int:
-        """Number of entries of a feature vector."""
+    def appearance_length(self) -> int:
+        """Number of histogram entries (colour, then normals): what the SVC classifies."""
         return 3 * self.colour_bins + (3 * self.normal_bins if self.use_normals else 0)
+
+    @property
+    def length(self) -> int:
+        """Number of entries of a feature vector: the histograms, then the size."""
+        return self.appearance_length + SHAPE_LENGTH
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -89,8 +106,8 @@ class FeatureConfig:
         if values.get("version") != FEATURE_VERSION:
             raise ValueError(
                 f"features of version {values.get('version')!r}; this code computes version "
-                f"{FEATURE_VERSION} (surface normals from every point within normal_radius): "
-                "retrain the model (capture_features --train)")
+                f"{FEATURE_VERSION} (surface normals from every point within normal_radius, "
+                "the cluster's size appended): retrain the model (capture_features --train)")
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
@@ -224,6 +241,20 @@ def normal_histograms(normals: np.ndarray, config: FeatureConfig) -> np.ndarray:
     return _histograms(np.asarray(normals), config.normal_bins, -1.0, 1.0)
 
 
+def shape_features(xyz: np.ndarray) -> np.ndarray:
+    """(SHAPE_LENGTH,) float64, metres: the extents of the points along their three
+    principal axes, longest first, each between the SHAPE_TRIM and 1 - SHAPE_TRIM
+    quantiles, at least MIN_EXTENT. The axes turn with the object, so an object turned,
+    tilted or lying on a face keeps its size, whatever the frame."""
+    xyz = np.asarray(xyz, np.float64)
+    centred = xyz - xyz.mean(axis=0)
+    # eigh sorts its eigenvalues ascending: the last axis is the longest.
+    _, axes = np.linalg.eigh(centred.T @ centred)
+    along = centred @ axes[:, ::-1]
+    low, high = np.quantile(along, [SHAPE_TRIM, 1.0 - SHAPE_TRIM], axis=0)
+    return np.maximum(high - low, MIN_EXTENT)
+
+
 def compute_features(cloud: Cloud, config: FeatureConfig, viewpoint=None,
                      normals: np.ndarray | None = None) -> np.ndarray:
     """The feature vector (``config.length``,) float64 of one object's cloud.
@@ -244,4 +275,5 @@ def compute_features(cloud: Cloud, config: FeatureConfig, viewpoint=None,
         elif np.shape(normals) != cloud.xyz.shape:
             raise ValueError(f"normals must have shape {cloud.xyz.shape}, got {np.shape(normals)}")
         parts.append(normal_histograms(normals, config))
+    parts.append(shape_features(cloud.xyz))
     return np.concatenate(parts)

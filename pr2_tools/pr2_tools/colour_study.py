@@ -26,7 +26,7 @@ import numpy as np
 
 from pr2_perception.cloud import Cloud
 from pr2_perception.features import (COLOUR_NORMALISATIONS, colour_histograms,
-                                     estimate_normals, normal_histograms)
+                                     estimate_normals, normal_histograms, shape_features)
 from pr2_perception.pipeline import load_params
 from . import defaults, train_svm
 from .dataset import Dataset, read_dataset, write_dataset
@@ -45,11 +45,12 @@ def features_of(clusters, config, viewpoint, normal_parts=None) -> np.ndarray:
     """Feature rows of ``clusters`` with ``config``; ``normal_parts`` (the normal
     histograms, which no colour normalisation changes) may be passed to save their time."""
     colour = np.stack([colour_histograms(c.rgb, config) for c in clusters])
+    sizes = np.stack([shape_features(c.xyz) for c in clusters])
     if not config.use_normals:
-        return colour
+        return np.hstack([colour, sizes])
     if normal_parts is None:
         normal_parts = normal_rows(clusters, config, viewpoint)
-    return np.hstack([colour, normal_parts])
+    return np.hstack([colour, normal_parts, sizes])
 
 
 def normal_rows(clusters, config, viewpoint) -> np.ndarray:

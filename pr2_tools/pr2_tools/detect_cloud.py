@@ -11,8 +11,8 @@ the points each stage kept), one entry per detection with its label,
 confidence, centroid (in the input cloud's frame and in the working frame)
 and point count, then each stage's time in ms. A cluster the model's open-set test finds
 unlike every object it was trained on is labelled ``unknown``, with the label it would
-have had (``nearest``) and its ``novelty`` (distance over the threshold; above 1 is
-unknown). Without a usable model every
+have had (``nearest``) and its ``novelty`` (the larger of its colour and size distances
+over their thresholds; above 1 is unknown). Without a usable model every
 cluster is labelled ``unknown`` and the reason goes to stderr; a cloud
 without colour gives one warning, since recognition needs colour.
 ``--image`` writes a top-down PNG (working frame) of the clusters, labelled.
@@ -103,11 +103,13 @@ def main(argv=None) -> int:
             detection["novelty"] = round(float(novelty), 3)
         if label == UNKNOWN_LABEL and model is not None:
             detection["nearest"] = guess
+        # Without colour every cluster is grey, unlike every object: say why first.
+        if not has_colour:
+            detection["note"] = "no colour in the file: the label is unreliable"
+        elif label == UNKNOWN_LABEL and model is not None:
             detection["note"] = (f"unlike every object the model was trained on "
                                  f"({', '.join(map(str, model.labels))}): novelty "
                                  f"{novelty:.2f} > 1 for its nearest, {guess}")
-        elif not has_colour:
-            detection["note"] = "no colour in the file: the label is unreliable"
         elif model is not None and confidence < LOW_CONFIDENCE:
             detection["note"] = (f"low confidence: the label comes from a model trained on other "
                                  f"objects ({', '.join(map(str, model.labels))})")

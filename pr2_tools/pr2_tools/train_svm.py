@@ -12,9 +12,9 @@ images to the report folder. A dataset captured under several lights (capture_fe
 --lights) is also cross-validated by light: each fold's lights are held out of its
 training, the test a new room puts the model to. Then the classifier is fitted on the
 whole dataset, its open-set test calibrated (pr2_perception.classifier.calibrate_open_set:
-thresholds at a percentile of held-out distances, across lights when there are several)
-and checked leaving each object out (the share of an object never trained on that comes
-out unknown), and the model file is written (skops, see pr2_perception.classifier). ``--check-scenes`` finally
+colour and size thresholds at a tolerance times a percentile of held-out distances, across
+lights when there are several) and checked leaving each object out (the share of an object
+never trained on that comes out unknown), and the model file is written (skops, see pr2_perception.classifier). ``--check-scenes`` finally
 recognises the simulator's test scenes with the new model.
 """
 from __future__ import annotations
@@ -29,9 +29,9 @@ from pathlib import Path
 import numpy as np
 
 from pr2_perception.atomic import write_bytes_atomic
-from pr2_perception.classifier import (DEFAULT_PERCENTILE, UNKNOWN_LABEL, TrainedClassifier,
-                                       calibrate_open_set, fit_classifier, predict,
-                                       predict_open_set, save_model)
+from pr2_perception.classifier import (DEFAULT_PERCENTILE, DEFAULT_TOLERANCE, UNKNOWN_LABEL,
+                                       TrainedClassifier, calibrate_open_set, fit_classifier,
+                                       predict, predict_open_set, save_model)
 from pr2_perception.pipeline import load_params
 from . import defaults
 from .dataset import DatasetError, read_dataset
@@ -43,12 +43,8 @@ DEFAULT_KERNEL = "rbf"
 DEFAULT_C = 10.0
 DEFAULT_GAMMA = "scale"
 DEFAULT_CLIP = 3.0
-# The open set is off unless asked for: on the shipped captures, with its thresholds at the
-# 99.5th percentile, it rejected 22-99 % of each object left out of training, but also
-# labelled some known objects unknown under lights no capture had (up to 5 of 76 visible
-# objects per light in scene_check --lights, one in test scene 3 under the course's own
-# light), while the closed-set labels were all right (docs/performance.md, "Recognition").
-DEFAULT_OPEN_SET_PERCENTILE = 0.0
+# The open set is on: --open-set-percentile 0 turns it off.
+DEFAULT_OPEN_SET_PERCENTILE = DEFAULT_PERCENTILE
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -77,9 +73,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--open-set-percentile", type=float, default=DEFAULT_OPEN_SET_PERCENTILE,
                         metavar="P",
                         help="label clusters unlike every training capture 'unknown', with "
-                             "thresholds at this percentile of each class's held-out distances "
-                             f"(e.g. {DEFAULT_PERCENTILE:g}); 0: no open set (default "
+                             "thresholds at this percentile of each class's held-out distances; "
+                             "0: no open set (default "
                              f"{DEFAULT_OPEN_SET_PERCENTILE:g})")
+    parser.add_argument("--open-set-tolerance", type=float, default=DEFAULT_TOLERANCE,
+                        metavar="T",
+                        help="the open set's thresholds are T times that percentile: room for "
+                             "a known object partly hidden or under a new light (default "
+                             f"{DEFAULT_TOLERANCE:g})")
     parser.add_argument("--check-scenes", nargs="?", const=",".join(defaults.TEST_SCENES),
                         help="afterwards recognise these simulator scenes with the new model "
                              f"(default {','.join(defaults.TEST_SCENES)})")
@@ -132,16 +133,18 @@ def light_groups(dataset) -> np.ndarray | None:
 
 
 def fit_open_set(features, labels, feature_config, groups=None,
-                 percentile: float = DEFAULT_PERCENTILE, **svc) -> TrainedClassifier:
+                 percentile: float = DEFAULT_PERCENTILE, tolerance: float = DEFAULT_TOLERANCE,
+                 **svc) -> TrainedClassifier:
     """``fit_classifier`` then, with a percentile > 0, ``calibrate_open_set`` on the same rows."""
     model = fit_classifier(features, labels, feature_config, **svc)
     if percentile > 0:
-        model = calibrate_open_set(model, features, labels, groups, percentile)
+        model = calibrate_open_set(model, features, labels, groups, percentile, tolerance)
     return model
 
 
 def cross_validate_by_light(features, labels, groups, feature_config, folds: int,
-                            percentile: float = DEFAULT_PERCENTILE, quiet: bool = False, **svc):
+                            percentile: float = DEFAULT_PERCENTILE,
+                            tolerance: float = DEFAULT_TOLERANCE, quiet: bool = False, **svc):
     """Out-of-fold ``(guesses, open-set labels)`` of a k-fold split by light (GroupKFold on
     ``groups``): no capture under a fold's lights is in its training, threshold
     calibration included."""
@@ -154,21 +157,23 @@ def cross_validate_by_light(features, labels, groups, feature_config, folds: int
     for train, test in tqdm(splits, total=folds, desc="cross-validation by light", unit="fold",
                             file=sys.stderr, leave=False, disable=True if quiet else None):
         model = fit_open_set(features[train], labels[train], feature_config, groups[train],
-                             percentile, **svc)
+                             percentile, tolerance, **svc)
         fold_labels, _, fold_guesses, _ = predict_open_set(model, features[test])
         guesses[test], open_labels[test] = fold_guesses, fold_labels
     return guesses.astype(str), open_labels.astype(str)
 
 
 def leave_one_object_out(features, labels, groups, feature_config,
-                         percentile: float = DEFAULT_PERCENTILE, **svc) -> dict[str, float]:
+                         percentile: float = DEFAULT_PERCENTILE,
+                         tolerance: float = DEFAULT_TOLERANCE, **svc) -> dict[str, float]:
     """Per object, the share of its rows labelled unknown by a model trained (and
     calibrated) on the other objects only: how well the open set rejects the unseen."""
     shares = {}
     for name in sorted(set(labels)):
         others = labels != name
         model = fit_open_set(features[others], labels[others], feature_config,
-                             None if groups is None else groups[others], percentile, **svc)
+                             None if groups is None else groups[others], percentile, tolerance,
+                             **svc)
         open_labels, _, _, _ = predict_open_set(model, features[~others])
         shares[str(name)] = float(np.mean(np.asarray(open_labels) == UNKNOWN_LABEL))
     return shares
@@ -222,7 +227,8 @@ class TrainingResult:
 def train(dataset_path=None, params=None, *, model_path=None, report_dir=None,
           folds: int = DEFAULT_FOLDS, seed: int = defaults.SEED, kernel: str = DEFAULT_KERNEL,
           C: float = DEFAULT_C, gamma=DEFAULT_GAMMA, clip: float = DEFAULT_CLIP,
-          open_set_percentile: float = DEFAULT_OPEN_SET_PERCENTILE, log=print,
+          open_set_percentile: float = DEFAULT_OPEN_SET_PERCENTILE,
+          open_set_tolerance: float = DEFAULT_TOLERANCE, log=print,
           quiet: bool = False) -> TrainingResult:
     """Cross-validate, write the confusion matrices, fit on all rows and save the model.
 
@@ -241,6 +247,8 @@ def train(dataset_path=None, params=None, *, model_path=None, report_dir=None,
     if not 0 <= open_set_percentile <= 100:
         raise ValueError(f"--open-set-percentile must be within [0, 100], got "
                          f"{open_set_percentile}")
+    if not open_set_tolerance >= 1:
+        raise ValueError(f"--open-set-tolerance must be at least 1, got {open_set_tolerance}")
     dataset = read_dataset(dataset_path)
     runtime = params.classifier.feature_config
     dataset.check_feature_config(runtime, dataset_path)
@@ -293,7 +301,8 @@ def train(dataset_path=None, params=None, *, model_path=None, report_dir=None,
     if groups is not None and len(set(groups)) >= folds:
         start = time.monotonic()
         guesses, open_labels = cross_validate_by_light(
-            features, labels, groups, runtime, folds, open_set_percentile, quiet, **svc)
+            features, labels, groups, runtime, folds, open_set_percentile, open_set_tolerance,
+            quiet, **svc)
         light_cv = float(np.mean(guesses == labels))
         false_unknown = float(np.mean(open_labels == UNKNOWN_LABEL))
         with_open_set = (f"; with the open set {np.mean(open_labels == labels):.4f}, "
@@ -308,7 +317,7 @@ def train(dataset_path=None, params=None, *, model_path=None, report_dir=None,
     leave_out = None
     if open_set_percentile > 0 and len(names) >= 3:
         leave_out = leave_one_object_out(features, labels, groups, runtime,
-                                         open_set_percentile, **svc)
+                                         open_set_percentile, open_set_tolerance, **svc)
         log("open set, each object left out of training: share labelled unknown: "
             + ", ".join(f"{n} {100 * v:.1f} %" for n, v in leave_out.items()))
     start = time.monotonic()
@@ -322,13 +331,14 @@ def train(dataset_path=None, params=None, *, model_path=None, report_dir=None,
                                                       "lights")
                     if k in dataset.capture},
         "open_set_percentile": float(open_set_percentile),
+        "open_set_tolerance": float(open_set_tolerance),
     }
     if light_cv is not None:
         metadata["light_cv_accuracy"] = light_cv
     if leave_out is not None:
         metadata["leave_one_object_out_unknown"] = leave_out
     model = fit_open_set(features, labels, runtime, groups, open_set_percentile,
-                         metadata=metadata, **svc)
+                         open_set_tolerance, metadata=metadata, **svc)
     save_model(model_path, model)
     fit_time = time.monotonic() - start
     log(f"confusion matrices: {images[0]}, {images[1]}")
@@ -369,7 +379,8 @@ def main(argv=None) -> int:
                            models_dir=args.models_dir, model_path=args.model,
                            report_dir=args.report_dir, folds=args.folds, seed=args.seed,
                            kernel=args.kernel, C=args.C, gamma=gamma, clip=args.clip,
-                           open_set_percentile=args.open_set_percentile, quiet=args.quiet)
+                           open_set_percentile=args.open_set_percentile,
+                           open_set_tolerance=args.open_set_tolerance, quiet=args.quiet)
 
 
 if __name__ == "__main__":
