@@ -7,8 +7,8 @@ from scipy.spatial import ConvexHull
 
 import reference
 from pr2_perception.cloud import Cloud
-from pr2_perception.support import (_hull_candidates, _mark_standing, _outside_or_on, _surface,
-                                    _xy_covariance, find_surfaces, points_above)
+from pr2_perception.support import (_extremes, _hull_candidates, _mark_standing, _outside_or_on, _surface,
+                                    _xy_covariance, find_surfaces, points_above, without_object_tops)
 from pr2_perception.synthetic import box_surface, plane_grid
 
 
@@ -64,6 +64,14 @@ def test_hull_candidate_mask_is_numpys(margin):
     found = _outside_or_on(xy, edges, margin)
     assert np.array_equal(found, reference.outside_or_on(xy, edges, margin))
     assert 0 < found.sum() < len(xy)
+
+
+def test_extreme_points_are_numpys_first_ones():
+    # A grid: every direction's extreme is reached by several points (ties go to the first).
+    _, xy, rng = _polygon_and_points(14)
+    grid = np.round(xy * 20) / 20
+    for points in (xy, grid[rng.permutation(len(grid))], xy[:1]):
+        assert np.array_equal(_extremes(points), reference.extremes(points))
 
 
 @pytest.mark.parametrize("edge_margin", [0.0, 0.015])
@@ -154,3 +162,29 @@ def test_one_surface_keeps_what_stands_on_it_with_or_without_its_points_given():
     kept = points_above(scene, surfaces, **options)
     assert np.array_equal(kept, points_above(scene, surfaces, **options, on_surface=on_surface))
     assert np.array_equal(kept, np.r_[np.zeros(len(lower), bool), box.xyz[:, 2] > 0.5625])
+
+
+def test_a_flat_object_whose_top_is_found_as_a_plate_stays_an_object():
+    """A box lying flat (30 x 25 cm, 4 cm high) on a table: its top has enough points to be
+    found as a surface, but it lies wholly inside the table's outline just above it, so it is
+    an object's top. The whole box stands on the table; the upper slab of the overhang scene,
+    which reaches past the step under it, stays a surface."""
+    table = plane_grid((-0.5, 0.5), (-0.4, 0.4), 0.60, 0.005)
+    box = box_surface((0.1, 0.0, 0.62), (0.30, 0.25, 0.04), 0.005)
+    scene = Cloud.concatenate([table, box])
+    surfaces, on_surface, _ = find_surfaces(scene, 0.005, 200, max_angle_deg=20.0, min_points=2000,
+                                            patch_gap=0.01)
+    assert sorted(round(s.height, 3) for s in surfaces) == [0.6, 0.64]
+    supports, on_support = without_object_tops(scene, surfaces, on_surface, max_height=0.4,
+                                               distance_threshold=0.005)
+    assert [round(s.height, 3) for s in supports] == [0.6]
+    kept = points_above(scene, supports, min_height=0.01, max_height=0.4, edge_margin=0.015,
+                        on_surface=on_support)
+    assert np.array_equal(kept, np.r_[np.zeros(len(table), bool), box.xyz[:, 2] > 0.6125])
+
+    cloud, part, names = _overhang_scene()
+    surfaces, on_surface, _ = find_surfaces(cloud, 0.01, 200, max_angle_deg=20.0, min_points=2000,
+                                            patch_gap=0.01)
+    supports, on_support = without_object_tops(cloud, surfaces, on_surface, max_height=0.4,
+                                               distance_threshold=0.01)
+    assert len(supports) == 2 and np.array_equal(on_support, on_surface)

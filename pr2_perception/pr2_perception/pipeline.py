@@ -36,11 +36,12 @@ import numpy as np
 from .checks import check_cloud, check_float, check_int, check_interval
 from .cloud import Cloud
 from .features import COLOUR_NORMALISATIONS, COLOUR_SPACES, FeatureConfig, compute_features
-from .filters import crop_box, remove_statistical_outliers, remove_voxel_outliers, voxel_downsample
+from .filters import (crop_box, remove_statistical_outliers, remove_voxel_outliers, voxel_downsample,
+                      voxel_grid)
 from .frames import (Levelling, auto_level, check_transform, is_identity, transform_cloud,
                      transform_points)
 from .segmentation import euclidean_clusters
-from .support import Surface, find_surfaces, points_above
+from .support import Surface, find_surfaces, points_above, without_object_tops
 
 # The PR2 torso camera in the world frame (reference facts); normals are
 # oriented towards it.
@@ -321,14 +322,16 @@ def warm_up() -> None:
     compile_kernels()
     # A 20 x 20 plate of 1 cm voxels and a point standing on it: the surface search finds
     # the plate (its hull, polygon and standing-point tests run) and every filter stage
-    # runs. With a point 3 m away as well the voxel grid spans too many cells for a dense
-    # grid: the sparse paths a cloud without a workspace hint takes.
+    # runs. With a point 30 m away as well the voxel grid spans too many cells for a
+    # bitmap: the sorted-key paths of a cloud wider than a room.
     cells = np.stack(np.meshgrid(np.arange(20), np.arange(20), [0]), -1).reshape(-1, 3)
     xyz = np.vstack([(cells + 0.5) * 0.01, [[0.105, 0.105, 0.015]]])
     plate = Cloud(xyz, np.zeros(xyz.shape, np.uint8))
-    spread = Cloud(np.vstack([xyz, [[3.0, 3.0, 3.0]]]), np.zeros((len(xyz) + 1, 3), np.uint8))
+    spread = Cloud(np.vstack([xyz, [[30.0, 30.0, 30.0]]]), np.zeros((len(xyz) + 1, 3), np.uint8))
     for cloud in (plate, spread):
-        clean = remove_voxel_outliers(voxel_downsample(cloud, 0.01), 0.01, 1)
+        remove_voxel_outliers(voxel_downsample(cloud, 0.01), 0.01, 1)
+        grid = voxel_grid(cloud, 0.01)
+        clean = grid.cloud.select(grid.neighbour_counts() >= 1)
         surfaces, _, _ = find_surfaces(clean, 0.005, 10, max_angle_deg=10.0, min_points=50,
                                        patch_gap=0.01)
         points_above(clean, surfaces, min_height=0.005, max_height=0.1, edge_margin=0.0)
@@ -406,11 +409,12 @@ def filter_scene(cloud: Cloud, params=None, *, to_working=None, crop: bool = Tru
         working = cloud if is_identity(transform) else transform_cloud(cloud, transform)
     points["workspace"] = len(working)
     start = time.perf_counter()
-    voxels = voxel_downsample(working, p.voxel_leaf)
+    grid = voxel_grid(working, p.voxel_leaf)
+    voxels = grid.cloud
     times["voxel"] = _lap(start)
     start = time.perf_counter()
     if p.outlier_method == "voxel":
-        clean = remove_voxel_outliers(voxels, p.voxel_leaf, p.outlier_min_neighbours)
+        clean = voxels.select(grid.neighbour_counts() >= p.outlier_min_neighbours)
     else:
         clean = remove_statistical_outliers(voxels, p.outlier_mean_k, p.outlier_std_dev_mul)
     times["outliers"] = _lap(start)
@@ -419,6 +423,8 @@ def filter_scene(cloud: Cloud, params=None, *, to_working=None, crop: bool = Tru
     surfaces, on_surface, largest = find_surfaces(
         clean, p.plane_distance_threshold, p.plane_iterations, max_angle_deg=p.surface_max_angle_deg,
         min_points=p.surface_min_points, patch_gap=2 * p.voxel_leaf, seed=p.plane_seed)
+    surfaces, on_surface = without_object_tops(clean, surfaces, on_surface, max_height=p.max_height,
+                                               distance_threshold=p.plane_distance_threshold)
     standing = points_above(clean, surfaces, min_height=p.min_height, max_height=p.max_height,
                             edge_margin=p.surface_edge_margin, on_surface=on_surface)
     objects, table = clean.select(standing), clean.select(on_surface)

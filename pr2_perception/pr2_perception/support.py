@@ -72,7 +72,8 @@ def find_surfaces(cloud: Cloud, distance_threshold: float, iterations: int, *, m
     for attempt in range(MAX_SURFACES):
         if len(pool) < max(3, min_points):
             break
-        candidates = cloud.select(pool)
+        # The whole cloud at first: no copy of the room's points.
+        candidates = cloud if len(pool) == len(cloud) else cloud.select(pool)
         plane, inliers = fit_plane(candidates, distance_threshold, iterations,
                                    max_angle_deg=max_angle_deg, seed=seed + attempt)
         if inliers.sum() < min_points:
@@ -81,28 +82,37 @@ def find_surfaces(cloud: Cloud, distance_threshold: float, iterations: int, *, m
         if plane[2] < 0:
             plane = -plane
         members = pool[inliers]
-        patch = _patches(cloud.xyz[members, :2], patch_gap)
+        # Boolean selections of contiguous arrays: an index array with a column slice
+        # (xyz[members, :2]) takes NumPy's slow mixed-indexing path.
+        member_xyz = candidates.xyz[inliers]
+        patch = _patches(member_xyz, patch_gap)
         sizes = np.bincount(patch)
         largest_seen = max(largest_seen, int(sizes.max()))
         accepted = np.flatnonzero(sizes >= min_points)
         if len(accepted) == 0:
             break
+        # A large patch that is no plate (a slab through a wall) leaves the pool too: it
+        # would win the next RANSAC again, and every attempt left would find it again.
+        done = np.zeros(len(cloud), bool)
         for label in accepted[np.argsort(-sizes[accepted], kind="stable")]:
-            points = members[patch == label]
-            surface = _surface(plane, cloud.xyz[points], min_width=2 * patch_gap)
+            in_patch = patch == label
+            points = members[in_patch]
+            done[points] = True
+            surface = _surface(plane, member_xyz[in_patch], min_width=2 * patch_gap)
             if surface is not None:
                 surfaces.append(surface)
                 on_surface[points] = True
-        pool = pool[~on_surface[pool]]
+        pool = pool[~done[pool]]
     surfaces.sort(key=lambda s: -s.points)
     return surfaces, on_surface, largest_seen
 
 
-def _patches(xy: np.ndarray, cell: float) -> np.ndarray:
-    """Connected-patch label (0..K-1) of each 2-D point: 8-connected occupied cells of a grid."""
+def _patches(xyz: np.ndarray, cell: float) -> np.ndarray:
+    """Connected-patch label (0..K-1) of each point by its x and y: 8-connected occupied
+    cells of a grid."""
     # Contiguous (2, N) rows: min/max down the columns of an (N, 2) array are several
     # times slower.
-    index = np.floor(np.ascontiguousarray(xy.T) / cell).astype(np.int64)
+    index = np.floor(np.ascontiguousarray(xyz.T[:2]) / cell).astype(np.int64)
     index -= index.min(axis=1, keepdims=True)
     shape = tuple(int(s) for s in index.max(axis=1) + 1)
     occupied = np.zeros(shape, bool)
@@ -154,14 +164,31 @@ def _hull_candidates(xy: np.ndarray) -> np.ndarray:
     point strictly inside it is a vertex. Leaves ~500 of a 15k-point table and ~900 of a
     140k-point floor, so filter and hull take about half the time of the hull of all the
     points, for the same hull (the same facet equations, bit for bit)."""
-    directions = np.stack([xy[:, 0], xy[:, 1], xy[:, 0] + xy[:, 1], xy[:, 0] - xy[:, 1]])
-    extremes = np.unique(np.concatenate([directions.argmin(axis=1), directions.argmax(axis=1)]))
+    extremes = np.unique(_extremes(xy))
     try:
         inner = ConvexHull(xy[extremes]).equations
     except QhullError:  # the extremes are collinear (a thin patch): no shortcut
         return xy
     # A margin well below the data's resolution: a point on the polygon's edge is kept.
     return xy[_outside_or_on(xy, inner, -1e-9)]
+
+
+@njit(cache=True, nogil=True)
+def _extremes(xy):
+    """The first index of the least and of the greatest of x, y, x + y and x - y over the
+    (N, 2) points (argmin then argmax per direction): one pass where NumPy's stack of the
+    four directions and its eight reductions make nine."""
+    found = np.zeros(8, np.int64)
+    low = np.full(4, np.inf)
+    high = np.full(4, -np.inf)
+    for i in range(xy.shape[0]):
+        x, y = xy[i, 0], xy[i, 1]
+        for d, value in enumerate((x, y, x + y, x - y)):
+            if value < low[d]:
+                low[d], found[d] = value, i
+            if value > high[d]:
+                high[d], found[4 + d] = value, i
+    return found
 
 
 @njit(cache=True, nogil=True)
@@ -264,3 +291,49 @@ def _mark_standing(xyz, plane, edges, min_height, max_height, edge_margin, keep)
                 inside = False
                 break
         keep[i] = inside
+
+
+def without_object_tops(cloud: Cloud, surfaces: list[Surface], on_surface: np.ndarray, *,
+                        max_height: float, distance_threshold: float
+                        ) -> tuple[list[Surface], np.ndarray]:
+    """``(surfaces, on_surface)`` less the surfaces that are the tops of objects.
+
+    A flat object lying on a surface (a book, a box on its side) has a top large enough to
+    be found as a plate. It holds nothing up: its outline lies wholly inside a lower
+    surface's, less than ``max_height`` above it, where an upper shelf or slab reaches past
+    the step below it. Such a top is no surface, and its points (those within
+    ``distance_threshold`` of its plane, on its polygon) are the object's again.
+    """
+    corners = [_corners(s.edges) for s in surfaces]
+    tops = [i for i, top in enumerate(surfaces) if any(
+        0.0 < top.height - lower.height <= max_height and _inside(corners[i], lower.edges)
+        for j, lower in enumerate(surfaces) if j != i)]
+    if not tops:
+        return surfaces, on_surface
+    members = np.flatnonzero(on_surface)
+    xyz = cloud.xyz[members].astype(np.float64)
+    on_support = on_surface.copy()
+    for i in tops:
+        plane, edges = surfaces[i].plane, surfaces[i].edges
+        near = np.abs(xyz @ plane[:3] + plane[3]) <= distance_threshold
+        on_polygon = (xyz[:, :2] @ edges[:, :2].T + edges[:, 2]).max(axis=1) <= distance_threshold
+        on_support[members[near & on_polygon]] = False
+    return [s for i, s in enumerate(surfaces) if i not in tops], on_support
+
+
+def _corners(edges: np.ndarray) -> np.ndarray:
+    """(K, 2) vertices of the convex polygon whose edge lines are ``edges``: the crossings of
+    two lines that are inside every line."""
+    a, b = np.triu_indices(len(edges), 1)
+    normals = np.stack([edges[a, :2], edges[b, :2]], axis=1)  # (P, 2, 2)
+    det = np.linalg.det(normals)
+    solvable = np.abs(det) > 1e-12
+    offsets = -np.stack([edges[a, 2], edges[b, 2]], axis=1)[solvable, :, None]
+    crossings = np.linalg.solve(normals[solvable], offsets)[:, :, 0]
+    return crossings[_inside(crossings, edges, each=True, tolerance=1e-6)]
+
+
+def _inside(xy: np.ndarray, edges: np.ndarray, *, each: bool = False, tolerance: float = 0.0):
+    """Whether the points ``xy`` are inside the polygon ``edges`` (all of them, or ``each``)."""
+    inside = (xy @ edges[:, :2].T + edges[:, 2]).max(axis=1, initial=-np.inf) <= tolerance
+    return inside if each else bool(len(xy)) and bool(inside.all())
