@@ -352,3 +352,47 @@ def test_the_mover_takes_the_target_out_of_the_map_before_it_asks(ros, tmp_path)
     assert ros.spin_until(lambda: mover.sequence.phase is Phase.DONE, timeout_s=15)
     assert asked == [("soap2", 0)]
     assert map_node.excluded == 1
+
+
+@pytest.mark.dds
+def test_an_exclusion_before_any_map_is_answered_once_the_first_voxels_are_in(ros):
+    """An exclusion that beats the first frames to the node: no empty map is frozen and sent;
+    the answer, with the exclusion's stamp, is the map of the table and the objects built
+    from the frames that follow, without the target."""
+    from rclpy.node import Node
+    from sensor_msgs.msg import PointCloud2
+
+    from pr2_pick_place.nodes.collision_map_node import CollisionMapNode
+    from pr2_perception.ros import qos
+    from pr2_perception.ros.pointcloud2 import arrays_to_msg, msg_to_arrays
+
+    node = ros.add(CollisionMapNode(context=ros.context))
+    feeder = ros.add(Node("feeder", context=ros.context))
+    table_pub = feeder.create_publisher(PointCloud2, "/pr2/table/points", qos.CLOUD)
+    objects_pub = feeder.create_publisher(PointCloud2, "/pr2/objects/points", qos.CLOUD)
+    exclude_pub = feeder.create_publisher(PointCloud2, "/pr2/collision_map/exclude", 10)
+    maps = []
+    feeder.create_subscription(PointCloud2, "/pr2/collision_map/points", maps.append, qos.LATCHED)
+    assert ros.spin_until(lambda: table_pub.get_subscription_count() and objects_pub.get_subscription_count()
+                          and exclude_pub.get_subscription_count())
+    table = box_points((0.3, -0.3, 0.61), (0.9, 0.3, 0.612))
+    target = box_points((0.48, -0.03, 0.62), (0.54, 0.03, 0.72))
+    neighbour = box_points((0.48, 0.07, 0.62), (0.54, 0.13, 0.80))
+    exclusion = arrays_to_msg(target[::3])
+    exclusion.header.stamp.sec, exclusion.header.stamp.nanosec = 77, 5
+    exclude_pub.publish(exclusion)
+    ros.spin_for(0.5)
+    assert not node.frozen and node.excluded == 0
+    assert not [m for m in maps if (m.header.stamp.sec, m.header.stamp.nanosec) == (77, 5)]
+    for _ in range(3):  # min_hits frames: the first voxels
+        table_pub.publish(arrays_to_msg(table))
+        objects_pub.publish(arrays_to_msg(np.concatenate([target, neighbour])))
+        ros.spin_for(0.1)
+    assert ros.spin_until(lambda: node.excluded == 1 and any(
+        (m.header.stamp.sec, m.header.stamp.nanosec) == (77, 5) for m in maps))
+    answer = next(m for m in maps if (m.header.stamp.sec, m.header.stamp.nanosec) == (77, 5))
+    points, _ = msg_to_arrays(answer)
+    assert near(points, (0.6, -0.2, 0.615), 0.02) > 0  # the table
+    assert near(points, (0.51, 0.0, 0.67), 0.04) == 0  # not the target
+    assert near(points, (0.51, 0.10, 0.71), 0.03) > 0  # its neighbour
+    assert node.frozen

@@ -16,8 +16,10 @@ exclusion's own stamp: the caller waits for that echo, the map without its targe
 asking (a map merely stamped later may have been published before the exclusion arrived).
 From the first exclusion on the map stops growing: during picks the camera sees the moving
 arm and carried objects over the table, which are no obstacles, and the targets still
-standing would come back. `~/reset` (std_srvs/Trigger) empties the map and starts
-accumulating afresh (a new run).
+standing would come back. An exclusion that comes before the map holds a table and an object (the
+first frames are still on their way, or were lost on a slow link) waits for them:
+answering with an empty map, frozen, would leave the arm's planner with nothing to plan on.
+`~/reset` (std_srvs/Trigger) empties the map and starts accumulating afresh (a new run).
 """
 from __future__ import annotations
 
@@ -54,6 +56,7 @@ class CollisionMapNode(Node):
         self.map = CollisionMap(self.settings["voxel_size"], self.settings["min_hits"])
         self.frozen = False
         self.excluded = 0
+        self.pending: list = []  # (points, stamp) of exclusions waiting for a map
         self.changed = False
         self.published_at = 0.0
         self.diagnostics = NodeDiagnostics(
@@ -96,22 +99,38 @@ class CollisionMapNode(Node):
             self.warn("malformed", f"dropping a malformed cloud ({layer}): {error}", dropped=True)
             return
         self.changed |= self.map.add(layer, xyz) > 0
+        if self.pending and self.has_both_layers():
+            pending, self.pending = self.pending, []
+            for points, stamp in pending:
+                self.exclude(points, stamp)
 
     @guarded(EXCLUDE_TOPIC)
     def on_exclude(self, msg: PointCloud2) -> None:
         if not self.accepts(msg.header, EXCLUDE_TOPIC):
             return
         xyz, _ = msg_to_arrays(msg)
+        if not self.has_both_layers():
+            self.pending.append((xyz, msg.header.stamp))
+            self.get_logger().warning("an object to exclude, but no voxel in the map yet: answering "
+                                      f"once frames on {TABLE_TOPIC} have built one")
+            return
+        self.exclude(xyz, msg.header.stamp)
+
+    def has_both_layers(self) -> bool:
+        """A table and an object seen in min_hits frames: the target can be among them."""
+        return all(len(self.map.keys[layer]) for layer in (SURFACES, OBJECTS))
+
+    def exclude(self, xyz, stamp) -> None:
         removed = self.map.remove_cluster(xyz)
         self.frozen = True
         self.excluded += 1
         self.get_logger().info(f"excluded an object of {len(xyz)} points: {removed} voxels removed, "
                                f"{len(self.map)} left")
-        self.publish(msg.header.stamp)  # at once, even if nothing went: the caller waits for it
+        self.publish(stamp)  # at once, even if nothing went: the caller waits for it
 
     def on_reset(self, request, response):
         self.map = CollisionMap(self.settings["voxel_size"], self.settings["min_hits"])
-        self.frozen, self.excluded, self.changed = False, 0, True
+        self.frozen, self.excluded, self.changed, self.pending = False, 0, True, []
         response.success, response.message = True, "collision map emptied; accumulating"
         return response
 
