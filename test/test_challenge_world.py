@@ -320,7 +320,7 @@ def entries_names(entries):
 @pytest.mark.slow
 def test_scene_4_end_to_end(tmp_path):
     """`demo --scenes 4`: the robot turns to each wing and back, recognises all eight objects,
-    writes output_4.yaml in the course's format, and picks what its arms reach."""
+    writes output_4.yaml in the course's format, and all eight land in their bins."""
     import subprocess
     import sys
 
@@ -328,8 +328,8 @@ def test_scene_4_end_to_end(tmp_path):
 
     demo = subprocess.run(
         [sys.executable, "-m", "pr2_tools.demo", "--scenes", "4", "--output-dir", str(tmp_path),
-         "--timeout", "150"],
-        capture_output=True, text=True, timeout=300,
+         "--timeout", "300"],
+        capture_output=True, text=True, timeout=450,
     )
     assert demo.returncode == 0, demo.stdout[-3000:] + demo.stderr[-3000:]
     entries = yaml.safe_load((tmp_path / "output_4.yaml").read_text())["object_list"]
@@ -349,17 +349,12 @@ def test_scene_4_end_to_end(tmp_path):
     assert max_error < 2.0, card
     numbers = yaml.safe_load((tmp_path / "scorecard_4.yaml").read_text())
     assert (numbers["recognised"], numbers["passed"]) == (8, True), numbers
-    # Every pick either lands or is refused with its reason, and the scorecard counts exactly the
-    # landed ones. Glue and soap stand free in the arms' top-down reach and always land; four
-    # objects (behind the shoulders or at the upper steps' far side) are out of reach, and the
-    # two against a riser may be refused by the collision map on the way down or missed by a
-    # grasp planned from what the camera saw of them (the tilted snacks box).
+    # Every object lands in its bin: the pick routine turns the robot to its wing, and grasps it
+    # from the side where the upper slab or a neighbour is over it (test_challenge_picks.py
+    # checks each object's grasp kind and turn).
     log = (tmp_path / "logs" / "scene_4.log").read_text()
     landed = {name for name in entries_names(entries) if f"pick-place of {name}: success" in log}
-    assert {"glue", "soap"} <= landed, log[-3000:]
-    for name in set(entries_names(entries)) - landed:
-        reason = next(line for line in log.splitlines() if f"pick-place of {name} refused or failed:" in line)
-        assert any(kind in reason for kind in ("unreachable", "refused:", "grasp failed:")), reason
-    assert cells[4] == f"{len(landed)}/8", card
+    assert landed == set(entries_names(entries)), log[-3000:]
+    assert (cells[4], cells[5]) == ("8/8", "0"), card  # in the right bin, arm contacts
     turns = [line.split("looked at yaw ")[1].split(":")[0] for line in log.splitlines() if "looked at yaw" in line]
     assert turns == ["1.57", "-1.57", "0"]
