@@ -32,10 +32,19 @@ def cell_keys(columns, scale, origin, dims):
     return cell[0] + dims[0] * (cell[1] + dims[1] * cell[2])
 
 
-def dense_inverse(key, n_cells):
-    """Each point's voxel, 0..m-1 in key order (``n_cells`` bounds the keys), and m."""
+def occupancy(key, n_cells):
+    """The bitmap of the occupied cells: bit ``k % 64`` of word ``k // 64`` set for each key."""
+    bits = np.zeros((n_cells + 63) // 64, np.uint64)
+    cells = np.unique(key)
+    np.bitwise_or.at(bits, cells // 64, np.left_shift(np.uint64(1), (cells % 64).astype(np.uint64)))
+    return bits
+
+
+def bitmap_inverse(key, bits):
+    """Each point's voxel, 0..m-1 in key order, and the voxels' keys (the bitmap is the
+    keys' own: it adds nothing)."""
     unique, inverse = np.unique(key, return_inverse=True)
-    return inverse.astype(np.int32), len(unique)
+    return inverse.astype(np.int32), unique
 
 
 def voxel_means(inverse, m, columns, colours, weight):
@@ -169,6 +178,12 @@ def outside_or_on(xy, edges, margin):
     return (_sides(xy, edges) >= margin).any(axis=1)
 
 
+def extremes(xy):
+    """The argmin and then the argmax of x, y, x + y and x - y."""
+    directions = np.stack([xy[:, 0], xy[:, 1], xy[:, 0] + xy[:, 1], xy[:, 0] - xy[:, 1]])
+    return np.concatenate([directions.argmin(axis=1), directions.argmax(axis=1)])
+
+
 def mark_standing(xyz, plane, edges, min_height, max_height, edge_margin, keep):
     """``keep`` (not changed) or the points between the heights above ``plane`` and inside
     every edge by ``edge_margin``: the mask the kernel leaves in ``keep``."""
@@ -227,10 +242,11 @@ def back_project(depth, ray_factor, ray_x, ray_y, rgb, geoms, geom_objects, rota
 KERNELS = {
     "pr2_perception.filters._cell_range": cell_range,
     "pr2_perception.filters._cell_keys": cell_keys,
-    "pr2_perception.filters._dense_inverse": dense_inverse,
+    "pr2_perception.filters._occupancy": occupancy,
+    "pr2_perception.filters._bitmap_inverse": bitmap_inverse,
     "pr2_perception.filters.voxel_means": voxel_means,
     "pr2_perception.filters._runs": runs,
-    "pr2_perception.filters._dense_neighbour_counts": voxel_neighbour_counts,
+    "pr2_perception.filters._bitmap_neighbour_counts": voxel_neighbour_counts,
     "pr2_perception.filters._merge_neighbour_counts": voxel_neighbour_counts,
     "pr2_perception.neighbours._cell_grid": cell_grid,
     "pr2_perception.neighbours._smallest_eigenvector": smallest_eigenvector,
@@ -241,6 +257,7 @@ KERNELS = {
     "pr2_perception.ros.pointcloud2._crop_decode": crop_decode,
     "pr2_perception.support._xy_covariance": xy_covariance,
     "pr2_perception.support._outside_or_on": outside_or_on,
+    "pr2_perception.support._extremes": extremes,
     "pr2_perception.support._mark_standing": mark_standing,
     "pr2_perception.features.hsv_bin_indices": hsv_bin_indices,
     "pr2_perception.segmentation._inlier_counts": inlier_counts,

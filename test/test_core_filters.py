@@ -4,11 +4,11 @@ import pytest
 
 import reference
 from pr2_perception.cloud import Cloud
-from pr2_perception.filters import (TABLE_CROP_LIMITS, _cell_keys, _cell_range, _dense_inverse,
-                                    _runs, crop_box, crop_pass_through,
+from pr2_perception.filters import (MAX_BITMAP_CELLS, SUMS_IN_CACHE, TABLE_CROP_LIMITS, _bitmap_inverse, _cell_keys, _cell_range,
+                                    _occupancy, _runs, crop_box, crop_pass_through,
                                     remove_statistical_outliers, remove_voxel_outliers,
                                     statistical_outlier_mask, voxel_downsample, voxel_means,
-                                    voxel_neighbour_counts, voxel_outlier_mask)
+                                    voxel_grid, voxel_keys, voxel_neighbour_counts, voxel_outlier_mask)
 from pr2_perception.synthetic import box_surface, plane_grid
 
 
@@ -56,10 +56,10 @@ def test_voxel_downsample_averages_position_and_colour():
 
 def test_voxel_downsample_one_point_per_voxel_on_a_large_sparse_cloud():
     rng = np.random.default_rng(1)
-    xyz = rng.uniform(-50, 50, size=(5000, 3))  # too many cells for the dense path
-    out = voxel_downsample(Cloud(xyz, np.zeros_like(xyz)), 0.5)
-    cells = np.floor(out.xyz / 0.5)
-    assert len(np.unique(cells, axis=0)) == len(out) == len(np.unique(np.floor(xyz / 0.5), axis=0))
+    xyz = rng.uniform(-50, 50, size=(5000, 3))  # too many cells for a bitmap
+    out = voxel_downsample(Cloud(xyz, np.zeros_like(xyz)), 0.05)
+    cells = np.floor(out.xyz / 0.05)
+    assert len(np.unique(cells, axis=0)) == len(out) == len(np.unique(np.floor(xyz / 0.05), axis=0))
 
 
 @pytest.mark.parametrize("leaf", [0, -0.01, float("nan"), "1"])
@@ -177,8 +177,9 @@ def test_voxel_weights_keep_the_centroid_of_the_camera_points():
 
 @pytest.mark.parametrize("order", ["voxel grid output", "shuffled with repeats"])
 def test_spread_out_neighbour_counts_match_a_brute_force_count(order):
-    # ~40 % of a 10^3 block occupied, plus a point 1 km away: the grid would not fit, so
-    # the sorted-key path counts; the block's counts must not depend on the path.
+    # ~40 % of a 10^3 block occupied, plus a point 1 km away on every axis: no bitmap would
+    # fit its grid, so the sorted-key path counts; the block's counts must not depend on
+    # the path.
     rng = np.random.default_rng(4)
     leaf = 0.01
     cells = np.argwhere(rng.random((10, 10, 10)) < 0.4)
@@ -188,17 +189,24 @@ def test_spread_out_neighbour_counts_match_a_brute_force_count(order):
     block = Cloud(xyz, np.zeros(xyz.shape, np.uint8))
     if order == "voxel grid output":
         block = voxel_downsample(block, leaf)
-    far = Cloud(np.vstack([block.xyz, [[1000.0, 0.0, 0.0]]]), np.zeros((len(block) + 1, 3), np.uint8))
+    far = Cloud(np.vstack([block.xyz, [[1000.0, 1000.0, 1000.0]]]), np.zeros((len(block) + 1, 3), np.uint8))
     expected = reference.voxel_neighbour_counts(block, leaf)
     assert expected.max() > 15 and (expected < 5).any()  # a mix of dense and sparse voxels
-    assert np.array_equal(voxel_neighbour_counts(block, leaf), expected)  # dense grid
+    assert np.array_equal(voxel_neighbour_counts(block, leaf), expected)  # a bitmap
+    _, dims = voxel_keys(np.ascontiguousarray(far.xyz.T), leaf, pad=1)
+    assert np.prod(dims.astype(float)) > MAX_BITMAP_CELLS
     sparse = voxel_neighbour_counts(far, leaf)
     assert np.array_equal(sparse[:-1], expected) and sparse[-1] == 0
+    # The voxel grid's own keys and bitmap count the same, on either path.
+    for cloud in (block, far):
+        grid = voxel_grid(cloud, leaf)
+        assert (grid.bits is None) == (cloud is far)
+        assert np.array_equal(grid.neighbour_counts(), voxel_neighbour_counts(grid.cloud, leaf))
 
 
 def test_sparse_voxel_grid_groups_like_unique():
     # The room-sized path of the voxel grid: one point per voxel, weights = counts, and
-    # the output ordered by voxel index, like the dense path's.
+    # the output ordered by voxel index, like the bitmap path's.
     from pr2_perception.filters import _group
     rng = np.random.default_rng(5)
     for key_range in (50, 10**6, 2**40):
@@ -242,20 +250,26 @@ def test_voxel_cell_range_and_keys_are_numpys(seed):
 def test_voxel_inverse_and_runs_are_numpys():
     rng = np.random.default_rng(2)
     # Pixel-ordered keys: runs of a few equal keys, a key coming back after others.
+    # Bits at both ends of a word and in the last, partly used word (5000 = 78 * 64 + 8).
     key = np.repeat(rng.integers(0, 5000, 4000), rng.integers(1, 5, 4000)).astype(np.int64)
-    inverse, m = _dense_inverse(key, 5000)
-    want_inverse, want_m = reference.dense_inverse(key, 5000)
-    assert np.array_equal(inverse, want_inverse) and inverse.dtype == np.int32 and m == want_m
+    key = np.concatenate([key, [0, 63, 64, 4999]])
+    bits = _occupancy(key, 5000)
+    assert np.array_equal(bits, reference.occupancy(key, 5000)) and len(bits) == 79
+    inverse, keys = _bitmap_inverse(key, bits)
+    want_inverse, want_keys = reference.bitmap_inverse(key, bits)
+    assert np.array_equal(inverse, want_inverse) and inverse.dtype == np.int32
+    assert np.array_equal(keys, want_keys)
     for keys in (key, key[:1], key[:0]):
         for got, want in zip(_runs(keys), reference.runs(keys)):
             assert np.array_equal(got, want)
 
 
 @pytest.mark.parametrize("weighted", [False, True])
-def test_voxel_means_are_numpys_bit_for_bit(weighted):
+@pytest.mark.parametrize("m", [3000, SUMS_IN_CACHE + 1])  # one table of sums, or voxel order
+def test_voxel_means_are_numpys_bit_for_bit(weighted, m):
     rng = np.random.default_rng(3)
-    columns = _table_columns(3)
-    n, m = columns.shape[1], 3000
+    columns = _table_columns(3, n=60000)
+    n = columns.shape[1]
     inverse = rng.permutation(np.concatenate([np.arange(m), rng.integers(0, m, n - m)])).astype(np.int32)
     colours = rng.integers(0, 256, (3, n)).astype(np.uint8)
     weight = rng.uniform(1, 9, n).astype(np.float32).astype(np.float64) if weighted else np.empty(0)

@@ -10,6 +10,7 @@ order (crop, then voxel, then outliers) is chosen for speed; see ``pipeline.py``
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -150,6 +151,26 @@ def _cell_keys(columns, scale, origin, dims):
     return key
 
 
+@dataclass(frozen=True)
+class VoxelGrid:
+    """A voxel grid's output (``cloud``, one point per voxel in key order) and, when its grid
+    fits an occupancy bitmap, the voxels' keys of a grid with a free cell on every side
+    (``dims`` cells), and the bitmap: the outlier count then needs neither new keys nor a
+    new bitmap (:meth:`neighbour_counts`)."""
+
+    cloud: Cloud
+    leaf: float
+    keys: np.ndarray | None = None
+    bits: np.ndarray | None = None
+    dims: np.ndarray | None = None
+
+    def neighbour_counts(self) -> np.ndarray:
+        """:func:`voxel_neighbour_counts` of the grid's output."""
+        if self.bits is None:
+            return voxel_neighbour_counts(self.cloud, self.leaf)
+        return _bitmap_neighbour_counts(self.keys, self.bits, self.dims)
+
+
 def voxel_downsample(cloud: Cloud, leaf: float) -> Cloud:
     """One point per occupied cubic voxel of edge ``leaf`` metres (PCL VoxelGrid).
 
@@ -160,42 +181,89 @@ def voxel_downsample(cloud: Cloud, leaf: float) -> Cloud:
     shift from frame to frame.
     Output order is by voxel index, so the result is deterministic.
     """
+    return voxel_grid(cloud, leaf).cloud
+
+
+def voxel_grid(cloud: Cloud, leaf: float) -> VoxelGrid:
+    """:func:`voxel_downsample`'s output with what the outlier count can reuse."""
     check_cloud(cloud)
     leaf = check_float(leaf, "leaf", 0.0, 10.0, low_open=True)
     n = len(cloud)
     if n == 0:
-        return Cloud.empty()
+        return VoxelGrid(Cloud.empty(), leaf)
     # Work on (3, N) rows: reductions along the first axis of an (N, 3) array
     # are about ten times slower than along contiguous rows.
     columns = np.ascontiguousarray(cloud.xyz.T)
-    key, dims = voxel_keys(columns, leaf)
+    # A free cell on every side, for the outlier count; it keeps the keys' order.
+    key, dims = voxel_keys(columns, leaf, pad=1)
     n_cells = int(dims[0]) * int(dims[1]) * int(dims[2])
-    if n_cells <= max(8 * n, 1 << 21):
-        # Bounded region (e.g. after the table crop): a dense occupancy grid is
-        # O(N + cells) and avoids sorting the keys.
-        inverse, m = _dense_inverse(key, n_cells)
+    bits = keys = None
+    if n_cells <= MAX_BITMAP_CELLS:
+        # A room-sized region (the whole view at 5 mm: 200M cells, 25 MB of bits) or less:
+        # an occupancy bitmap is O(N + cells / 64) and avoids sorting the keys.
+        bits = _occupancy(key, n_cells)
+        inverse, keys = _bitmap_inverse(key, bits)
+        m = len(keys)
     else:
         inverse, m = _sparse_inverse(key, n_cells)
     weight = np.empty(0) if cloud.weight is None else cloud.weight.astype(np.float64)
     xyz, rgb, total = voxel_means(inverse, m, columns, np.ascontiguousarray(cloud.rgb.T), weight)
-    return Cloud(xyz, rgb, total.astype(np.float32))
+    return VoxelGrid(Cloud(xyz, rgb, total.astype(np.float32)), leaf, keys, bits,
+                     None if bits is None else dims)
+
+
+# The largest grid (cells) the voxel grid and the outlier count mark in an occupancy bitmap:
+# 64 MB of bits, zeroed and scanned in a few ms; a wider cloud sorts its keys instead.
+MAX_BITMAP_CELLS = 1 << 29
 
 
 @njit(cache=True, nogil=True)
-def _dense_inverse(key, n_cells):
-    """Each point's voxel (0..m-1, in key order) and m, from keys below ``n_cells``."""
-    slot = np.zeros(n_cells, np.int32)
+def _occupancy(key, n_cells):
+    """The bitmap of the occupied cells of a grid of ``n_cells``: bit ``k & 63`` of word
+    ``k >> 6`` set for every key k."""
+    bits = np.zeros((n_cells + 63) >> 6, np.uint64)
     for k in key:
-        slot[k] = 1
+        bits[k >> 6] |= np.uint64(1) << np.uint64(k & 63)
+    return bits
+
+
+@njit(cache=True, nogil=True)
+def _bitmap_inverse(key, bits):
+    """Each point's voxel (0..m-1, in key order) and the m voxels' keys, from the occupancy
+    bitmap of the keys:
+    the number of occupied cells below its own, as the running count of set bits of the
+    words before its word plus those below its bit in it. The time follows the points and
+    the cells / 64 words, where a slot per cell took 32 times the memory."""
+    before = np.empty(bits.shape[0], np.int32)
     m = 0
-    for k in range(n_cells):
-        if slot[k]:
-            slot[k] = m
-            m += 1
+    for w in range(bits.shape[0]):
+        before[w] = m
+        x = bits[w]
+        if not x:  # most words of a room's grid
+            continue
+        # The set bits of a word, by adding neighbouring fields (SWAR).
+        x = x - ((x >> np.uint64(1)) & np.uint64(0x5555555555555555))
+        x = (x & np.uint64(0x3333333333333333)) + ((x >> np.uint64(2)) & np.uint64(0x3333333333333333))
+        x = (x + (x >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
+        m += np.int32((x * np.uint64(0x0101010101010101)) >> np.uint64(56))
     inverse = np.empty(key.shape[0], np.int32)
+    voxel_keys = np.empty(m, np.int64)
     for i in range(key.shape[0]):
-        inverse[i] = slot[key[i]]
-    return inverse, m
+        k = key[i]
+        if i and k == key[i - 1]:  # neighbouring pixels in one voxel: a run of equal keys
+            inverse[i] = inverse[i - 1]
+            continue
+        x = bits[k >> 6] & ((np.uint64(1) << np.uint64(k & 63)) - np.uint64(1))
+        x = x - ((x >> np.uint64(1)) & np.uint64(0x5555555555555555))
+        x = (x & np.uint64(0x3333333333333333)) + ((x >> np.uint64(2)) & np.uint64(0x3333333333333333))
+        x = (x + (x >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
+        inverse[i] = before[k >> 6] + np.int32((x * np.uint64(0x0101010101010101)) >> np.uint64(56))
+        voxel_keys[inverse[i]] = k
+    return inverse, voxel_keys
+
+
+# The most voxels whose running sums (56 bytes each, 2 MB) voxel_means keeps in one table.
+SUMS_IN_CACHE = 1 << 15
 
 
 @njit(cache=True, nogil=True)
@@ -204,23 +272,63 @@ def voxel_means(inverse, m, columns, colours, weight):
     rounded mean colour of (3, N) ``columns`` and ``colours``, weighted by ``weight`` (by 1
     when it is empty), and the voxel's total weight (float64). The sums run in point order
     in float64, as np.bincount's do, so the result is the NumPy formulation's (np.bincount
-    sums) bit for bit."""
-    sums = np.zeros((m, 7))
+    sums) bit for bit.
+
+    A table of running sums (56 bytes a voxel) that fits in a core's cache (the table crop's
+    26k voxels) takes every point in turn. A larger one (the whole view's 340k voxels:
+    19 MB) would miss the cache at almost every point: the points are then put in voxel
+    order (a stable counting sort, whose per-voxel counts do fit) and each voxel is summed
+    in registers."""
+    n = inverse.shape[0]
     weighted = weight.shape[0] > 0
-    for i in range(inverse.shape[0]):
+    if m <= SUMS_IN_CACHE:
+        sums = np.zeros((m, 7))
+        for i in range(n):
+            v = inverse[i]
+            w = weight[i] if weighted else 1.0
+            for row in range(3):
+                sums[v, row] += np.float64(columns[row, i]) * w
+                sums[v, 3 + row] += np.float64(colours[row, i]) * w
+            sums[v, 6] += w
+        xyz = np.empty((m, 3), np.float32)
+        rgb = np.empty((m, 3), np.uint8)
+        for v in range(m):
+            for row in range(3):
+                xyz[v, row] = sums[v, row] / sums[v, 6]
+                rgb[v, row] = np.uint8(np.rint(sums[v, 3 + row] / sums[v, 6]))
+        return xyz, rgb, sums[:, 6].copy()
+    start = np.zeros(m + 1, np.int32)
+    for i in range(n):
+        start[inverse[i] + 1] += 1
+    for v in range(m):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    order = np.empty(n, np.int32)
+    for i in range(n):
         v = inverse[i]
-        w = weight[i] if weighted else 1.0
-        for row in range(3):
-            sums[v, row] += np.float64(columns[row, i]) * w
-            sums[v, 3 + row] += np.float64(colours[row, i]) * w
-        sums[v, 6] += w
+        order[fill[v]] = i
+        fill[v] += 1
     xyz = np.empty((m, 3), np.float32)
     rgb = np.empty((m, 3), np.uint8)
+    total = np.empty(m)
     for v in range(m):
-        for row in range(3):
-            xyz[v, row] = sums[v, row] / sums[v, 6]
-            rgb[v, row] = np.uint8(np.rint(sums[v, 3 + row] / sums[v, 6]))
-    return xyz, rgb, sums[:, 6].copy()
+        x = y = z = r = g = b = w_sum = 0.0
+        for j in range(start[v], start[v + 1]):
+            i = order[j]
+            w = weight[i] if weighted else 1.0
+            x += np.float64(columns[0, i]) * w
+            y += np.float64(columns[1, i]) * w
+            z += np.float64(columns[2, i]) * w
+            r += np.float64(colours[0, i]) * w
+            g += np.float64(colours[1, i]) * w
+            b += np.float64(colours[2, i]) * w
+            w_sum += w
+        xyz[v, 0], xyz[v, 1], xyz[v, 2] = x / w_sum, y / w_sum, z / w_sum
+        rgb[v, 0] = np.uint8(np.rint(r / w_sum))
+        rgb[v, 1] = np.uint8(np.rint(g / w_sum))
+        rgb[v, 2] = np.uint8(np.rint(b / w_sum))
+        total[v] = w_sum
+    return xyz, rgb, total
 
 
 def _sparse_inverse(key: np.ndarray, key_range: int) -> tuple[np.ndarray, int]:
@@ -307,34 +415,39 @@ def voxel_neighbour_counts(cloud: Cloud, leaf: float) -> np.ndarray:
     if n == 0:
         return np.zeros(0, np.int64)
     key, dims = voxel_keys(np.ascontiguousarray(cloud.xyz.T), leaf, pad=1)  # no wrap-around
-    if int(dims[0]) * int(dims[1]) * int(dims[2]) <= max(64 * n, 1 << 23):
-        # Bounded region (the table crop: ~1.2M voxels): a dense occupancy grid.
-        return _dense_neighbour_counts(key, dims)
+    if int(dims[0]) * int(dims[1]) * int(dims[2]) <= MAX_BITMAP_CELLS:
+        # Up to a room (the table crop: ~1.2M cells, the whole view 200M): a bitmap.
+        return _bitmap_neighbour_counts(key, _occupancy(key, int(np.prod(dims))), dims)
     return _sparse_neighbour_counts(key, int(dims[0]), int(dims[0]) * int(dims[1]))
 
 
 @njit(cache=True, nogil=True)
-def _dense_neighbour_counts(key, dims):
+def _bitmap_neighbour_counts(key, bits, dims):
     """:func:`voxel_neighbour_counts` from keys of a grid with a free cell on every side:
-    26 look-ups per point in an occupancy grid, so the time follows the points rather than
-    the grid's cells (the table crop's 25k voxels lie in a grid of 1.2M cells)."""
-    occupied = np.zeros(dims[0] * dims[1] * dims[2], np.uint8)
-    for k in key:
-        occupied[k] = 1
+    26 look-ups per point in an occupancy bitmap, so the time follows the points rather than
+    the grid's cells (the table crop's 25k voxels lie in a grid of 1.2M cells). Points in
+    key order (the voxel grid's output) read each of the nine neighbouring rows' bits in
+    rising order: nine streams through the bitmap rather than random reads."""
     row, plane = dims[0], dims[0] * dims[1]
     counts = np.empty(key.shape[0], np.int64)
     for i in range(key.shape[0]):
         total = -1  # the point's own voxel
         for dz in (-plane, 0, plane):
             for dy in (-row, 0, row):
-                centre = key[i] + dz + dy
-                total += occupied[centre - 1] + occupied[centre] + occupied[centre + 1]
+                # The row's three cells from key - 1, as three bits of one or two words.
+                k = key[i] + dz + dy - 1
+                shift = np.uint64(k & 63)
+                three = bits[k >> 6] >> shift
+                if shift > np.uint64(61):
+                    three |= bits[(k >> 6) + 1] << (np.uint64(64) - shift)
+                total += (three & np.uint64(1)) + ((three >> np.uint64(1)) & np.uint64(1)) + \
+                    ((three >> np.uint64(2)) & np.uint64(1))
         counts[i] = total
     return counts
 
 
 def _sparse_neighbour_counts(key: np.ndarray, row: int, plane: int) -> np.ndarray:
-    """:func:`voxel_neighbour_counts` of a spread-out cloud (a dense grid would not fit), from
+    """:func:`voxel_neighbour_counts` of a spread-out cloud (no bitmap of its grid would fit), from
     each point's voxel key ``x + row * y + plane * z`` (a free voxel on every side).
 
     Keys sorted by (z, y, x) put a voxel's x-neighbours next to it and each neighbouring
