@@ -10,22 +10,34 @@ frames after a warm-up, in two ways:
   moving  the right arm is sent to a new target and physics runs 1/15 s
           before each frame (untimed, as a pick-place's thread would), so
           every frame is rendered
+  moving, no cloud subscriber
+          as moving, made as tabletop_sim makes a frame nobody takes the cloud
+          of: no haze and no PointCloud2 (pose, joints, ground truth only)
 Each frame is timed as tabletop_sim makes it: Simulator.capture (noise on),
 Simulator.ground_truth(frame) and the PointCloud2 of the whole cloud, encoded as
 the node does (RepeatedHeadEncoder: the camera points once per render, the haze
 every frame); frames/s is 1 / the median. A rendered frame is also
 split by stage:
   snapshot      RGBDCamera.update: mjv_updateScene and the camera pose
-  render        RGBDCamera.draw: the lit colour pass (multisampled, shadows on)
-                and the segmentation/depth pass (its own single-sample buffer)
-                on the EGL context, read back and flipped
+  colour pass   RGBDCamera.colour_pass: the lit pass (multisampled, shadows on)
+                on the EGL context, resolved, read back and flipped
+  segmentation  RGBDCamera.segmentation_pass: geom ids and depth (its own
+                single-sample buffer), read back, flipped, depth made linear
   back-project  RGBDCamera.view: range mask, cached pixel rays * depth -> world
                 points, per-point object ids
   haze voxels   pr2_sim.camera.voxel_copy: the 2 cm voxel copy of the camera
                 cloud (once per render)
   haze draw     the Gaussian displacement (every frame) and the frame's cloud
-Point counts per frame are printed (camera points, haze points, total), and
-the machine and the load average with every table (the machine is shared).
+The physics step of the moving arm (1/15 s simulated, outside the frame) is
+timed too. Point counts per frame are printed (camera points, haze points,
+total), and the machine and the load average with every table (the machine is
+shared).
+Then, for the first scene, what the colour pass costs: the model's pass against
+variants that change the picture (shadows off, no multisampling, other shadow
+map sizes), run in interleaved rounds so each sees the same load, with the
+share of pixels that differ from the model's picture (any channel by more than
+8 of 255) and the mean absolute difference; and the triangles of the drawn
+meshes (robot, objects, furniture).
 Then scene test1 is reset and each arm does one pick-place as fast as the
 physics runs (real_time_factor None), timed on the wall clock against the
 simulated time it covers. Numbers only; nothing is asserted.
@@ -41,8 +53,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 import summary  # noqa: E402
 
-STAGES = ["snapshot", "render", "back-project", "haze voxels", "haze draw"]
+STAGES = ["snapshot", "colour pass", "segmentation", "back-project", "haze voxels", "haze draw"]
 FRAME_STAGES = ["capture", "ground truth", "to ROS msg"]
+RECORDED = {"static": "nothing moves", "moving": "the right arm moves"}
+"""The ways of making frames that go into make bench's table (by print_rates label)."""
 # One pick per arm in scene 1 (config/pick_list_1.yaml, config/dropbox.yaml).
 PICKS = [("right", "biscuits", (0.0, -0.71, 0.605)), ("left", "soap2", (0.0, 0.71, 0.605))]
 ARM_SWING = 0.3
@@ -65,8 +79,10 @@ def swing_arm(sim, frame_index: int, home) -> None:
     sim.step(1 / 15)
 
 
-def timed_frames(sim, frames: int, moving: bool):
-    """Per frame seconds of what tabletop_sim does with it ({stage: [s]}), and point counts."""
+def timed_frames(sim, frames: int, moving: bool, cloud: bool = True):
+    """Per frame seconds of what tabletop_sim does with it ({stage: [s]}), and point counts.
+    ``cloud`` False: as tabletop_sim makes a frame while nobody subscribes to the cloud
+    (no haze, no PointCloud2; the ground truth still)."""
     from pr2_perception.ros.pointcloud2 import RepeatedHeadEncoder
 
     encoder = RepeatedHeadEncoder()
@@ -75,13 +91,16 @@ def timed_frames(sim, frames: int, moving: bool):
     home = sim.arm_joints("right")
     for index in range(frames):
         if moving:
+            start = time.perf_counter()
             swing_arm(sim, index, home)
+            seconds.setdefault("physics 1/15 s", []).append(time.perf_counter() - start)
         start = time.perf_counter()
-        frame = sim.capture()
+        frame = sim.capture(noise=cloud)
         captured = time.perf_counter()
         sim.ground_truth(frame)
         truth = time.perf_counter()
-        encoder.encode(frame.view.cloud, frame.haze, frame_id="world")
+        if cloud:
+            encoder.encode(frame.view.cloud, frame.haze, frame_id="world")
         done = time.perf_counter()
         seconds["capture"].append(captured - start)
         seconds["ground truth"].append(truth - captured)
@@ -97,8 +116,11 @@ def staged_frame(sim, rng) -> dict[str, float]:
     pose, sim_time = camera.update(sim.data)
     seconds["snapshot"] = time.perf_counter() - start
     start = time.perf_counter()
-    rgb, depth, geoms = camera.draw()
-    seconds["render"] = time.perf_counter() - start
+    rgb = camera.colour_pass()
+    seconds["colour pass"] = time.perf_counter() - start
+    start = time.perf_counter()
+    depth, geoms = camera.segmentation_pass()
+    seconds["segmentation"] = time.perf_counter() - start
     start = time.perf_counter()
     view = camera.view(pose, rgb, depth, geoms, sim.geom_to_object)
     seconds["back-project"] = time.perf_counter() - start
@@ -120,7 +142,12 @@ def print_rates(label: str, seconds: dict, counts, scene: str, shadows: bool) ->
         print(f"  {stage:20s} {milliseconds(seconds[stage])}")
     print(f"  {'frame, all of it':20s} {milliseconds(whole)}   -> {1 / np.median(whole):.1f} frames/s "
           f"{label}")
-    what = "nothing moves" if label == "static" else "the right arm moves"
+    if "physics 1/15 s" in seconds:
+        print(f"  {'(physics 1/15 s)':20s} {milliseconds(seconds['physics 1/15 s'])}   between frames, "
+              "not in the frame")
+    if label not in RECORDED:
+        return
+    what = RECORDED[label]
     summary.record("simulator", f"frames/s, {scene}, {what}{'' if shadows else ', shadows off'}",
                    f"{1 / np.median(whole):.1f} frames/s (camera: 15)",
                    recognition=f"{total / 1000:.0f}k points per frame")
@@ -141,6 +168,8 @@ def bench_scene(scene: str, frames: int, width: int, height: int, shadows: bool 
         print(f"{'ms per frame':22s} {'median':>8s} {'min':>8s} {'max':>8s}")
         print_rates("static", *timed_frames(sim, frames, moving=False), scene, shadows)
         print_rates("moving", *timed_frames(sim, frames, moving=True), scene, shadows)
+        print_rates("moving, no cloud subscriber",
+                    *timed_frames(sim, frames, moving=True, cloud=False), scene, shadows)
         per_stage = {stage: [] for stage in STAGES}
         for _ in range(frames):
             for stage, value in staged_frame(sim, rng).items():
@@ -152,6 +181,80 @@ def bench_scene(scene: str, frames: int, width: int, height: int, shadows: bool 
         print(f"  {'sum of the stages':20s} {milliseconds(staged)}")
     finally:
         sim.close()
+
+
+# Colour-pass settings compared with the model's own (shadows on, 4 samples, 2048 map):
+# name -> (offsamples, shadowsize); a shadow size of 0 makes no shadow map, so no shadows.
+COLOUR_VARIANTS = {
+    "no multisampling": (0, 2048),
+    "shadow map 1024": (4, 1024),
+    "shadow map 4096": (4, 4096),
+    "shadows off": (4, 0),
+    "shadows off, no multisampling": (0, 0),
+}
+CHANGED = 8
+"""Of 255: a pixel whose channels differ by more than this counts as changed."""
+
+
+def colour_variants(scene: str, rounds: int, width: int, height: int) -> None:
+    """The colour pass's cost under other settings, with how much the picture changes."""
+    from pr2_sim.simulator import Simulator
+
+    sim = Simulator(scene, width=width, height=height, noise=False, seed=0)
+    camera = sim.camera
+    contexts = {name: camera.context(*settings) for name, settings in COLOUR_VARIANTS.items()}
+    seconds = {name: [] for name in ["the model's", *contexts]}
+    changed = {name: [] for name in contexts}
+    mean_difference = {name: [] for name in contexts}
+    home = sim.arm_joints("right")
+    try:
+        camera.update(sim.data)
+        camera.colour_pass()  # warm-up
+        for context in contexts.values():
+            camera.colour_pass(context)
+        for index in range(rounds):  # interleaved: every setting sees the same arm and load
+            swing_arm(sim, index, home)
+            camera.update(sim.data)
+            start = time.perf_counter()
+            reference = camera.colour_pass().astype(np.int16)
+            seconds["the model's"].append(time.perf_counter() - start)
+            for name, context in contexts.items():
+                start = time.perf_counter()
+                rgb = camera.colour_pass(context)
+                seconds[name].append(time.perf_counter() - start)
+                difference = np.abs(rgb.astype(np.int16) - reference)
+                changed[name].append(np.mean(difference.max(axis=2) > CHANGED))
+                mean_difference[name].append(difference.mean())
+        print(f"\n== colour pass of {scene} by setting ({rounds} interleaved rounds, the arm "
+              f"moving); {load()} ==")
+        print(f"{'ms per colour pass':34s} {'median':>8s} {'min':>8s} {'max':>8s}  pixels changed, "
+              f"mean |difference|")
+        for name, values in seconds.items():
+            picture = ("  (the picture)" if name not in changed else
+                       f"  {100 * np.mean(changed[name]):5.2f} %, {np.mean(mean_difference[name]):.2f}")
+            print(f"  {name:32s} {milliseconds(values)}{picture}")
+        print(f"  triangles drawn: {drawn_triangles(sim.model)}")
+    finally:
+        for context in contexts.values():
+            camera.free(context)
+        sim.close()
+
+
+def drawn_triangles(model) -> str:
+    """Triangles of the visible mesh geoms (groups 0-2), by owner: robot, objects, the rest."""
+    import mujoco
+
+    from pr2_sim import world
+
+    counts = {"robot": 0, "objects": 0, "furniture": 0}
+    for geom in range(model.ngeom):
+        if model.geom_type[geom] != mujoco.mjtGeom.mjGEOM_MESH or model.geom_group[geom] > 2:
+            continue
+        body = model.body(model.geom_bodyid[geom]).name
+        owner = "objects" if body.startswith(world.body_name("")) else (
+            "furniture" if model.geom_bodyid[geom] == 0 else "robot")
+        counts[owner] += int(model.mesh_facenum[model.geom_dataid[geom]])
+    return ", ".join(f"{owner} {n}" for owner, n in counts.items())
 
 
 def bench_picks(width: int, height: int) -> None:
@@ -181,6 +284,8 @@ def main(argv=None) -> int:
     parser.add_argument("--height", type=int, default=576)
     parser.add_argument("--no-shadow-comparison", action="store_true",
                         help="skip the extra test1 run with shadows off")
+    parser.add_argument("--no-variants", action="store_true",
+                        help="skip the colour pass's comparison of settings")
     args = parser.parse_args(argv)
 
     import mujoco
@@ -194,6 +299,8 @@ def main(argv=None) -> int:
     print(f"MuJoCo {mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL')}")
     for scene in args.scenes:
         bench_scene(scene, args.frames, args.width, args.height)
+    if not args.no_variants:
+        colour_variants(args.scenes[0], args.frames, args.width, args.height)
     if not args.no_shadow_comparison:
         bench_scene(args.scenes[0], args.frames, args.width, args.height, shadows=False)
     bench_picks(128, 72)

@@ -245,3 +245,19 @@ def test_without_objects_dirs_the_package_catalogue_is_used(ros):
 
     refused = node.set_parameters([Parameter("objects_dirs", value=["/tmp"])])[0]
     assert not refused.successful and "read-only" in refused.reason
+
+
+def test_without_a_cloud_subscriber_no_haze_is_made_and_a_new_one_gets_clouds(ros):
+    sim_node = ros.add(TabletopSimNode(context=ros.context, parameter_overrides=overrides(
+        scene="test1", width=128, height=72, shadows=False, rate=10.0)))
+    probe = ros.add(Node("probe", context=ros.context))
+    truths, clouds = [], []
+    probe.create_subscription(DetectedObjectArray, "/pr2/sim/ground_truth", truths.append, qos.LATCHED)
+    assert ros.spin_until(lambda: len(truths) >= 2 and sim_node.frames >= 2, timeout_s=20)
+    # Frames went out (the ground truth) but nobody took the cloud: its haze, a voxel copy
+    # of the camera points, was never made.
+    assert sim_node.sim._view is not None and sim_node.sim._view._haze_voxels is None
+    probe.create_subscription(PointCloud2, "/pr2/world/points", clouds.append, qos.CLOUD)
+    assert ros.spin_until(lambda: clouds, timeout_s=20)
+    camera_points = len(sim_node.sim._view.cloud)
+    assert len(msg_to_cloud(clouds[-1])) > camera_points  # the camera points and their haze

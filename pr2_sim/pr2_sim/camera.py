@@ -302,8 +302,8 @@ class RGBDCamera:
         self._gl = mujoco.GLContext(width, height)
         with self._gl.as_current():
             self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
-            self._segment_context = self._single_sample_context(model)
             mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
+        self._segment_context = self._single_sample_context()
         self._scene = mujoco.MjvScene(model, maxgeom=2000)
         self._option = mujoco.MjvOption()
         self._camera = mujoco.MjvCamera()
@@ -340,8 +340,7 @@ class RGBDCamera:
                                mujoco.mjtCatBit.mjCAT_ALL, self._scene)
         return self.pose(data), float(data.time)
 
-    @staticmethod
-    def _single_sample_context(model: mujoco.MjModel) -> mujoco.MjrContext:
+    def _single_sample_context(self) -> mujoco.MjrContext:
         """A second MjrContext for the segmentation pass: no multisampling, no shadow map.
 
         mjr_render turns multisampling off for a segmentation pass (ids must not be blended
@@ -349,29 +348,56 @@ class RGBDCamera:
         and depth equal a single-sample buffer's bit for bit (test_sim_camera checks it);
         writing and resolving the model's 4 samples per pixel only made the pass cost about
         twice as much on the software renderer. The pass draws no shadows, so it needs no
-        shadow map. The model is the simulator's own: its settings are restored at once."""
-        quality = model.vis.quality
-        saved = quality.offsamples, quality.shadowsize
-        quality.offsamples, quality.shadowsize = 0, 0
-        try:
-            context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_50)
-        finally:
-            quality.offsamples, quality.shadowsize = saved
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, context)
+        shadow map."""
+        context = self.context(offsamples=0, shadowsize=0)
         context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
         return context
+
+    def context(self, offsamples: int, shadowsize: int) -> mujoco.MjrContext:
+        """A rendering context on this camera's EGL context with its own offscreen buffer of
+        ``offsamples`` samples per pixel and a ``shadowsize`` shadow map (0: none, so no
+        shadows), the caller's to free. The model is the simulator's own: its settings are
+        restored at once."""
+        model = self.model
+        quality = model.vis.quality
+        saved = quality.offsamples, quality.shadowsize
+        quality.offsamples, quality.shadowsize = offsamples, shadowsize
+        try:
+            with self._gl.as_current():
+                context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_50)
+                mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, context)
+        finally:
+            quality.offsamples, quality.shadowsize = saved
+        return context
+
+    def free(self, context: mujoco.MjrContext) -> None:
+        """Free a context made by ``context``."""
+        with self._gl.as_current():
+            context.free()
 
     def draw(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """RGB (H, W, 3) uint8, planar depth (H, W) float32 metres and geom id (H, W) int32
         (-1: background) of the last ``update``."""
+        rgb = self.colour_pass()
+        depth, geoms = self.segmentation_pass()
+        return rgb, depth, geoms
+
+    def colour_pass(self, context: mujoco.MjrContext | None = None) -> np.ndarray:
+        """RGB (H, W, 3) uint8 of the last ``update``: the lit pass (shadows, multisampling),
+        with the camera's own context or ``context`` (see ``context``: to compare settings)."""
+        context = self._context if context is None else context
         with self._gl.as_current():
             # Each context renders into its own offscreen buffer: bind it before its pass.
-            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
-            mujoco.mjr_render(self._rect, self._scene, self._context)
-            mujoco.mjr_readPixels(self._rgb, None, self._rect, self._context)
+            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, context)
+            mujoco.mjr_render(self._rect, self._scene, context)
+            mujoco.mjr_readPixels(self._rgb, None, self._rect, context)
+        return np.flipud(self._rgb).copy()  # OpenGL rows start at the bottom
+
+    def segmentation_pass(self) -> tuple[np.ndarray, np.ndarray]:
+        """Planar depth (H, W) float32 metres and geom id (H, W) int32 (-1: background) of
+        the last ``update``, from the single-sample segmentation pass."""
+        with self._gl.as_current():
             self._segment(self._segment_context)
-        # OpenGL rows start at the bottom.
-        rgb = np.flipud(self._rgb).copy()
         depth = self._linear_depth(np.flipud(self._zbuffer))
         table = self._segid_to_geom()
         colour = np.flipud(self._ids)
@@ -382,7 +408,7 @@ class RGBDCamera:
         else:
             colour = colour.astype(np.int32)
             segid = colour[..., 0] | (colour[..., 1] << 8) | (colour[..., 2] << 16)
-        return rgb, depth, table[segid]
+        return depth, table[segid]
 
     def _segment(self, context: mujoco.MjrContext) -> None:
         """The segmentation pass of the last ``update`` with ``context`` into the id and depth

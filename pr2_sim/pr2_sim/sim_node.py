@@ -234,28 +234,26 @@ class TabletopSimNode(Node):
         self.sim.advance_world_joint(now - self._turned_at)
         self._turned_at = now
         clock = StageClock()
+        # The cloud (its haze: a voxel copy of the camera points, then its encoding, together
+        # a fifth of a moving frame) is made only while someone listens; the ground truth,
+        # pose and joints are published every frame regardless.
+        wants_cloud = self.cloud_pub.get_subscription_count() > 0
         with clock("render"):
-            frame = self.sim.capture(noise=settings["noise"])
+            frame = self.sim.capture(noise=settings["noise"] and wants_cloud)
         with clock("publish"):
-            self.publish_messages(frame, settings)
+            self.publish_messages(frame, settings, wants_cloud)
         self.frames += 1
         self.diagnostics.frame(clock)
 
-    def publish_messages(self, frame, settings: dict) -> None:
+    def publish_messages(self, frame, settings: dict, wants_cloud: bool) -> None:
         stamp = self.get_clock().now().to_msg()
         world_from_optical = rigid(frame.pose.rotation, frame.pose.position)
         world_from_pan = world_from_optical @ invert(self.optical_in_pan)
         self.tf_pub.publish(TFMessage(transforms=[transform_msg(FRAME_ID, self.pan_link, world_from_pan,
                                                                 stamp)]))
         self.joint_pub.publish(joint_state_msg(*self.sim.joint_state(), stamp))
-        cloud_frame = CLOUD_FRAMES[settings["cloud_frame"]]
-        if cloud_frame == FRAME_ID:  # the view's camera points encoded once, the haze each frame
-            cloud_msg = self.cloud_encoder.encode(frame.view.cloud, frame.haze, frame_id=cloud_frame,
-                                                  stamp=stamp)
-        else:
-            cloud_msg = cloud_to_msg(transform_cloud(frame.cloud, invert(world_from_optical)),
-                                     frame_id=cloud_frame, stamp=stamp)
-        self.cloud_pub.publish(cloud_msg)
+        if wants_cloud:
+            self.cloud_pub.publish(self.cloud_msg(frame, settings, world_from_optical, stamp))
         # 1.7 MB a frame: made only while someone (a viewer, a recorder) listens.
         if settings["publish_image"] and self.image_pub.get_subscription_count() > 0:
             self.image_pub.publish(image_msg(frame.rgb, stamp))
@@ -263,6 +261,14 @@ class TabletopSimNode(Node):
         self.pose_pub.publish(camera_pose_msg(frame.pose, stamp))
         self.latest_truth = self.ground_truth_msg(frame, stamp)
         self.truth_pub.publish(self.latest_truth)
+
+    def cloud_msg(self, frame, settings: dict, world_from_optical: np.ndarray, stamp) -> PointCloud2:
+        cloud_frame = CLOUD_FRAMES[settings["cloud_frame"]]
+        if cloud_frame == FRAME_ID:  # the view's camera points encoded once, the haze each frame
+            return self.cloud_encoder.encode(frame.view.cloud, frame.haze, frame_id=cloud_frame,
+                                             stamp=stamp)
+        return cloud_to_msg(transform_cloud(frame.cloud, invert(world_from_optical)),
+                            frame_id=cloud_frame, stamp=stamp)
 
     def ground_truth_msg(self, frame, stamp) -> DetectedObjectArray:
         truth = DetectedObjectArray()
