@@ -136,7 +136,7 @@ class OpenSet:
             mine, theirs = classes == c, self.reference_classes == c
             result[mine, 0] = np.sqrt(_squared_distances(rows[mine], self.references[theirs])
                                       .min(axis=1))
-            result[mine, 1] = np.sqrt(_size_distances(sizes[mine], self.sizes[theirs],
+            result[mine, 1] = np.sqrt(size_distances(sizes[mine], self.sizes[theirs],
                                                       self.shortfall_weight).min(axis=1))
         return result / self.thresholds[classes]
 
@@ -155,7 +155,7 @@ def _squared_distances(rows: np.ndarray, references: np.ndarray) -> np.ndarray:
     return np.maximum(squared, 0.0)
 
 
-def _size_distances(sizes: np.ndarray, references: np.ndarray, shortfall_weight: float
+def size_distances(sizes: np.ndarray, references: np.ndarray, shortfall_weight: float
                     ) -> np.ndarray:
     """(len(sizes), len(references)) squared size distances: per extent, the excess of
     the log size over the reference's in full, a shortfall times ``shortfall_weight``."""
@@ -247,7 +247,7 @@ def calibrate_open_set(model: TrainedClassifier, features, labels, groups=None,
             held_out |= group[rows][:, None] == group[rows][None, :]
         for test, squared in enumerate((
                 _squared_distances(standardised[rows], standardised[rows]),
-                _size_distances(sizes[rows], sizes[rows], shortfall_weight))):
+                size_distances(sizes[rows], sizes[rows], shortfall_weight))):
             squared[held_out] = np.inf
             nearest = np.sqrt(squared.min(axis=1))
             thresholds[c, test] = max(tolerance * float(np.percentile(nearest, percentile)),
