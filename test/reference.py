@@ -61,6 +61,13 @@ def voxel_means(inverse, m, columns, colours, weight):
     return xyz, rgb, total
 
 
+def voxel_means_of_kept(inverse, m, columns, colours, weight):
+    """:func:`voxel_means` of the points whose voxel is not -1 (left out)."""
+    kept = inverse >= 0
+    return voxel_means(inverse[kept], m, columns[:, kept], colours[:, kept],
+                       weight if len(weight) == 0 else weight[kept])
+
+
 def runs(key):
     """The keys of the runs of equal consecutive keys, and the runs' first indices."""
     first = np.ones(len(key), bool)
@@ -238,6 +245,15 @@ def back_project(depth, ray_factor, ray_x, ray_y, rgb, geoms, geom_objects, rota
     return pixels, xyz, rgb[pixels], geom_objects[np.where(geom >= 0, geom, len(geom_objects) - 1)]
 
 
+def patch_cells(xyz, cell):
+    """Each point's (x, y) cell of edge ``cell`` (in the points' precision), from the lowest
+    occupied one, as a flat index of the (rows, columns) grid that holds them."""
+    index = np.floor(xyz[:, :2].T / cell).astype(np.int64)
+    index -= index.min(axis=1, keepdims=True)
+    rows, columns = (int(v) for v in index.max(axis=1) + 1)
+    return index[0] * columns + index[1], rows, columns
+
+
 # Each kernel (module.function) and the reference it is tested against.
 KERNELS = {
     "pr2_perception.filters._cell_range": cell_range,
@@ -258,6 +274,7 @@ KERNELS = {
     "pr2_perception.support._xy_covariance": xy_covariance,
     "pr2_perception.support._outside_or_on": outside_or_on,
     "pr2_perception.support._extremes": extremes,
+    "pr2_perception.support._patch_cells": patch_cells,
     "pr2_perception.support._mark_standing": mark_standing,
     "pr2_perception.features.hsv_bin_indices": hsv_bin_indices,
     "pr2_perception.segmentation._inlier_counts": inlier_counts,

@@ -8,7 +8,8 @@ from pr2_perception.filters import (MAX_BITMAP_CELLS, SUMS_IN_CACHE, TABLE_CROP_
                                     _occupancy, _runs, crop_box, crop_pass_through,
                                     remove_statistical_outliers, remove_voxel_outliers,
                                     statistical_outlier_mask, voxel_downsample, voxel_means,
-                                    voxel_grid, voxel_keys, voxel_neighbour_counts, voxel_outlier_mask)
+                                    voxel_cells, voxel_grid, voxel_keys, voxel_neighbour_counts,
+                                    voxel_outlier_mask)
 from pr2_perception.synthetic import box_surface, plane_grid
 
 
@@ -265,10 +266,10 @@ def test_voxel_inverse_and_runs_are_numpys():
 
 
 @pytest.mark.parametrize("weighted", [False, True])
-@pytest.mark.parametrize("m", [3000, SUMS_IN_CACHE + 1])  # one table of sums, or voxel order
+@pytest.mark.parametrize("m", [3000, SUMS_IN_CACHE + 1, 3 * SUMS_IN_CACHE + 7])  # one table of sums, or voxel order
 def test_voxel_means_are_numpys_bit_for_bit(weighted, m):
     rng = np.random.default_rng(3)
-    columns = _table_columns(3, n=60000)
+    columns = _table_columns(3, n=max(60000, 2 * m))
     n = columns.shape[1]
     inverse = rng.permutation(np.concatenate([np.arange(m), rng.integers(0, m, n - m)])).astype(np.int32)
     colours = rng.integers(0, 256, (3, n)).astype(np.uint8)
@@ -276,3 +277,43 @@ def test_voxel_means_are_numpys_bit_for_bit(weighted, m):
     for got, want in zip(voxel_means(inverse, m, columns, colours, weight),
                          reference.voxel_means(inverse, m, columns, colours, weight)):
         assert got.dtype == want.dtype and np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("m", [3000, SUMS_IN_CACHE + 1])  # one table of sums, or voxel order
+def test_voxel_means_leave_out_the_points_of_dropped_voxels(m):
+    rng = np.random.default_rng(4)
+    columns = _table_columns(4, n=60000)
+    n = columns.shape[1]
+    inverse = rng.permutation(np.concatenate([np.arange(m), rng.integers(0, m, n - m)])).astype(np.int32)
+    inverse[rng.random(n) < 0.3] = -1
+    inverse[np.isin(inverse, [0, m - 1])] = -1  # the first and last voxels lose every point
+    kept = inverse >= 0
+    inverse[kept] = np.unique(inverse[kept], return_inverse=True)[1]  # the kept ones 0..m'-1
+    m_kept = int(inverse.max()) + 1
+    colours = rng.integers(0, 256, (3, n)).astype(np.uint8)
+    weight = rng.uniform(1, 9, n)
+    got = voxel_means(inverse, m_kept, columns, colours, weight)
+    want = reference.voxel_means_of_kept(inverse, m_kept, columns, colours, weight)
+    for g, w in zip(got, want):
+        assert g.dtype == w.dtype and np.array_equal(g, w)
+
+
+def test_voxel_cells_average_only_the_kept_voxels_bit_for_bit():
+    # The pipeline's order (count, then average the kept voxels) against the grid's (average
+    # every voxel, then select), on the bitmap path and on a cloud too wide for a bitmap.
+    rng = np.random.default_rng(6)
+    block = Cloud(rng.uniform([0.3, -0.4, 0.6], [0.9, 0.4, 0.9], (40000, 3)).astype(np.float32),
+                  rng.integers(0, 256, (40000, 3)).astype(np.uint8))
+    far = Cloud.concatenate([block, Cloud(np.array([[30.0, 30.0, 30.0]], np.float32),
+                                          np.zeros((1, 3), np.uint8))])
+    for cloud in (block, far):
+        cells = voxel_cells(cloud, 0.01)
+        assert (cells.bits is None) == (cloud is far)
+        keep = cells.neighbour_counts() >= 5
+        assert 0 < keep.sum() < len(keep)
+        grid = voxel_grid(cloud, 0.01)
+        want, got = grid.cloud.select(keep), cells.means(keep)
+        for g, w in ((got.xyz, want.xyz), (got.rgb, want.rgb), (got.weight, want.weight)):
+            assert np.array_equal(g, w)
+    none_kept = voxel_cells(block, 0.01)
+    assert len(none_kept.means(np.zeros(none_kept.m, bool))) == 0

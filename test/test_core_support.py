@@ -7,7 +7,8 @@ from scipy.spatial import ConvexHull
 
 import reference
 from pr2_perception.cloud import Cloud
-from pr2_perception.support import (_extremes, _hull_candidates, _mark_standing, _outside_or_on, _surface,
+from pr2_perception.support import (_extremes, _hull_candidates, _mark_standing, _outside_or_on, _patch_cells,
+                                    _surface,
                                     _xy_covariance, find_surfaces, points_above, without_object_tops)
 from pr2_perception.synthetic import box_surface, plane_grid
 
@@ -64,6 +65,20 @@ def test_hull_candidate_mask_is_numpys(margin):
     found = _outside_or_on(xy, edges, margin)
     assert np.array_equal(found, reference.outside_or_on(xy, edges, margin))
     assert 0 < found.sum() < len(xy)
+
+
+def test_patch_cells_are_numpys():
+    # Float32 points as the voxel grid gives them, some exactly on cell edges and below zero;
+    # float64 ones; a single point.
+    rng = np.random.default_rng(15)
+    xyz = rng.uniform([-1.2, -0.8, 0.0], [2.0, 1.5, 0.7], (20000, 3)).astype(np.float32)
+    xyz[:500, :2] = np.round(xyz[:500, :2] * 100) / 100
+    for points in (xyz, xyz.astype(np.float64), xyz[:1]):
+        for cell in (0.01, 0.04):
+            got = _patch_cells(points, points.dtype.type(cell))
+            want = reference.patch_cells(points, points.dtype.type(cell))
+            assert np.array_equal(got[0], want[0]) and got[1:] == want[1:]
+    assert _patch_cells(xyz, np.float32(0.01))[1:] == (321, 231)  # 3.2 m by 2.3 m of 1 cm
 
 
 def test_extreme_points_are_numpys_first_ones():

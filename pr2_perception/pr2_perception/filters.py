@@ -186,11 +186,58 @@ def voxel_downsample(cloud: Cloud, leaf: float) -> Cloud:
 
 def voxel_grid(cloud: Cloud, leaf: float) -> VoxelGrid:
     """:func:`voxel_downsample`'s output with what the outlier count can reuse."""
+    cells = voxel_cells(cloud, leaf)
+    return VoxelGrid(cells.means(), leaf, cells.keys, cells.bits, cells.dims)
+
+
+@dataclass(frozen=True)
+class VoxelCells:
+    """Each point's voxel (``inverse``, 0..m-1 in key order) before any voxel is averaged,
+    with the points' (3, N) rows, so the outlier count can run first and only the voxels it
+    keeps be averaged (:meth:`means`): the haze's lone voxels, half of a room's, never are.
+    ``keys``, ``bits`` and ``dims`` as in :class:`VoxelGrid` (None without a bitmap)."""
+
+    leaf: float
+    inverse: np.ndarray
+    m: int
+    columns: np.ndarray
+    colours: np.ndarray
+    weight: np.ndarray
+    keys: np.ndarray | None = None
+    bits: np.ndarray | None = None
+    dims: np.ndarray | None = None
+
+    def neighbour_counts(self) -> np.ndarray:
+        """:func:`voxel_neighbour_counts` of the voxels, in key order."""
+        if self.bits is None:
+            return voxel_neighbour_counts(self.means(), self.leaf)
+        return _bitmap_neighbour_counts(self.keys, self.bits, self.dims)
+
+    def means(self, keep: np.ndarray | None = None) -> Cloud:
+        """:func:`voxel_downsample`'s output, or ``select(keep)`` of it (a boolean mask of
+        the m voxels) with only the kept voxels averaged: the same points bit for bit."""
+        inverse, m = self.inverse, self.m
+        if keep is not None:
+            # Each voxel's place among the kept ones, -1 for a dropped one (voxel_means
+            # skips its points).
+            kept = np.flatnonzero(keep)
+            place = np.full(len(keep), -1, np.int32)
+            place[kept] = np.arange(len(kept), dtype=np.int32)
+            inverse, m = place[inverse], len(kept)
+        if m == 0:
+            return Cloud.empty()
+        xyz, rgb, total = voxel_means(inverse, m, self.columns, self.colours, self.weight)
+        return Cloud(xyz, rgb, total.astype(np.float32))
+
+
+def voxel_cells(cloud: Cloud, leaf: float) -> VoxelCells:
+    """The voxels (edge ``leaf``) of ``cloud``'s points, not yet averaged; see :class:`VoxelCells`."""
     check_cloud(cloud)
     leaf = check_float(leaf, "leaf", 0.0, 10.0, low_open=True)
     n = len(cloud)
     if n == 0:
-        return VoxelGrid(Cloud.empty(), leaf)
+        return VoxelCells(leaf, np.zeros(0, np.int32), 0, np.zeros((3, 0), np.float32),
+                          np.zeros((3, 0), np.uint8), np.empty(0))
     # Work on (3, N) rows: reductions along the first axis of an (N, 3) array
     # are about ten times slower than along contiguous rows.
     columns = np.ascontiguousarray(cloud.xyz.T)
@@ -207,9 +254,8 @@ def voxel_grid(cloud: Cloud, leaf: float) -> VoxelGrid:
     else:
         inverse, m = _sparse_inverse(key, n_cells)
     weight = np.empty(0) if cloud.weight is None else cloud.weight.astype(np.float64)
-    xyz, rgb, total = voxel_means(inverse, m, columns, np.ascontiguousarray(cloud.rgb.T), weight)
-    return VoxelGrid(Cloud(xyz, rgb, total.astype(np.float32)), leaf, keys, bits,
-                     None if bits is None else dims)
+    return VoxelCells(leaf, inverse, m, columns, np.ascontiguousarray(cloud.rgb.T), weight, keys,
+                      bits, None if bits is None else dims)
 
 
 # The largest grid (cells) the voxel grid and the outlier count mark in an occupancy bitmap:
@@ -268,8 +314,8 @@ SUMS_IN_CACHE = 1 << 15
 
 @njit(cache=True, nogil=True)
 def voxel_means(inverse, m, columns, colours, weight):
-    """Per voxel (``inverse``: each point's voxel, 0..m-1): the mean position (float32) and
-    rounded mean colour of (3, N) ``columns`` and ``colours``, weighted by ``weight`` (by 1
+    """Per voxel (``inverse``: each point's voxel, 0..m-1, or -1 for a point left out): the
+    mean position (float32) and rounded mean colour of (3, N) ``columns`` and ``colours``, weighted by ``weight`` (by 1
     when it is empty), and the voxel's total weight (float64). The sums run in point order
     in float64, as np.bincount's do, so the result is the NumPy formulation's (np.bincount
     sums) bit for bit.
@@ -285,6 +331,8 @@ def voxel_means(inverse, m, columns, colours, weight):
         sums = np.zeros((m, 7))
         for i in range(n):
             v = inverse[i]
+            if v < 0:
+                continue
             w = weight[i] if weighted else 1.0
             for row in range(3):
                 sums[v, row] += np.float64(columns[row, i]) * w
@@ -299,6 +347,8 @@ def voxel_means(inverse, m, columns, colours, weight):
         return xyz, rgb, sums[:, 6].copy()
     start = np.zeros(m + 1, np.int32)
     for i in range(n):
+        # A left-out point (-1) counts in start[0]: the voxels' runs in ``order`` then
+        # begin that many places later, and its first places stay unused.
         start[inverse[i] + 1] += 1
     for v in range(m):
         start[v + 1] += start[v]
@@ -306,8 +356,9 @@ def voxel_means(inverse, m, columns, colours, weight):
     order = np.empty(n, np.int32)
     for i in range(n):
         v = inverse[i]
-        order[fill[v]] = i
-        fill[v] += 1
+        if v >= 0:
+            order[fill[v]] = i
+            fill[v] += 1
     xyz = np.empty((m, 3), np.float32)
     rgb = np.empty((m, 3), np.uint8)
     total = np.empty(m)

@@ -37,7 +37,7 @@ from .checks import check_cloud, check_float, check_int, check_interval
 from .cloud import Cloud
 from .features import COLOUR_NORMALISATIONS, COLOUR_SPACES, FeatureConfig, compute_features
 from .filters import (crop_box, remove_statistical_outliers, remove_voxel_outliers, voxel_downsample,
-                      voxel_grid)
+                      voxel_cells, voxel_grid)
 from .frames import (Levelling, auto_level, check_transform, is_identity, transform_cloud,
                      transform_points)
 from .segmentation import euclidean_clusters
@@ -409,14 +409,14 @@ def filter_scene(cloud: Cloud, params=None, *, to_working=None, crop: bool = Tru
         working = cloud if is_identity(transform) else transform_cloud(cloud, transform)
     points["workspace"] = len(working)
     start = time.perf_counter()
-    grid = voxel_grid(working, p.voxel_leaf)
-    voxels = grid.cloud
+    cells = voxel_cells(working, p.voxel_leaf)
     times["voxel"] = _lap(start)
     start = time.perf_counter()
     if p.outlier_method == "voxel":
-        clean = voxels.select(grid.neighbour_counts() >= p.outlier_min_neighbours)
+        # Counted before the means: only the voxels kept are averaged (not the haze's).
+        clean = cells.means(cells.neighbour_counts() >= p.outlier_min_neighbours)
     else:
-        clean = remove_statistical_outliers(voxels, p.outlier_mean_k, p.outlier_std_dev_mul)
+        clean = remove_statistical_outliers(cells.means(), p.outlier_mean_k, p.outlier_std_dev_mul)
     times["outliers"] = _lap(start)
     points["voxels"] = len(clean)
     start = time.perf_counter()

@@ -81,10 +81,12 @@ def find_surfaces(cloud: Cloud, distance_threshold: float, iterations: int, *, m
             break
         if plane[2] < 0:
             plane = -plane
-        members = pool[inliers]
-        # Boolean selections of contiguous arrays: an index array with a column slice
-        # (xyz[members, :2]) takes NumPy's slow mixed-indexing path.
-        member_xyz = candidates.xyz[inliers]
+        # take() of whole rows by index: boolean indexing of an (N, 3) array is several
+        # times slower, and an index array with a column slice (xyz[members, :2]) takes
+        # NumPy's slower mixed-indexing path.
+        chosen = np.flatnonzero(inliers)
+        members = pool[chosen]
+        member_xyz = candidates.xyz.take(chosen, axis=0)
         patch = _patches(member_xyz, patch_gap)
         sizes = np.bincount(patch)
         largest_seen = max(largest_seen, int(sizes.max()))
@@ -95,10 +97,13 @@ def find_surfaces(cloud: Cloud, distance_threshold: float, iterations: int, *, m
         # would win the next RANSAC again, and every attempt left would find it again.
         done = np.zeros(len(cloud), bool)
         for label in accepted[np.argsort(-sizes[accepted], kind="stable")]:
-            in_patch = patch == label
-            points = members[in_patch]
+            if len(accepted) == 1 and sizes[label] == len(members):  # one patch: no copy
+                points, patch_xyz = members, member_xyz
+            else:
+                in_patch = np.flatnonzero(patch == label)
+                points, patch_xyz = members[in_patch], member_xyz.take(in_patch, axis=0)
             done[points] = True
-            surface = _surface(plane, member_xyz[in_patch], min_width=2 * patch_gap)
+            surface = _surface(plane, patch_xyz, min_width=2 * patch_gap)
             if surface is not None:
                 surfaces.append(surface)
                 on_surface[points] = True
@@ -110,15 +115,35 @@ def find_surfaces(cloud: Cloud, distance_threshold: float, iterations: int, *, m
 def _patches(xyz: np.ndarray, cell: float) -> np.ndarray:
     """Connected-patch label (0..K-1) of each point by its x and y: 8-connected occupied
     cells of a grid."""
-    # Contiguous (2, N) rows: min/max down the columns of an (N, 2) array are several
-    # times slower.
-    index = np.floor(np.ascontiguousarray(xyz.T[:2]) / cell).astype(np.int64)
-    index -= index.min(axis=1, keepdims=True)
-    shape = tuple(int(s) for s in index.max(axis=1) + 1)
-    occupied = np.zeros(shape, bool)
-    occupied[index[0], index[1]] = True
-    labels, _ = ndimage.label(occupied, structure=np.ones((3, 3), bool))
-    return labels[index[0], index[1]] - 1
+    # The cell index in the points' own precision (floor(x / cell) of a float32 x in float32).
+    flat, rows, columns = _patch_cells(xyz, xyz.dtype.type(cell))
+    occupied = np.zeros(rows * columns, bool)
+    occupied[flat] = True
+    labels, _ = ndimage.label(occupied.reshape(rows, columns), structure=np.ones((3, 3), bool))
+    return labels.reshape(-1)[flat] - 1
+
+
+@njit(cache=True, nogil=True)
+def _patch_cells(xyz, cell):
+    """Each (N, 3) point's cell ``floor(x / cell), floor(y / cell)``, counted from the lowest
+    occupied one, as one flat index ``i * columns + j`` of a (rows, columns) grid that just
+    holds them: two passes, where NumPy's division, floor, conversion, two reductions and
+    two-column indexing made seven."""
+    n = xyz.shape[0]
+    ix = np.empty(n, np.int64)
+    iy = np.empty(n, np.int64)
+    low_x = low_y = np.iinfo(np.int64).max
+    high_x = high_y = np.iinfo(np.int64).min
+    for p in range(n):
+        ix[p] = np.int64(np.floor(xyz[p, 0] / cell))
+        iy[p] = np.int64(np.floor(xyz[p, 1] / cell))
+        low_x, high_x = min(low_x, ix[p]), max(high_x, ix[p])
+        low_y, high_y = min(low_y, iy[p]), max(high_y, iy[p])
+    columns = high_y - low_y + 1
+    flat = np.empty(n, np.int64)
+    for p in range(n):
+        flat[p] = (ix[p] - low_x) * columns + iy[p] - low_y
+    return flat, high_x - low_x + 1, columns
 
 
 def _surface(plane: np.ndarray, xyz: np.ndarray, min_width: float) -> Surface | None:
@@ -128,9 +153,8 @@ def _surface(plane: np.ndarray, xyz: np.ndarray, min_width: float) -> Surface | 
     narrow direction is not a surface."""
     if np.sqrt(max(np.linalg.eigvalsh(_xy_covariance(xyz))[0], 0.0)) < min_width:
         return None
-    xy = xyz[:, :2].astype(np.float64)
     try:
-        hull = ConvexHull(_hull_candidates(xy))
+        hull = ConvexHull(_hull_candidates(xyz))
     except QhullError:  # all points on a line: no polygon
         return None
     # qhull's facet equations are outward normals with offsets: inside is <= 0.
@@ -158,31 +182,34 @@ def _xy_covariance(xyz):
     return np.array([[sxx * scale, sxy * scale], [sxy * scale, syy * scale]])
 
 
-def _hull_candidates(xy: np.ndarray) -> np.ndarray:
-    """The points of ``xy`` that can be vertices of its convex hull, a superset (Akl-Toussaint):
+def _hull_candidates(points: np.ndarray) -> np.ndarray:
+    """The x and y (float64, (K, 2)) of the (N, 2) or (N, 3) ``points`` that can be vertices
+    of their 2-D convex hull, a superset (Akl-Toussaint):
     the extreme points along x, y and both diagonals span a polygon inside the hull, and no
     point strictly inside it is a vertex. Leaves ~500 of a 15k-point table and ~900 of a
     140k-point floor, so filter and hull take about half the time of the hull of all the
-    points, for the same hull (the same facet equations, bit for bit)."""
-    extremes = np.unique(_extremes(xy))
+    points, for the same hull (the same facet equations, bit for bit). The kernels read
+    float32 points as float64, so only the few candidates are converted, not the whole
+    patch."""
+    extremes = np.unique(_extremes(points))
     try:
-        inner = ConvexHull(xy[extremes]).equations
+        inner = ConvexHull(points[extremes, :2].astype(np.float64)).equations
     except QhullError:  # the extremes are collinear (a thin patch): no shortcut
-        return xy
+        return points[:, :2].astype(np.float64)
     # A margin well below the data's resolution: a point on the polygon's edge is kept.
-    return xy[_outside_or_on(xy, inner, -1e-9)]
+    return points[_outside_or_on(points, inner, -1e-9), :2].astype(np.float64)
 
 
 @njit(cache=True, nogil=True)
 def _extremes(xy):
     """The first index of the least and of the greatest of x, y, x + y and x - y over the
-    (N, 2) points (argmin then argmax per direction): one pass where NumPy's stack of the
-    four directions and its eight reductions make nine."""
+    points' first two columns, in float64 (argmin then argmax per direction): one pass where
+    NumPy's stack of the four directions and its eight reductions make nine."""
     found = np.zeros(8, np.int64)
     low = np.full(4, np.inf)
     high = np.full(4, -np.inf)
     for i in range(xy.shape[0]):
-        x, y = xy[i, 0], xy[i, 1]
+        x, y = np.float64(xy[i, 0]), np.float64(xy[i, 1])
         for d, value in enumerate((x, y, x + y, x - y)):
             if value < low[d]:
                 low[d], found[d] = value, i
@@ -193,11 +220,13 @@ def _extremes(xy):
 
 @njit(cache=True, nogil=True)
 def _outside_or_on(xy, edges, margin):
-    """Mask of the (N, 2) points with ``p x + q y + r >= margin`` for some edge row (p, q, r)."""
+    """Mask of the points (first two columns, in float64) with ``p x + q y + r >= margin``
+    for some edge row (p, q, r)."""
     keep = np.zeros(xy.shape[0], np.bool_)
     for i in range(xy.shape[0]):
+        x, y = np.float64(xy[i, 0]), np.float64(xy[i, 1])
         for e in range(edges.shape[0]):
-            if xy[i, 0] * edges[e, 0] + xy[i, 1] * edges[e, 1] + edges[e, 2] >= margin:
+            if x * edges[e, 0] + y * edges[e, 1] + edges[e, 2] >= margin:
                 keep[i] = True
                 break
     return keep
