@@ -10,6 +10,7 @@ import yaml
 from pr2_pick_place.collision_map import OBJECTS, SURFACES, CollisionMap, over_footprint
 from pr2_pick_place.results import GraspKind, PickReason
 from pr2_sim import robot
+from pr2_sim.pick_place import PickPhase
 from pr2_sim.simulator import Simulator
 
 LEFT_BIN = (0.0, 0.71, 0.605)
@@ -27,24 +28,28 @@ def front_table():
     simulator.close()
 
 
-def synthetic_map(sim, name, overhang: bool):
+def synthetic_map(sim, name, overhang: bool, stray: bool = False):
     """The front table's top around ``name`` and a 6 x 4 x 10 cm block of voxels where it
     stands (its long side along x, pointing away from the robot), as a perceived map (the mover's exclusion not yet applied), and, with
-    ``overhang``, a shelf of voxels 8 cm over the block's top."""
+    ``overhang``, a shelf of voxels 8 cm over the block's top; with ``stray``, one voxel of
+    haze 5 cm over it."""
     x, y, _ = sim.object_centre(name)
     table = sim.layout.tables[0].height
     voxels = [box_points((x - 0.2, y - 0.2, table - 0.005), (x + 0.2, y + 0.2, table - 0.005)),
               box_points((x - 0.03, y - 0.02, table + 0.005), (x + 0.03, y + 0.02, table + 0.095))]
     if overhang:
         voxels.append(box_points((x - 0.15, y - 0.15, table + 0.185), (x + 0.15, y + 0.15, table + 0.185)))
+    if stray:
+        voxels.append(np.array([[x + 0.005, y + 0.005, table + 0.155]]))
     return np.concatenate(voxels), np.array([x, y, table + 0.05])
 
 
-@pytest.mark.parametrize("overhang, first", [(False, GraspKind.TOP), (True, GraspKind.SIDE)])
+@pytest.mark.parametrize("overhang, stray, first", [(False, False, GraspKind.TOP), (True, False, GraspKind.SIDE),
+                                                    (False, True, GraspKind.TOP)])
 def test_the_grasp_is_from_above_when_the_map_is_clear_over_the_object_else_from_the_side(
-        front_table, overhang, first):
+        front_table, overhang, stray, first):
     sim = front_table
-    points, pick = synthetic_map(sim, "soap2", overhang)
+    points, pick = synthetic_map(sim, "soap2", overhang, stray)
     sim.set_collision_map(points)
     try:
         grasps = sim.start_pick_place("soap2", "left", pick, LEFT_BIN).grasp_choice()
@@ -128,7 +133,7 @@ PICKS = {  # pick-list order (config/pick_list_4.yaml): name -> grasp kind, whet
     "sticky_notes": (GraspKind.SIDE, True), "snacks": (GraspKind.TOP, True)}
 
 
-def look_at_the_wings(sim):
+def look_at_the_wings(sim, frames=3):
     from pr2_perception.frames import IDENTITY
     from pr2_perception.paths import resolve_data_path
     from pr2_perception.pipeline import cluster_objects, filter_scene, load_params
@@ -140,7 +145,7 @@ def look_at_the_wings(sim):
         sim.command_world_joint(yaw)
         while not sim.advance_world_joint(1.0):
             pass
-        for _ in range(3):
+        for _ in range(frames):
             frame = sim.capture()
             result = filter_scene(frame.cloud, params, to_working=IDENTITY)
             cmap.add(SURFACES, result.surfaces.xyz)
@@ -148,6 +153,15 @@ def look_at_the_wings(sim):
         clusters, _ = cluster_objects(result.objects, params)
         clusters_of.update((name, cluster) for name, cluster in zip(cluster_truth(clusters, frame), clusters))
     return cmap, clusters_of
+
+
+def start_pick(sim, cmap, name, cluster):
+    """The pick of ``name`` (seen as ``cluster``) as the mover asks for it: by the arm on its side, its
+    cluster taken out of the map first, at the cluster's centroid."""
+    arm = "left" if cluster.centroid()[1] > 0 else "right"
+    cmap.remove_cluster(cluster.xyz)
+    sim.set_collision_map(cmap.points())
+    return sim.start_pick_place(name, arm, cluster.centroid(), sim.layout.dropbox_for_arm(arm).position)
 
 
 @pytest.mark.slow
@@ -165,11 +179,7 @@ def test_scene_4_every_object_lands_turned_to_its_wing_with_no_arm_contact():
         sim.set_collision_map(cmap.points())
         outcomes, headings = {}, {}
         for name in PICKS:
-            cluster = clusters[name]
-            arm = "left" if cluster.centroid()[1] > 0 else "right"
-            cmap.remove_cluster(cluster.xyz)
-            sim.set_collision_map(cmap.points())
-            task = sim.start_pick_place(name, arm, cluster.centroid(), sim.layout.dropbox_for_arm(arm).position)
+            task = start_pick(sim, cmap, name, clusters[name])
             turned = 0.0
             while task.step():
                 turned = max(turned, abs(sim.world_joint))
@@ -184,5 +194,48 @@ def test_scene_4_every_object_lands_turned_to_its_wing_with_no_arm_contact():
         for name in PICKS:
             box = sim.dropbox_containing(name)
             assert box is not None and box.arm == ("left" if clusters[name].centroid()[1] > 0 else "right"), name
+    finally:
+        sim.close()
+
+
+def test_an_object_that_tips_over_in_the_closing_fingers_is_let_go_not_carried_off():
+    # Tipped while the fingers close (knocked over by a pad), an object would be welded lying
+    # across the fingers and, let go over the bin, stay there and go home with the hand.
+    sim = Simulator("test1", width=64, height=36, noise=False, shadows=False)
+    try:
+        task = sim.start_pick_place("soap2", "left", None, LEFT_BIN)
+        while task.step() and task.phase is not PickPhase.GRASP:
+            pass
+        position, _ = sim.object_pose("soap2")
+        on_its_side = (math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0, 0.0)  # a quarter turn about x
+        sim.move_object("soap2", position, on_its_side)
+        result = task.run()
+        assert result.reason is PickReason.GRASP_FAILED and "soap2 tipped" in result.message, result
+        assert sim.held_by("soap2") is None and sim.dropbox_containing("soap2") is None
+        assert abs(sim.world_joint) < 0.001 and result.grasp is GraspKind.TOP
+    finally:
+        sim.close()
+
+
+# The graph's map is built from whichever frames arrived; what it shows over an object, and so
+# the grasp tried first, must not hang on which. First grasp per object, whatever the frames:
+FIRST_GRASP = {"eraser": GraspKind.TOP, "biscuits": GraspKind.SIDE, "book": GraspKind.SIDE,
+               "glue": GraspKind.TOP, "soap2": GraspKind.TOP, "soap": GraspKind.TOP,
+               "sticky_notes": GraspKind.TOP, "snacks": GraspKind.TOP}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed, frames", [(1, 3), (2, 4), (3, 6)])
+def test_scene_4_grasp_choice_is_the_same_whatever_frames_built_the_map(seed, frames):
+    sim = Simulator("challenge", noise=True, seed=seed, shadows=False)
+    try:
+        sim.settle()
+        cmap, clusters = look_at_the_wings(sim, frames)
+        sim.set_collision_map(cmap.points())
+        first = {}
+        for name in PICKS:
+            task = start_pick(sim, cmap, name, clusters[name])
+            first[name] = task.grasp_choice()[0].kind
+        assert first == FIRST_GRASP
     finally:
         sim.close()

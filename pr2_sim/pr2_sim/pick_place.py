@@ -70,6 +70,9 @@ RELEASE_WALL_MARGIN = 0.12       # a release at the end of a bin stays this far 
 # along a footprint axis within MAX_APPROACH_ANGLE of the robot's line to the object; it
 # lifts SIDE_LIFT before pulling out (an object under an overhang has 7 cm or less over it).
 ABOVE_HEIGHT = 0.30
+# A haze voxel that lasted min_hits frames over an object is no overhang: it takes two (the
+# slab's edge over the book, 1 cm of it, is two to three) to put the side grasp first.
+MIN_OVERHANG_VOXELS = 2
 PRE_GRASP = 0.12
 SIDE_DEPTH = 0.03
 SIDE_LOW = 0.05
@@ -82,6 +85,15 @@ OUT_MARGIN = 0.03                # and pulls its object out this far past an ove
 TURN_LIMIT = 1.57
 FRONT_ANGLE = 0.8
 TURN_OFFSETS = (0.0, 0.3, 0.5, 0.7, 0.9)
+
+
+MAX_GRASP_TILT = 0.35            # rad an object may tip while the fingers close on it
+CARRIED_REACH = 0.12             # an object this close to the tool frame is in the hand
+
+
+def _tilt(rotation: np.ndarray, before: np.ndarray) -> float:
+    """How far (rad) an object's up axis turned from ``before`` to ``rotation``."""
+    return float(math.acos(min(1.0, abs(float(rotation[:, 2] @ before[:, 2])))))
 
 
 class PickPhase(enum.Enum):
@@ -221,6 +233,7 @@ class PickPlaceTask:
         self.grasp = plan.grasp
         segments, yaw0 = plan.segments, sim.world_joint
         q_home = sim.arm_joints(arm_name)
+        upright = sim.object_pose(name)[1]
 
         self.phase = PickPhase.APPROACH
         if Segment.TURN_TO_PICK in segments:
@@ -237,15 +250,21 @@ class PickPlaceTask:
             if sim.fingers_touch(arm_name, name):
                 break
             yield from self._wait(0.02)
-        if not sim.fingers_touch(arm_name, name) or sim.finger_opening(arm_name) < 0.003:
+        held = sim.fingers_touch(arm_name, name) and sim.finger_opening(arm_name) >= 0.003
+        tilt = _tilt(sim.object_pose(name)[1], upright)
+        if not held or tilt > MAX_GRASP_TILT:
+            # An object tipped over in the closing fingers would be welded lying across them:
+            # let go, it stays on the table, instead of carrying it off (open over the bin, the
+            # fingers would go on holding it across their span).
             sim.set_gripper(arm_name, robot.GRIPPER_OPEN)
             for segment in reach[:0:-1]:  # back out the way it came; the swing home replaces the last
                 yield from self._follow(self._reverse(segments[segment]))
             yield from self._follow(_Waypoints([q_home], [2.0]))
             if Segment.TURN_TO_PICK in segments:
                 yield from self._turn(yaw0)
-            return PickResult(PickReason.GRASP_FAILED,
-                              f"grasp failed: the {arm_name} gripper closed without holding {name}")
+            why = (f"the {arm_name} gripper closed without holding {name}" if not held else
+                   f"{name} tipped {math.degrees(tilt):.0f} deg as the {arm_name} gripper closed on it")
+            return PickResult(PickReason.GRASP_FAILED, f"grasp failed: {why}")
         sim.attach(arm_name, name)
         yield from self._wait(0.1)
 
@@ -262,6 +281,9 @@ class PickPlaceTask:
         sim.detach(arm_name, name)
         sim.set_gripper(arm_name, robot.GRIPPER_OPEN)
         yield from self._wait(1.2)
+        # An object that did not fall (lying across the open fingers) goes home with the hand:
+        # the result says so rather than only where it ended.
+        still = sim.fingers_touch(arm_name, name) or sim.held_by(name) is not None
 
         self.phase = PickPhase.RETREAT
         if Segment.LOWER in segments:
@@ -273,12 +295,21 @@ class PickPlaceTask:
         landed = sim.dropbox_containing(name)
         where = np.round(sim.object_centre(name), 3).tolist()
         if landed is None:
-            return PickResult(PickReason.MISSED_BIN, f"{name} ended at {where}, not in a dropbox")
+            hand = np.linalg.norm(sim.object_centre(name) - self._tool_position()) < CARRIED_REACH
+            return PickResult(PickReason.MISSED_BIN,
+                              f"{name} ended at {where}, not in a dropbox"
+                              + (f" (still in the {arm_name} hand: it did not fall when let go)"
+                                 if hand or still else ""))
         if box is None or landed.name != box.name:
             return PickResult(PickReason.WRONG_BIN,
                               f"{name} landed in the {landed.name} dropbox, not the {arm_name} arm's")
         return PickResult(PickReason.PLACED,
                           f"{name} placed in the {landed.name} ({landed.group}) dropbox by the {arm_name} arm")
+
+    def _tool_position(self) -> np.ndarray:
+        """Where the picking arm's tool frame is now (world)."""
+        sim = self.sim
+        return sim.kinematics(self.arm).forward(sim.arm_joints(self.arm), sim.joint_positions())[0]
 
     def _validate(self) -> None:
         """Refuse (PlanningFailure) a request that cannot be run; keep its place position."""
@@ -492,7 +523,7 @@ class PickPlaceTask:
             maps[GraspKind.SIDE], target.centre, target.axes, target.widths,
             target.top + self.sim.collision_map_voxel, ABOVE_HEIGHT)
         top, side = self._top_grasps(target), self._side_grasps(target, over)
-        grasps = side + top if len(over) else top + side
+        grasps = side + top if len(over) >= MIN_OVERHANG_VOXELS else top + side
         if not grasps:
             raise PlanningFailure(PickReason.UNREACHABLE, f"{self.object_name} has no side the gripper spans "
                                                           f"facing the robot")
