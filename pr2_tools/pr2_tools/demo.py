@@ -16,7 +16,8 @@ status line shows how the running scene is getting on (kept out of logs and pipe
 
 Scene 4 is the course's challenge world: the robot turns to each wing and back before it
 plans (config/pick_list_4.yaml), so the ground truth of an object is taken from the frame
-that showed most of it before the output was written; the bar is all eight recognised.
+that showed most of it, of those taken at rest (not turning) before the output was written;
+the bar is all eight recognised.
 
     demo [--scenes 1,2,3,4] [--output-dir outputs] [--timeout 240]
 """
@@ -37,6 +38,7 @@ import yaml
 from pr2_perception.atomic import write_bytes_atomic
 from pr2_perception.machine import describe as describe_machine
 from pr2_perception.ros.process import isolate_graph
+from pr2_pick_place.nodes.mover_node import WORLD_JOINT
 from .bringup import DEFAULTS, Graph, graph_commands
 from .defaults import OUTPUT_DIR, TEST_SCENE_NUMBERS, scene_name
 from .scorecard import COURSE_BAR, SceneScore, local_time, rebuild_index, table, this_machine, write_scene
@@ -65,7 +67,7 @@ class Observer:
     def __init__(self, context):
         from geometry_msgs.msg import PoseStamped
         from rclpy.node import Node
-        from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+        from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2
         from std_msgs.msg import String
 
         from pr2_perception.ros import qos
@@ -75,6 +77,7 @@ class Observer:
         self.reset()
         sub = self.node.create_subscription
         # Relative, as the graph's names: the demo's graph runs at the root namespace.
+        sub(JointState, "joint_states", self.on_joints, 10)
         sub(DetectedObjectArray, "pr2/sim/ground_truth", self.on_truth, qos.LATCHED)
         sub(DetectedObjectArray, "pr2/detected_objects", self.on_detections, qos.CLOUD)
         sub(PointCloud2, "pr2/clusters/points", lambda m: self.keep("clusters", m), qos.CLOUD)
@@ -90,6 +93,8 @@ class Observer:
         """Per label, the ground-truth object of the frame that showed most of it, until frozen."""
         self.truth_seen = False
         self.truth_frozen = False
+        self.turning: dict = {}
+        """Per frame stamp, whether the robot was turning (its world joint moving) in it."""
         self.detections = []
         self.by_stamp = {"image": {}, "clusters": {}}
         self.camera_info = self.camera_pose = self.report = None
@@ -109,11 +114,19 @@ class Observer:
         while len(store) > 20:
             store.pop(next(iter(store)))
 
+    def on_joints(self, msg):
+        if WORLD_JOINT in msg.name:
+            self.turning[self.stamp_key(msg.header)] = abs(msg.velocity[msg.name.index(WORLD_JOINT)]) > 1e-3
+            while len(self.turning) > 100:
+                self.turning.pop(next(iter(self.turning)))
+
     def on_truth(self, msg):
         # The scene before any pick (frozen once the output is written); a robot turning to
         # look sees each object in several frames, and the fullest view is the truth. A
         # scene that does not move sends the same counts every frame: the first is kept.
-        if self.truth_frozen:
+        # Only views at rest count, as only those are the mover's (pr2_pick_place.look_around):
+        # a frame caught mid-turn may show more of an object, from where no pick pose came.
+        if self.truth_frozen or self.turning.get(self.stamp_key(msg.header), False):
             return
         self.truth_seen = True
         for obj in msg.objects:
