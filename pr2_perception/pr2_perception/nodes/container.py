@@ -17,7 +17,10 @@ work at once. `pipeline` (the default) runs callbacks one at a time in one
 thread, always the most downstream node's first (classifier, then cluster,
 then filter): a frame is finished before the next one is started, so when
 the process cannot keep up, frames are dropped at the input, not after the
-filter has spent its work on them. `single` is rclpy's
+filter has spent its work on them. Nodes beside that chain (the collision map,
+which takes the filter's outputs but feeds no stage) come after the cluster and
+classifier and before the filter, whatever the --nodes order (see
+:func:`spin_order`). `single` is rclpy's
 SingleThreadedExecutor, whose order among nodes is arbitrary (measured: it
 dropped half the frames between filter and cluster at 15 Hz). `multi` is
 rclpy's MultiThreadedExecutor (measured slower here: threads contend for the
@@ -41,6 +44,28 @@ from pr2_perception.ros.process import configure_process, init_ros, report_bad_r
 GROUP = "pr2_perception.nodes"
 DEFAULT_NODES = ("filter", "cluster", "classifier")
 EXECUTORS = ("pipeline", "single", "multi")
+# The recognition chain, input first: the pipeline executor runs its later stages first.
+PIPELINE = ("filter", "cluster", "classifier")
+
+
+def spin_order(names) -> list[int]:
+    """Indices of ``names`` (the loaded nodes) from the one the pipeline executor runs last
+    to the one it runs first: the filter, the nodes beside the chain, the cluster node, the
+    classifier.
+
+    A side node polled before the chain's stages takes the executor whenever its input is
+    ready. Measured with the filter in another process (5 Hz, scene 3, a loaded 2-core
+    machine): the collision map, loaded last and so run first, spent ~90 ms on each table
+    cloud while the cluster node's newest-frame-only input was replaced, and the cluster
+    node saw 96 of 144 frames; run after the chain, 147 of 147 (its own input drops frames
+    instead, which only slows its accumulation). Before the filter, it still runs in a
+    container that also has the camera's input, where the filter always has a frame ready.
+    """
+    def rank(index: int) -> int:
+        name = names[index]
+        return PIPELINE.index(name) + 1 if name in PIPELINE[1:] else (0 if name == PIPELINE[0] else 1)
+
+    return sorted(range(len(names)), key=rank)  # stable: side nodes keep their --nodes order
 
 
 def make_executor(kind: str):
@@ -144,7 +169,7 @@ def main(argv=None) -> int:
             executor.add_node(nodes[-1])
         settle_heap()
         if options.executor == "pipeline":
-            spin_downstream_first(executor, nodes)
+            spin_downstream_first(executor, [nodes[i] for i in spin_order(names)])
         else:
             executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
