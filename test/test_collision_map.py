@@ -396,3 +396,18 @@ def test_an_exclusion_before_any_map_is_answered_once_the_first_voxels_are_in(ro
     assert near(points, (0.51, 0.0, 0.67), 0.04) == 0  # not the target
     assert near(points, (0.51, 0.10, 0.71), 0.03) > 0  # its neighbour
     assert node.frozen
+
+
+def test_packed_unique_cells_are_numpys_unique_rows():
+    """The map's cells are made unique as packed int64 keys: the same cells, in the same
+    order, with the same inverse as NumPy's unique rows, at both ends of the packable range."""
+    from pr2_pick_place.collision_map import unique_cells
+
+    rng = np.random.default_rng(3)
+    cells = rng.integers(-2**20, 2**20, (20000, 3))
+    cells[:8000] = cells[12000:]  # repeats
+    cells[0], cells[1] = (-2**20, -2**20, -2**20), (2**20 - 1, 2**20 - 1, 2**20 - 1)
+    unique, inverse = unique_cells(cells, return_inverse=True)
+    expected, expected_inverse = np.unique(cells, axis=0, return_inverse=True)
+    assert np.array_equal(unique, expected)
+    assert np.array_equal(inverse.ravel(), expected_inverse.ravel())

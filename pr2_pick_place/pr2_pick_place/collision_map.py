@@ -21,11 +21,41 @@ SURFACES, OBJECTS = "surfaces", "objects"
 LAYERS = (SURFACES, OBJECTS)
 
 
+# A cell (i, j, k) is packed into one int64, 21 bits an axis, so that the unique cells of a
+# frame and of the map are a 1-D np.unique (an order of magnitude faster than unique rows).
+_AXIS_BITS = 21
+_OFFSET = 1 << (_AXIS_BITS - 1)  # cells from -2**20 to 2**20 - 1 an axis: 10 km at 1 cm
+
+
+def _pack(cells: np.ndarray) -> np.ndarray:
+    shifted = cells + _OFFSET
+    return (shifted[:, 0] << (2 * _AXIS_BITS)) | (shifted[:, 1] << _AXIS_BITS) | shifted[:, 2]
+
+
+def _unpack(packed: np.ndarray) -> np.ndarray:
+    mask = (1 << _AXIS_BITS) - 1
+    return np.stack([packed >> (2 * _AXIS_BITS), (packed >> _AXIS_BITS) & mask, packed & mask],
+                    axis=1) - _OFFSET
+
+
+def unique_cells(cells: np.ndarray, return_inverse: bool = False):
+    """``np.unique(cells, axis=0)`` of (M, 3) int64 cells within the packable range, in the
+    same (lexicographic) order, optionally with the inverse."""
+    packed = _pack(cells)
+    if not return_inverse:
+        return _unpack(np.unique(packed))
+    unique, inverse = np.unique(packed, return_inverse=True)
+    return _unpack(unique), inverse
+
+
 def voxel_keys(xyz: np.ndarray, voxel_size: float) -> np.ndarray:
-    """The unique (M, 3) int64 cell indices of the voxels the points fall in."""
+    """The unique (M, 3) int64 cell indices of the voxels the points fall in; points that are
+    not finite, or farther than 2**20 voxels from the origin (no robot's workspace), are left
+    out."""
     xyz = np.asarray(xyz, float).reshape(-1, 3)
-    xyz = xyz[np.isfinite(xyz).all(axis=1)]
-    return np.unique(np.floor(xyz / voxel_size).astype(np.int64), axis=0)
+    cells = np.floor(xyz[np.isfinite(xyz).all(axis=1)] / voxel_size)
+    cells = cells[((cells >= -_OFFSET) & (cells < _OFFSET)).all(axis=1)]
+    return unique_cells(cells.astype(np.int64))
 
 
 class CollisionMap:
@@ -54,7 +84,7 @@ class CollisionMap:
         that became occupied."""
         before = int((self._hits[layer] >= self.min_hits).sum())
         cells = np.concatenate([self._cells[layer], voxel_keys(xyz, self.voxel_size)])
-        self._cells[layer], inverse = np.unique(cells, axis=0, return_inverse=True)
+        self._cells[layer], inverse = unique_cells(cells, return_inverse=True)
         weights = np.concatenate([self._hits[layer], np.ones(len(cells) - len(self._hits[layer]), np.int64)])
         self._hits[layer] = np.bincount(inverse.reshape(-1), weights=weights).astype(np.int64)
         return int((self._hits[layer] >= self.min_hits).sum()) - before
@@ -78,7 +108,7 @@ class CollisionMap:
         if not len(keys) or not len(cluster):
             return 0
         offsets = np.stack(np.meshgrid(*[np.arange(-1, 2)] * 3, indexing="ij"), -1).reshape(-1, 3)
-        grown = np.unique((cluster[:, None, :] + offsets[None]).reshape(-1, 3), axis=0)
+        grown = unique_cells((cluster[:, None, :] + offsets[None]).reshape(-1, 3))
         low, high = cluster.min(axis=0) - margin, cluster.max(axis=0) + margin
         in_column = (keys[:, :2] >= low[:2]).all(axis=1) & (keys[:, :2] <= high[:2]).all(axis=1) \
             & (keys[:, 2] >= low[2])
