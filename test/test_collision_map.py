@@ -357,8 +357,8 @@ def test_the_mover_takes_the_target_out_of_the_map_before_it_asks(ros, tmp_path)
 @pytest.mark.dds
 def test_an_exclusion_before_any_map_is_answered_once_the_first_voxels_are_in(ros):
     """An exclusion that beats the first frames to the node: no empty map is frozen and sent;
-    the answer, with the exclusion's stamp, is the map of the table and the objects built
-    from the frames that follow, without the target."""
+    the map of the table and the objects built from the frames that follow is sent, then the
+    answer with the exclusion's stamp: that map without the target."""
     from rclpy.node import Node
     from sensor_msgs.msg import PointCloud2
 
@@ -372,7 +372,7 @@ def test_an_exclusion_before_any_map_is_answered_once_the_first_voxels_are_in(ro
     objects_pub = feeder.create_publisher(PointCloud2, "/pr2/objects/points", qos.CLOUD)
     exclude_pub = feeder.create_publisher(PointCloud2, "/pr2/collision_map/exclude", 10)
     maps = []
-    feeder.create_subscription(PointCloud2, "/pr2/collision_map/points", maps.append, qos.LATCHED)
+    feeder.create_subscription(PointCloud2, "/pr2/collision_map/points", maps.append, qos.LATCHED_HISTORY)
     assert ros.spin_until(lambda: table_pub.get_subscription_count() and objects_pub.get_subscription_count()
                           and exclude_pub.get_subscription_count())
     table = box_points((0.3, -0.3, 0.61), (0.9, 0.3, 0.612))
@@ -390,8 +390,11 @@ def test_an_exclusion_before_any_map_is_answered_once_the_first_voxels_are_in(ro
         ros.spin_for(0.1)
     assert ros.spin_until(lambda: node.excluded == 1 and any(
         (m.header.stamp.sec, m.header.stamp.nanosec) == (77, 5) for m in maps))
-    answer = next(m for m in maps if (m.header.stamp.sec, m.header.stamp.nanosec) == (77, 5))
-    points, _ = msg_to_arrays(answer)
+    answer = next(i for i, m in enumerate(maps) if (m.header.stamp.sec, m.header.stamp.nanosec) == (77, 5))
+    # Before the answer, the map with the target in it, though publish_period had not passed:
+    # the planner finds its target in the maps it was sent.
+    assert any(near(msg_to_arrays(m)[0], (0.51, 0.0, 0.67), 0.04) > 0 for m in maps[:answer])
+    points, _ = msg_to_arrays(maps[answer])
     assert near(points, (0.6, -0.2, 0.615), 0.02) > 0  # the table
     assert near(points, (0.51, 0.0, 0.67), 0.04) == 0  # not the target
     assert near(points, (0.51, 0.10, 0.71), 0.03) > 0  # its neighbour

@@ -121,6 +121,10 @@ class CollisionMapNode(Node):
         return all(len(self.map.keys[layer]) for layer in (SURFACES, OBJECTS))
 
     def exclude(self, xyz, stamp) -> None:
+        if self.changed:
+            # The map as it is, with the target, first: one throttled by publish_period would
+            # never be sent, and the planner finds the target in the maps it was sent.
+            self.publish()
         removed = self.map.remove_cluster(xyz)
         self.frozen = True
         self.excluded += 1
