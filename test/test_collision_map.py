@@ -372,7 +372,8 @@ def test_an_exclusion_before_any_map_is_answered_once_the_first_voxels_are_in(ro
     objects_pub = feeder.create_publisher(PointCloud2, "/pr2/objects/points", qos.CLOUD)
     exclude_pub = feeder.create_publisher(PointCloud2, "/pr2/collision_map/exclude", 10)
     maps = []
-    feeder.create_subscription(PointCloud2, "/pr2/collision_map/points", maps.append, qos.LATCHED_HISTORY)
+    feeder.create_subscription(PointCloud2, "/pr2/collision_map/points", maps.append,
+                             qos.keep_last(10, durability=qos.DurabilityPolicy.TRANSIENT_LOCAL))
     assert ros.spin_until(lambda: table_pub.get_subscription_count() and objects_pub.get_subscription_count()
                           and exclude_pub.get_subscription_count())
     table = box_points((0.3, -0.3, 0.61), (0.9, 0.3, 0.612))

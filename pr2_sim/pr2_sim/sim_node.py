@@ -177,8 +177,7 @@ class TabletopSimNode(Node):
         # for the pick's end and then go ahead instead of being refused.
         self.create_service(Trigger, "~/reset", self.on_reset,
                             callback_group=MutuallyExclusiveCallbackGroup())
-        self.create_subscription(PointCloud2, "pr2/collision_map/points", self.on_collision_map,
-                                 qos.LATCHED_HISTORY)
+        self.create_subscription(PointCloud2, "pr2/collision_map/points", self.on_collision_map, qos.LATCHED)
         self.pick_report_pub = self.create_publisher(PickReport, "pr2/sim/pick_report", qos.DETECTIONS)
         self.frames = 0
         self.latest_truth: DetectedObjectArray | None = None

@@ -39,11 +39,6 @@ DETECTIONS = keep_last(5)
 # Latched: a late subscriber (a user's `ros2 topic echo`) gets the last value.
 LATCHED = keep_last(1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
-# A latched topic whose every value matters to its reader (the collision maps: the simulator
-# plans grasps from the union of all it was sent), so that two values published before the
-# reader's next callback do not collapse into the last one.
-LATCHED_HISTORY = keep_last(10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
 # tf2_ros's profiles, so that we talk to real robots' tf publishers and listeners:
 # /tf is reliable and volatile with room for bursts from many broadcasters; /tf_static
 # is latched (each static broadcaster keeps its last message for late joiners), and a
