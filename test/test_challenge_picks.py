@@ -5,13 +5,13 @@ import math
 
 import numpy as np
 import pytest
-import yaml
 
-from pr2_pick_place.collision_map import OBJECTS, SURFACES, CollisionMap, over_footprint
+from pr2_pick_place.collision_map import over_footprint
 from pr2_pick_place.results import GraspKind, PickReason
 from pr2_sim import robot
 from pr2_sim.pick_place import PickPhase
 from pr2_sim.simulator import Simulator
+from pr2_tools.challenge_picks import look_at_the_wings, pick_list, start_pick
 
 LEFT_BIN = (0.0, 0.71, 0.605)
 
@@ -118,11 +118,7 @@ def test_an_out_of_reach_pick_is_refused_before_anything_moves(front_table):
     assert sim.is_on_table("soap2")
 
 
-# The challenge world's picks as the graph runs them, without ROS: the scene at rest, the
-# robot turned to each wing and back, the filter's surfaces and objects over three noisy frames
-# of each view in a map (a voxel seen in three), each object's cluster taken out of the map
-# before its pick, whose pose is the cluster's centroid. Clusters are named by the simulator's
-# ground truth: recognition is not what is tested here.
+# The challenge world's picks as the graph runs them, without ROS (pr2_tools.challenge_picks).
 PICKS = {  # pick-list order (config/pick_list_4.yaml): name -> grasp kind, whether the robot turned
     "eraser": (GraspKind.TOP, True), "biscuits": (GraspKind.SIDE, True), "book": (GraspKind.SIDE, True),
     "glue": (GraspKind.SIDE, True), "soap2": (GraspKind.TOP, True),
@@ -133,44 +129,8 @@ PICKS = {  # pick-list order (config/pick_list_4.yaml): name -> grasp kind, whet
     "sticky_notes": (GraspKind.SIDE, True), "snacks": (GraspKind.TOP, True)}
 
 
-def look_at_the_wings(sim, frames=3):
-    from pr2_perception.frames import IDENTITY
-    from pr2_perception.paths import resolve_data_path
-    from pr2_perception.pipeline import cluster_objects, filter_scene, load_params
-    from pr2_tools.scene_check import cluster_truth
-
-    params = load_params(resolve_data_path("config/perception_challenge.yaml"))
-    cmap, clusters_of = CollisionMap(0.01, min_hits=3), {}
-    for yaw in (1.57, -1.57, 0.0):
-        sim.command_world_joint(yaw)
-        while not sim.advance_world_joint(1.0):
-            pass
-        for _ in range(frames):
-            frame = sim.capture()
-            result = filter_scene(frame.cloud, params, to_working=IDENTITY)
-            cmap.add(SURFACES, result.surfaces.xyz)
-            cmap.add(OBJECTS, result.objects.xyz)
-        clusters, _ = cluster_objects(result.objects, params)
-        clusters_of.update((name, cluster) for name, cluster in zip(cluster_truth(clusters, frame), clusters))
-    return cmap, clusters_of
-
-
-def start_pick(sim, cmap, name, cluster):
-    """The pick of ``name`` (seen as ``cluster``) as the mover asks for it: by the arm on its side, its
-    cluster taken out of the map first, at the cluster's centroid."""
-    arm = "left" if cluster.centroid()[1] > 0 else "right"
-    cmap.remove_cluster(cluster.xyz)
-    sim.set_collision_map(cmap.points())
-    return sim.start_pick_place(name, arm, cluster.centroid(), sim.layout.dropbox_for_arm(arm).position)
-
-
-@pytest.mark.slow
 def test_scene_4_every_object_lands_turned_to_its_wing_with_no_arm_contact():
-    from pr2_perception import paths
-
-    with open(paths.config_dir("pr2_pick_place") / "pick_list_4.yaml") as stream:
-        pick_list = yaml.safe_load(stream)["mover_node"]["ros__parameters"]["pick_list"]["objects"]
-    assert pick_list == list(PICKS)
+    assert pick_list() == list(PICKS)
     sim = Simulator("challenge", noise=True, seed=0, shadows=False)
     try:
         sim.settle()
@@ -198,6 +158,22 @@ def test_scene_4_every_object_lands_turned_to_its_wing_with_no_arm_contact():
         sim.close()
 
 
+def test_camera_frames_do_not_turn_the_robot_while_a_pick_place_runs(front_table):
+    # The simulator node turns the world joint between frames, by the wall-clock time between
+    # them; during a pick-place the pick turns the robot itself, in step with its physics. A
+    # slow frame's turn on top would jump the base, and the object on its weld, ahead.
+    sim = front_table
+    try:
+        task = sim.start_pick_place("soap2", "left", None, LEFT_BIN)
+        task.step()  # planned: the pick-place holds the robot from here
+        sim.command_world_joint(0.4)
+        assert not sim.turn_between_frames(1.0) and abs(sim.world_joint) < 1e-4  # held by its servo
+        assert task.run().reason is PickReason.PLACED and abs(sim.world_joint) < 1e-4
+        assert sim.turn_between_frames(1.0) and abs(sim.world_joint - 0.4) < 1e-9
+    finally:
+        assert sim.reset()
+
+
 def test_an_object_that_tips_over_in_the_closing_fingers_is_let_go_not_carried_off():
     # Tipped while the fingers close (knocked over by a pad), an object would be welded lying
     # across the fingers and, let go over the bin, stay there and go home with the hand.
@@ -213,6 +189,33 @@ def test_an_object_that_tips_over_in_the_closing_fingers_is_let_go_not_carried_o
         assert result.reason is PickReason.GRASP_FAILED and "soap2 tipped" in result.message, result
         assert sim.held_by("soap2") is None and sim.dropbox_containing("soap2") is None
         assert abs(sim.world_joint) < 0.001 and result.grasp is GraspKind.TOP
+    finally:
+        sim.close()
+
+
+@pytest.mark.slow
+def test_what_an_exclusion_leaves_of_the_book_under_the_overhang_does_not_block_its_pick():
+    # The mover's exclusion cuts round the cluster it sent; other views may have seen more of
+    # the book (its base, reaching under the upper slab) than that cluster, and those voxels,
+    # no longer joined to the pick pose, stay in the map. They are the target as the maps
+    # showed it, not an obstacle: the side grasp still lands.
+    sim = Simulator("challenge", noise=True, seed=0, shadows=False)
+    try:
+        sim.settle()
+        cmap, clusters = look_at_the_wings(sim)
+        whole = cmap.points()
+        sim.set_collision_map(whole)
+        pick = clusters["book"].centroid()
+        position, rotation = sim.object_pose("book")
+        local = (whole - position) @ rotation - sim.catalogue["book"].box_centre
+        on_book = (np.abs(local) <= np.asarray(sim.catalogue["book"].size) / 2 + 0.01).all(axis=1)
+        far = on_book & (np.hypot(*(whole[:, :2] - pick[:2]).T) > 0.035)
+        cmap.remove_cluster(clusters["book"].xyz)
+        left_over = np.concatenate([cmap.points(), whole[far]])
+        assert far.sum() >= 10
+        sim.set_collision_map(left_over)
+        result = sim.start_pick_place("book", "left", pick, sim.layout.dropbox_for_arm("left").position).run()
+        assert (result.reason, result.grasp, result.arm_contacts) == (PickReason.PLACED, GraspKind.SIDE, 0), result
     finally:
         sim.close()
 

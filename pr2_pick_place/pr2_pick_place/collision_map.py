@@ -125,6 +125,15 @@ def _rows_in(rows: np.ndarray, table: np.ndarray) -> np.ndarray:
                    np.ascontiguousarray(table).view(as_void).ravel())
 
 
+def without_voxels(points: np.ndarray, voxels: np.ndarray, voxel_size: float) -> np.ndarray:
+    """``points`` less those falling in the voxels (cells ``voxel_size`` a side) of ``voxels``."""
+    points = np.asarray(points, float).reshape(-1, 3)
+    if not len(points) or not len(voxels):
+        return points
+    cells = np.floor(points / voxel_size).astype(np.int64)  # one per point, in order
+    return points[~_rows_in(cells, voxel_keys(voxels, voxel_size))]
+
+
 def connected_object(points: np.ndarray, keys: np.ndarray, centre, radius: float,
                      seed_distance: float, seed_height: float | None = None) -> np.ndarray:
     """Indices of the object at ``centre`` among object voxels (centres ``points``, cells

@@ -22,14 +22,14 @@ from __future__ import annotations
 import enum
 import math
 import time as wallclock
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Iterator
 
 import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation, Slerp
 
-from pr2_pick_place.collision_map import clear_grasp, connected_object, over_footprint
+from pr2_pick_place.collision_map import clear_grasp, connected_object, over_footprint, without_voxels
 from pr2_pick_place.results import Grasp, GraspKind, PickReason, PickResult, PlanningFailure, Segment
 
 from . import furniture, robot
@@ -127,7 +127,8 @@ class _Target:
     """What is known of the object to pick: its footprint, a rectangle about ``centre``
     (x, y) along the columns of ``axes`` (minor side first) with ``widths``; its ``top``
     and the support it stands on (``bottom``); a width may read up to ``doubt`` (m) more
-    than the object's (a voxel, perceived)."""
+    than the object's (a voxel, perceived). ``voxels``: the map voxels' centres it was
+    read from (perceived; none from the true pose)."""
 
     centre: np.ndarray
     axes: np.ndarray
@@ -135,6 +136,7 @@ class _Target:
     top: float
     bottom: float
     doubt: float = 0.0
+    voxels: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
 
 
 @dataclass(frozen=True)
@@ -278,6 +280,7 @@ class PickPlaceTask:
         if Segment.LOWER in segments:
             yield from self._follow(segments[Segment.LOWER])
         self.phase = PickPhase.RELEASE
+        let_go = np.round(sim.object_centre(name), 3).tolist()
         sim.detach(arm_name, name)
         sim.set_gripper(arm_name, robot.GRIPPER_OPEN)
         yield from self._wait(1.2)
@@ -299,7 +302,7 @@ class PickPlaceTask:
             return PickResult(PickReason.MISSED_BIN,
                               f"{name} ended at {where}, not in a dropbox"
                               + (f" (still in the {arm_name} hand: it did not fall when let go)"
-                                 if hand or still else ""))
+                                 if hand or still else f" (let go at {let_go})"))
         if box is None or landed.name != box.name:
             return PickResult(PickReason.WRONG_BIN,
                               f"{name} landed in the {landed.name} dropbox, not the {arm_name} arm's")
@@ -423,7 +426,7 @@ class PickPlaceTask:
                                   f"{self.object_name} looks {widths[0]:.3f} m wide, wider than the gripper "
                                   f"opens ({MAX_GRASP_WIDTH:.3f} m, with a voxel's {voxel:.3f} m of doubt)")
         return _Target(mean + axes @ ((low + high) / 2), axes, widths, float(top), float(table_height),
-                       doubt=voxel)
+                       doubt=voxel, voxels=target)
 
     def _top_grasps(self, target: _Target) -> list[Grasp]:
         """Straight down onto the footprint's centre, across the narrow side first, then
@@ -591,7 +594,11 @@ class PickPlaceTask:
         reach = float(np.hypot(*(corners - np.asarray(self.pick_position)[:2]).T).max()) + voxel
         side = clear_grasp(points, self.pick_position, voxel, object_radius=max(GRASP_SPAN, reach),
                            support_radius=max(SUPPORT_RADIUS, reach + PRE_GRASP), seed_height=SEED_HEIGHT)
-        return {GraspKind.TOP: top, GraspKind.SIDE: side}
+        # What the publisher's exclusion left of the target is cut too: cut round the
+        # pick pose, it can leave pieces (the base of an object reaching under an overhang,
+        # seen from other views) that no longer touch the pick pose, so clear_grasp's seed
+        # does not find them; they are voxels of the target as the maps showed it.
+        return {GraspKind.TOP: top, GraspKind.SIDE: without_voxels(side, target.voxels, voxel)}
 
     def _path_points(self, arm: robot.Arm, path: _Waypoints) -> np.ndarray:
         """The arm's checked points along a path (W, P, 3): its chain and hand for each

@@ -231,7 +231,7 @@ class TabletopSimNode(Node):
     def publish_frame(self, settings: dict) -> None:
         # The base turns between frames at the servo's speed; the frame shows where it got.
         now = time.monotonic()
-        self.sim.advance_world_joint(now - self._turned_at)
+        self.sim.turn_between_frames(now - self._turned_at)
         self._turned_at = now
         clock = StageClock()
         # The cloud (its haze: a voxel copy of the camera points, then its encoding, together

@@ -218,6 +218,15 @@ class Simulator:
                 mujoco.mj_forward(self.model, self.data)
             return current + turn == self._world_target
 
+    def turn_between_frames(self, seconds: float) -> bool:
+        """The world joint's servo between two camera frames ``seconds`` apart (wall clock):
+        advance_world_joint, unless a pick-place runs (False). A pick turns the robot itself,
+        a chunk of physics at a time; a wall-clock turn on top of it would jump the base, and
+        an object carried on its weld, ahead of the plan (a slow frame: tenths of a radian)."""
+        if self.pick_lock.locked():
+            return False
+        return self.advance_world_joint(seconds)
+
     def joint_state(self) -> tuple[list[str], np.ndarray, np.ndarray]:
         """(names, positions, velocities) of every robot joint, as /joint_states carries them
         (the objects' free joints are no robot joints)."""
