@@ -187,10 +187,9 @@ def test_three_robot_bases_stand_on_the_floor_far_away():
 def test_challenge_objects_rest_where_they_are_placed():
     """Placed at the course's poses, nothing stands in a solid, and after physics settles
     every object is where it was placed: all but snacks within 0.5 mm and 2 mrad. Snacks,
-    placed tilted with its top at the upper slab's front face, rocks back onto its base: its
-    tilt leans mostly along the slab (pitch -0.12 about y), so the face (normal along y)
-    cannot hold it, and its centre of mass stays over its base: its origin moves under 3 mm
-    and it ends upright."""
+    placed tilted with its top at the upper slab's front face, stands on one edge of its
+    base with its centre of mass over the raised side, away from the slab: no resting pose,
+    it rocks back onto its base (its origin moves under 3 mm) and ends upright."""
     pytest.importorskip("mujoco")
     import mujoco
     from pr2_sim.simulator import Simulator
@@ -202,6 +201,19 @@ def test_challenge_objects_rest_where_they_are_placed():
         depths = [-sim.data.contact[i].dist for i in range(sim.data.ncon)]
         assert max(depths, default=0.0) < 0.001  # no object placed inside a solid or another object
         start = {name: sim.object_pose(name) for name in sim.object_names}
+        position, rotation = start["snacks"]
+        model = sim.catalogue["snacks"]
+        corners = model.box_corners() @ rotation.T + position
+        low = corners[np.argsort(corners[:, 2])]
+        assert low[1, 2] - low[0, 2] < 1e-4 < 0.005 < low[2, 2] - low[0, 2]  # on an edge: two corners down
+        edge, com = low[1, :2] - low[0, :2], (position + rotation @ model.box_centre)[:2] - low[0, :2]
+
+        def side(xy):  # signed distance from the edge's line, m
+            return float(edge[0] * xy[1] - edge[1] * xy[0]) / float(np.linalg.norm(edge))
+
+        # the raised corners, and the top corner at the right upper slab (the lowest y)
+        raised, slab = side(low[2, :2] - low[0, :2]), side(corners[np.argmin(corners[:, 1]), :2] - low[0, :2])
+        assert side(com) * raised > 0 and abs(side(com)) > 0.01 and slab * raised < 0
         sim.step(2.0)
         for name in sim.object_names:
             (position, rotation), (position0, rotation0) = sim.object_pose(name), start[name]
@@ -320,7 +332,7 @@ def entries_names(entries):
 @pytest.mark.slow
 def test_scene_4_end_to_end(tmp_path):
     """`demo --scenes 4`: the robot turns to each wing and back, recognises all eight objects,
-    writes output_4.yaml in the course's format, and its picks land or are refused before moving."""
+    writes output_4.yaml in the course's format, and all eight land in the right bin."""
     import subprocess
     import sys
 
@@ -350,17 +362,10 @@ def test_scene_4_end_to_end(tmp_path):
     numbers = yaml.safe_load((tmp_path / "scorecard_4.yaml").read_text())
     assert (numbers["recognised"], numbers["passed"]) == (8, True), numbers
     # The pick routine turns the robot to each object's wing and grasps it from the side where
-    # the upper slab or a neighbour is over it; test_challenge_picks.py asserts without ROS that
-    # all eight land. Through the graph, the map is built from whichever frames arrived, and
-    # what it kept of an object under the overhang can make the planner refuse its pick. So an
-    # object either lands or is refused before the arm moves, by the map or the reach check;
-    # none is dropped, missed or knocked, and no arm touches anything.
+    # the upper slab or a neighbour is over it: all eight land, and no arm touches anything.
     log = (tmp_path / "logs" / "scene_4.log").read_text()
     landed = {name for name in entries_names(entries) if f"pick-place of {name}: success" in log}
-    for name in set(entries_names(entries)) - landed:
-        reason = next(line for line in log.splitlines() if f"pick-place of {name} refused or failed:" in line)
-        assert "refused or failed: refused:" in reason, reason
-    assert len(landed) >= 7, log[-3000:]
-    assert (cells[4], cells[5]) == (f"{len(landed)}/8", "0"), card  # in the right bin, arm contacts
+    assert landed == set(entries_names(entries)), log[-3000:]
+    assert (cells[4], cells[5]) == ("8/8", "0"), card  # in the right bin, arm contacts
     turns = [line.split("looked at yaw ")[1].split(":")[0] for line in log.splitlines() if "looked at yaw" in line]
     assert turns == ["1.57", "-1.57", "0"]
