@@ -1,6 +1,6 @@
 """Benchmark of the perception core's stages on a realistic synthetic cloud (not a test).
 
-    python bench/bench_core.py [--scene 3] [--repeats 15]
+    python bench/bench_core.py [--scene 3] [--repeats 15] [--frames N] [--no-hint-only [--cpu-time]]
 
 Renders a reference test scene through the 1024 * 576 torso camera (table,
 side tables, dropboxes, floor, textured object boxes) plus the task's haze,
@@ -99,10 +99,33 @@ def hops(objects, clusters, repeats: int) -> None:
     print(f"  both hops, median sum      {total:.2f}")
 
 
+def no_hint_lines(cloud, frames: int, filter_scene, PerceptionParams) -> None:
+    """filter_scene without a workspace hint (the code's defaults): the whole room, given the
+    transform and auto-levelled; median ms per stage and of the total over ``frames``."""
+    no_hint = PerceptionParams()
+    for label, to_working in (("given transform", np.eye(4)), ("auto-levelled", None)):
+        filter_scene(cloud, no_hint, to_working=to_working)  # warm-up
+        runs = [filter_scene(cloud, no_hint, to_working=to_working) for _ in range(frames)]
+        stages = ", ".join(f"{k} {np.median([run.times[k] for run in runs]) * 1e3:.1f}"
+                           for k in runs[0].times)
+        total = np.median([sum(run.times.values()) for run in runs]) * 1e3
+        print(f"  filter_scene, no workspace hint, {label} ({frames} frames): {total:8.2f}   "
+              f"({stages}) -> {runs[0].points['objects']} object points, surfaces at "
+              f"{runs[0].surface_heights}")
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scene", type=int, default=3, choices=(1, 2, 3))
     parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--frames", type=int, default=None,
+                        help="frames of each 'no workspace hint' line (default: repeats / 5, at least 3)")
+    parser.add_argument("--no-hint-only", action="store_true",
+                        help="only the two 'no workspace hint' lines (filter_scene with the code's "
+                             "defaults on the whole view)")
+    parser.add_argument("--cpu-time", action="store_true",
+                        help="with --no-hint-only: each stage's CPU time (time.thread_time) "
+                             "instead of wall clock, which a shared machine's load inflates more")
     args = parser.parse_args(argv)
 
     import open3d as o3d
@@ -134,6 +157,19 @@ def main(argv=None) -> None:
           + ", ".join(f"{n} {int((scene.object_index == i).sum())}"
                       for i, n in enumerate(scene.names)))
     r = args.repeats
+    frames = max(3, r // 5) if args.frames is None else max(1, args.frames)
+    if args.no_hint_only:
+        if args.cpu_time:
+            # filter_scene times its stages with time.perf_counter: this run's with the
+            # thread's CPU clock instead.
+            import types
+
+            import pr2_perception.pipeline as pipeline
+            pipeline.time = types.SimpleNamespace(perf_counter=time.thread_time)
+            print("stage times: CPU time of this thread (ms)")
+        no_hint_lines(cloud, frames, filter_scene, PerceptionParams)
+        print(describe_machine())
+        return
 
     print("\nbefore: course order in Open3D (median of stage times over repeats, ms)")
     course_runs = [course_order(cloud, o3d) for _ in range(max(3, r // 3))]
@@ -188,16 +224,7 @@ def main(argv=None) -> None:
     result, *t = timed(lambda: filter_scene(msg_to_cloud(msg, box=box), params, crop=False), r)
     print(f"  filter_node: msg_to_cloud(box) + filter_scene(crop=False)  {t[0]:8.2f} {t[1]:8.2f}"
           f"   -> {result.points['objects']} object points (budget: 66 ms, one 15 Hz frame)")
-    # Without a workspace hint (the code's defaults): the whole room, and auto-levelling
-    # when no transform is given.
-    no_hint = PerceptionParams()
-    for label, to_working in (("given transform", np.eye(4)), ("auto-levelled", None)):
-        runs = [filter_scene(cloud, no_hint, to_working=to_working) for _ in range(max(3, r // 5))]
-        stages = ", ".join(f"{k} {np.median([run.times[k] for run in runs]) * 1e3:.1f}"
-                           for k in runs[0].times)
-        total = np.median([sum(run.times.values()) for run in runs]) * 1e3
-        print(f"  filter_scene, no workspace hint, {label}: {total:8.2f}   ({stages}) -> "
-              f"{runs[0].points['objects']} object points, surfaces at {runs[0].surface_heights}")
+    no_hint_lines(cloud, frames, filter_scene, PerceptionParams)
     (found, _), *t_cluster = timed(lambda: cluster_objects(objects2, params), r)
     print(f"  cluster_objects               {t_cluster[0]:8.2f} {t_cluster[1]:8.2f}   -> "
           f"{len(found)} clusters")

@@ -34,8 +34,9 @@ Reported per mode:
     here, median / 90th percentile / max, and to the arrival here of the
     filter's and the cluster node's outputs (so the cloud's transfer shows as
     stamp -> objects minus the filter's work);
-  - recognition: the frames whose detections are exactly the scene's visible
-    objects, each labelled right;
+  - recognition: of the answered frames, those whose detections are exactly the
+    scene's visible objects, each labelled right ('unknown' for an object the model
+    does not know; a frame that is not answered counts in the frames answered, not here);
   - frames published, and how many reached each node and the end;
   - the goal of the mode (GOALS) and whether it was met.
 Each measured case is appended as one row to bench/results/<--results> (series 3; see
@@ -45,7 +46,9 @@ simulator included, config/fastdds_large_data.xml (as the nodes pick by themselv
 default runs all of them on Fast DDS's built-in transports.
 The classifier uses --model if it exists, else a small model trained here on
 synthetic renders (timing depends on the feature computation, not on how
-well the model was trained).
+well the model was trained). A --model the classifier would refuse (one trained
+with other features than the params file's, an older file format) stops the run with
+the reason before anything starts: the classifier would label every object unknown.
 """
 from __future__ import annotations
 
@@ -121,6 +124,31 @@ def small_model(path: Path) -> Path:
     return path
 
 
+def model_labels(model: Path, params_file: Path) -> tuple[str, ...]:
+    """The labels of ``model`` as classifier_node, started with ``params_file``, loads it; a
+    ModelError naming the problem and its fix when the node would refuse it (and so label
+    every object unknown)."""
+    import yaml
+
+    from pr2_perception.classifier import load_model
+    from pr2_perception.ros.params import core_parameters
+
+    specs, build = core_parameters("classifier_node")
+    given = ((yaml.safe_load(params_file.read_text()) or {}).get("classifier_node") or {}) \
+        .get("ros__parameters") or {}
+    values = {spec.name: given.get(spec.name, spec.default) for spec in specs}
+    values["model_path"] = str(model)
+    return load_model(model, build(values).feature_config).labels
+
+
+def expected_labels(names, known) -> list[str]:
+    """What right recognition labels the objects ``names``: their names, but 'unknown' for
+    an object the model was not trained on (its open set's answer), sorted."""
+    from pr2_perception.classifier import UNKNOWN_LABEL
+
+    return sorted(name if name in known else UNKNOWN_LABEL for name in names)
+
+
 def process_cpu_seconds(process) -> float:
     """CPU time of a process and its children (the ROS wheels' bootstrapper may re-execute)."""
     import psutil
@@ -147,8 +175,9 @@ def stats(values) -> str:
 class Driver:
     """Publishes the scene cloud at a fixed rate and records what comes back."""
 
-    def __init__(self, cloud, rate_hz: float, watch_stages: bool = True):
-        """``cloud``: what to publish, or None when the simulator publishes; ``watch_stages``:
+    def __init__(self, cloud, rate_hz: float, known_labels=(), watch_stages: bool = True):
+        """``cloud``: what to publish, or None when the simulator publishes; ``known_labels``:
+        the model's (an object of the scene outside them is right as 'unknown'); ``watch_stages``:
         subscribe to the filter's and the cluster node's outputs too (then they go through
         DDS to this process, even from a container)."""
         import rclpy
@@ -175,7 +204,8 @@ class Driver:
         self.published: list[int] = []  # stamps (ns)
         self.arrived: dict[int, float] = {}  # stamp -> latency ms
         self.objects: dict[int, list[str]] = {}  # stamp -> the labels detected
-        self.expected: list[str] | None = None  # the scene's visible objects, sorted
+        self.known_labels = tuple(known_labels)
+        self.expected: list[str] | None = None  # the scene's visible objects' right labels, sorted
         self.stage_arrival: dict[str, dict[int, float]] = {"/pr2/objects/points": {},
                                                            "/pr2/clusters": {}}
         self.timing: dict[str, dict[int, object]] = {node: {} for node in NODE_TOPICS}
@@ -218,7 +248,7 @@ class Driver:
 
     def on_truth(self, msg) -> None:
         with self.lock:
-            self.expected = sorted(o.label for o in msg.objects)
+            self.expected = expected_labels([o.label for o in msg.objects], self.known_labels)
 
     def on_detections(self, msg) -> None:
         now = time.time_ns()
@@ -386,9 +416,9 @@ def report(mode: str, driver: Driver, cpu: dict, wall: float, args, log: dict) -
     recognition = ""
     if driver.expected is not None:
         right = sum(labels == driver.expected for labels in driver.objects.values())
-        print(f"recognition: {right}/{published} frames with exactly the scene's "
+        print(f"recognition: {right}/{answered} answered frames with exactly the scene's "
               f"{len(driver.expected)} visible objects, each labelled right ({', '.join(driver.expected)})")
-        recognition = f"{right}/{published} frames with all {len(driver.expected)} objects right"
+        recognition = f"{right}/{answered} answered frames with all {len(driver.expected)} objects right"
     layout = {"separate": "three processes", "container": "one container",
               "container-dds": "one container, hand-off off"}[mode]
     values = np.asarray(latencies, float)
@@ -473,6 +503,13 @@ def main(argv=None) -> int:
         if not model.is_file():
             model = small_model(work / "model.skops")
             print(f"no model at {args.model}; trained a small one on synthetic renders")
+        from pr2_perception.classifier import ModelError
+
+        try:
+            known = model_labels(model, Path(args.params))
+        except ModelError as error:  # its message names the fix
+            print(f"bench_latency: the classifier would refuse --model: {error}", file=sys.stderr)
+            return 2
         model_file = work / "model_path.yaml"
         model_file.write_text(f"classifier_node:\n  ros__parameters:\n    model_path: {model}\n")
         params_files = [Path(args.params), model_file]
@@ -487,9 +524,9 @@ def main(argv=None) -> int:
             cloud, source, expected = scene_cloud(args.scene)
             print(f"input: this process republishing {source}, {len(cloud)} points "
                   f"({len(cloud) * 16 / 1e6:.1f} MB as PointCloud2)")
-        driver = Driver(cloud, args.rate, watch_stages=args.watch_stages == "on")
+        driver = Driver(cloud, args.rate, known, watch_stages=args.watch_stages == "on")
         if cloud is not None:
-            driver.expected = expected
+            driver.expected = expected_labels(expected, known)
         try:
             modes = MODE_SETS.get(args.mode, [args.mode]) * args.rounds
             for mode in modes:

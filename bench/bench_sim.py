@@ -16,8 +16,9 @@ frames after a warm-up, in two ways:
 Each frame is timed as tabletop_sim makes it: Simulator.capture (noise on),
 Simulator.ground_truth(frame) and the PointCloud2 of the whole cloud, encoded as
 the node does (RepeatedHeadEncoder: the camera points once per render, the haze
-every frame); frames/s is 1 / the median. A rendered frame is also
-split by stage:
+every frame); frames/s is 1 / the median, and the CPU time a frame takes (every
+thread of the process: the renderer's too) is printed beside it, which depends
+less on the other work on the machine. A rendered frame is also split by stage:
   snapshot      RGBDCamera.update: mjv_updateScene and the camera pose
   colour pass   RGBDCamera.colour_pass: the lit pass (multisampled, shadows on)
                 on the EGL context, resolved, read back and flipped
@@ -87,6 +88,7 @@ def timed_frames(sim, frames: int, moving: bool, cloud: bool = True):
 
     encoder = RepeatedHeadEncoder()
     seconds = {stage: [] for stage in FRAME_STAGES}
+    seconds["cpu"] = []
     counts = []
     home = sim.arm_joints("right")
     for index in range(frames):
@@ -94,7 +96,7 @@ def timed_frames(sim, frames: int, moving: bool, cloud: bool = True):
             start = time.perf_counter()
             swing_arm(sim, index, home)
             seconds.setdefault("physics 1/15 s", []).append(time.perf_counter() - start)
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         frame = sim.capture(noise=cloud)
         captured = time.perf_counter()
         sim.ground_truth(frame)
@@ -102,6 +104,7 @@ def timed_frames(sim, frames: int, moving: bool, cloud: bool = True):
         if cloud:
             encoder.encode(frame.view.cloud, frame.haze, frame_id="world")
         done = time.perf_counter()
+        seconds["cpu"].append(time.process_time() - cpu)
         seconds["capture"].append(captured - start)
         seconds["ground truth"].append(truth - captured)
         seconds["to ROS msg"].append(done - truth)
@@ -141,7 +144,7 @@ def print_rates(label: str, seconds: dict, counts, scene: str, shadows: bool) ->
     for stage in FRAME_STAGES:
         print(f"  {stage:20s} {milliseconds(seconds[stage])}")
     print(f"  {'frame, all of it':20s} {milliseconds(whole)}   -> {1 / np.median(whole):.1f} frames/s "
-          f"{label}")
+          f"{label}; CPU {np.median(seconds['cpu']) * 1e3:.1f} ms a frame")
     if "physics 1/15 s" in seconds:
         print(f"  {'(physics 1/15 s)':20s} {milliseconds(seconds['physics 1/15 s'])}   between frames, "
               "not in the frame")
@@ -240,6 +243,19 @@ def colour_variants(scene: str, rounds: int, width: int, height: int) -> None:
         sim.close()
 
 
+def renderer() -> str:
+    """The OpenGL renderer MuJoCo's offscreen contexts get (llvmpipe: Mesa's software one)."""
+    import mujoco
+    from OpenGL import GL
+
+    context = mujoco.GLContext(64, 64)
+    try:
+        with context.as_current():
+            return GL.glGetString(GL.GL_RENDERER).decode()
+    finally:
+        context.free()
+
+
 def drawn_triangles(model) -> str:
     """Triangles of the visible mesh geoms (groups 0-2), by owner: robot, objects, the rest."""
     import mujoco
@@ -296,7 +312,8 @@ def main(argv=None) -> int:
 
     keep_freed_memory()  # as the simulator node runs (its main() configures the process)
     print(describe())
-    print(f"MuJoCo {mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL')}")
+    print(f"MuJoCo {mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL')} "
+          f"(context: {mujoco.GLContext.__module__}), OpenGL renderer: {renderer()}")
     for scene in args.scenes:
         bench_scene(scene, args.frames, args.width, args.height)
     if not args.no_variants:

@@ -97,8 +97,10 @@ def pipeline(ros, **classifier_params):
                                     parameter_overrides=overrides(**classifier_params))))
     probe = Probe(ros)
     filter_node, cluster_node, classifier = nodes
+    # The viewers' topics too: the classifier builds them only while someone listens.
     probe.wait_for_subscribers(probe.cloud_pub, filter_node.objects_pub, cluster_node.clusters_pub,
-                               classifier.objects_pub)
+                               classifier.objects_pub, classifier.detections_pub,
+                               classifier.markers_pub)
     return probe, nodes
 
 

@@ -18,54 +18,52 @@ from pr2_perception.neighbours import MAX_CELLS
 
 # filters: the voxel grid and the voxel outlier count.
 
-def cell_range(columns, scale):
-    """Per axis of (3, N) ``columns``, the lowest and highest voxel index (float64), and
+def cell_range(xyz, scale):
+    """Per axis of (N, 3) points, the lowest and highest voxel index (float64), and
     whether every scaled coordinate is finite."""
-    scaled = columns * scale
-    return (np.floor(scaled.min(axis=1)).astype(np.float64),
-            np.floor(scaled.max(axis=1)).astype(np.float64), bool(np.isfinite(scaled).all()))
+    scaled = xyz * scale
+    return (np.floor(scaled.min(axis=0)).astype(np.float64),
+            np.floor(scaled.max(axis=0)).astype(np.float64), bool(np.isfinite(scaled).all()))
 
 
-def cell_keys(columns, scale, origin, dims):
+def cell_keys(xyz, scale, origin, dims):
     """Each point's voxel of a grid of ``dims`` cells from ``origin``, as one int64 key."""
-    cell = np.floor(columns * scale).astype(np.int64) - origin[:, None]
-    return cell[0] + dims[0] * (cell[1] + dims[1] * cell[2])
+    cell = np.floor(xyz * scale).astype(np.int64) - origin
+    return cell[:, 0] + dims[0] * (cell[:, 1] + dims[1] * cell[:, 2])
 
 
 def occupancy(key, n_cells):
-    """The bitmap of the occupied cells: bit ``k % 64`` of word ``k // 64`` set for each key."""
+    """The flat bitmap of the occupied cells: bit ``k % 64`` of word ``k // 64`` set for
+    each key (the block bitmap's words, laid out over the whole grid)."""
     bits = np.zeros((n_cells + 63) // 64, np.uint64)
     cells = np.unique(key)
     np.bitwise_or.at(bits, cells // 64, np.left_shift(np.uint64(1), (cells % 64).astype(np.uint64)))
     return bits
 
 
-def bitmap_inverse(key, bits):
+def block_inverse(key, table, words):
     """Each point's voxel, 0..m-1 in key order, and the voxels' keys (the bitmap is the
     keys' own: it adds nothing)."""
     unique, inverse = np.unique(key, return_inverse=True)
     return inverse.astype(np.int32), unique
 
 
-def voxel_means(inverse, m, columns, colours, weight):
-    """The voxels' (weighted) mean positions and rounded mean colours, and their weights:
-    np.bincount's float64 sums in point order."""
-    weight = np.ones(len(inverse)) if len(weight) == 0 else weight
+def voxel_means(inverse, place, m, xyz, rgb, weight):
+    """The output voxels' (weighted) mean positions and rounded mean colours, and their
+    weights: np.bincount's float64 sums in point order over the points whose voxel has a
+    place (``place[inverse] >= 0``)."""
+    voxel = place[inverse]
+    kept = voxel >= 0
+    voxel = voxel[kept]
+    weight = np.ones(len(voxel)) if len(weight) == 0 else weight[kept]
 
     def sums(values):
-        return np.bincount(inverse, weights=values.astype(np.float64) * weight, minlength=m)
+        return np.bincount(voxel, weights=values.astype(np.float64) * weight, minlength=m)
 
-    total = np.bincount(inverse, weights=weight, minlength=m)
-    xyz = np.stack([sums(row) / total for row in columns], axis=1).astype(np.float32)
-    rgb = np.rint(np.stack([sums(row) / total for row in colours], axis=1)).astype(np.uint8)
-    return xyz, rgb, total
-
-
-def voxel_means_of_kept(inverse, m, columns, colours, weight):
-    """:func:`voxel_means` of the points whose voxel is not -1 (left out)."""
-    kept = inverse >= 0
-    return voxel_means(inverse[kept], m, columns[:, kept], colours[:, kept],
-                       weight if len(weight) == 0 else weight[kept])
+    total = np.bincount(voxel, weights=weight, minlength=m)
+    means = np.stack([sums(column) / total for column in xyz[kept].T], axis=1).astype(np.float32)
+    colours = np.rint(np.stack([sums(column) / total for column in rgb[kept].T], axis=1)).astype(np.uint8)
+    return means, colours, total
 
 
 def runs(key):
@@ -200,6 +198,18 @@ def mark_standing(xyz, plane, edges, min_height, max_height, edge_margin, keep):
     return keep | ((above >= min_height) & (above <= max_height) & inside)
 
 
+def mark_below(xyz, plane, edges, min_height, edge_margin, under, depth):
+    """``(under, depth)`` as the kernel leaves them (the arguments are not changed): the
+    points less than ``min_height`` above the plane and at most ``edge_margin`` outside the
+    polygon get the least of their depth and their distance below the plane (0 above it);
+    those inside the polygon are under it."""
+    points = xyz.astype(np.float64)
+    above = points[:, 0] * plane[0] + points[:, 1] * plane[1] + points[:, 2] * plane[2] + plane[3]
+    outside = _sides(points, edges).max(axis=1)
+    near = (above < min_height) & (outside <= edge_margin)
+    return under | (near & (outside <= 0.0)), np.where(near, np.minimum(depth, np.maximum(-above, 0.0)), depth)
+
+
 # features and segmentation.
 
 def hsv_bin_indices(rgb, bins):
@@ -227,6 +237,12 @@ def inlier_scatter(xyz, normal, offset, threshold):
         return 0, np.zeros(3), np.zeros((3, 3))
     centred = members - members.mean(axis=0)
     return len(members), members.mean(axis=0), centred.T @ centred
+
+
+def plane_inliers(xyz, normal, offset, threshold):
+    """Mask of the points within ``threshold`` of the plane (float64 residuals)."""
+    points = xyz.astype(np.float64)
+    return np.abs(_plane_residuals(points[:, 0], points[:, 1], points[:, 2], *normal, offset)) <= threshold
 
 
 # pr2_sim.camera: the back-projection.
@@ -258,11 +274,11 @@ def patch_cells(xyz, cell):
 KERNELS = {
     "pr2_perception.filters._cell_range": cell_range,
     "pr2_perception.filters._cell_keys": cell_keys,
-    "pr2_perception.filters._occupancy": occupancy,
-    "pr2_perception.filters._bitmap_inverse": bitmap_inverse,
+    "pr2_perception.filters._block_occupancy": occupancy,
+    "pr2_perception.filters._block_inverse": block_inverse,
     "pr2_perception.filters.voxel_means": voxel_means,
     "pr2_perception.filters._runs": runs,
-    "pr2_perception.filters._bitmap_neighbour_counts": voxel_neighbour_counts,
+    "pr2_perception.filters._block_neighbour_counts": voxel_neighbour_counts,
     "pr2_perception.filters._merge_neighbour_counts": voxel_neighbour_counts,
     "pr2_perception.neighbours._cell_grid": cell_grid,
     "pr2_perception.neighbours._smallest_eigenvector": smallest_eigenvector,
@@ -276,8 +292,10 @@ KERNELS = {
     "pr2_perception.support._extremes": extremes,
     "pr2_perception.support._patch_cells": patch_cells,
     "pr2_perception.support._mark_standing": mark_standing,
+    "pr2_perception.support._mark_below": mark_below,
     "pr2_perception.features.hsv_bin_indices": hsv_bin_indices,
     "pr2_perception.segmentation._inlier_counts": inlier_counts,
     "pr2_perception.segmentation._inlier_scatter": inlier_scatter,
+    "pr2_perception.segmentation._plane_inliers": plane_inliers,
     "pr2_sim.camera._back_project": back_project,
 }

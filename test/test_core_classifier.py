@@ -228,6 +228,33 @@ def test_a_cluster_of_known_colours_but_another_size_is_unknown_unless_smaller()
     assert predict_open_set(strict, hidden)[0] == [UNKNOWN_LABEL]
 
 
+def test_an_occluded_cluster_may_be_any_smaller_but_not_larger():
+    from pr2_perception.classifier import UNKNOWN_LABEL, novelties, predict_open_set
+
+    features, labels = _data()
+    rng = np.random.default_rng(3)
+    soap = labels == "soap"
+    features[soap, -SHAPE_LENGTH:] = (0.10, 0.06, 0.05) * rng.uniform(0.8, 1.25, (20, 3))
+    model = calibrate_open_set(fit_classifier(features, labels, CONFIG), features, labels,
+                               percentile=100.0, tolerance=1.5)
+    row = features[np.flatnonzero(soap)[:1]]
+    sliver = row.copy()
+    sliver[0, -SHAPE_LENGTH:] *= (0.5, 0.3, 0.2)  # a soap mostly hidden behind a neighbour
+    twice = row.copy()
+    twice[0, -SHAPE_LENGTH:] *= 2.0
+    both = np.concatenate([sliver, twice])
+    # Seen whole, the sliver is too small for any soap capture ...
+    names, _, guesses, _ = predict_open_set(model, both)
+    assert guesses == ["soap", "soap"] and names == [UNKNOWN_LABEL, UNKNOWN_LABEL]
+    # ... possibly hidden, its size is a lower bound and it stays soap; an excess still counts.
+    names, _, _, found = predict_open_set(model, both, np.array([True, True]))
+    assert names == ["soap", UNKNOWN_LABEL] and found[0] <= 1 < found[1]
+    size = novelties(model, both, guesses, np.array([True, False]))[:, 1]
+    assert size[0] == 0.0 and size[1] == novelties(model, both, guesses)[1, 1]
+    with pytest.raises(ValueError, match=r"occluded must be an \(2,\) bool array"):
+        predict_open_set(model, both, np.array([1, 0]))
+
+
 def test_thresholds_come_from_held_out_distances_and_groups_hold_out_more():
     from pr2_perception.classifier import calibrate_open_set
 

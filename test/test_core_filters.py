@@ -4,11 +4,12 @@ import pytest
 
 import reference
 from pr2_perception.cloud import Cloud
-from pr2_perception.filters import (MAX_BITMAP_CELLS, SUMS_IN_CACHE, TABLE_CROP_LIMITS, _bitmap_inverse, _cell_keys, _cell_range,
-                                    _occupancy, _runs, crop_box, crop_pass_through,
+from pr2_perception.filters import (BLOCK_SHIFT, MAX_BITMAP_CELLS, SUMS_IN_CACHE, TABLE_CROP_LIMITS,
+                                    _block_inverse, _block_occupancy, _cell_keys, _cell_range,
+                                    _runs, crop_box, crop_pass_through,
                                     remove_statistical_outliers, remove_voxel_outliers,
                                     statistical_outlier_mask, voxel_downsample, voxel_means,
-                                    voxel_cells, voxel_grid, voxel_keys, voxel_neighbour_counts,
+                                    voxel_cells, voxel_keys, voxel_neighbour_counts,
                                     voxel_outlier_mask)
 from pr2_perception.synthetic import box_surface, plane_grid
 
@@ -194,15 +195,15 @@ def test_spread_out_neighbour_counts_match_a_brute_force_count(order):
     expected = reference.voxel_neighbour_counts(block, leaf)
     assert expected.max() > 15 and (expected < 5).any()  # a mix of dense and sparse voxels
     assert np.array_equal(voxel_neighbour_counts(block, leaf), expected)  # a bitmap
-    _, dims = voxel_keys(np.ascontiguousarray(far.xyz.T), leaf, pad=1)
+    _, dims = voxel_keys(far.xyz, leaf, pad=1)
     assert np.prod(dims.astype(float)) > MAX_BITMAP_CELLS
     sparse = voxel_neighbour_counts(far, leaf)
     assert np.array_equal(sparse[:-1], expected) and sparse[-1] == 0
     # The voxel grid's own keys and bitmap count the same, on either path.
     for cloud in (block, far):
-        grid = voxel_grid(cloud, leaf)
-        assert (grid.bits is None) == (cloud is far)
-        assert np.array_equal(grid.neighbour_counts(), voxel_neighbour_counts(grid.cloud, leaf))
+        cells = voxel_cells(cloud, leaf)
+        assert (cells.table is None) == (cloud is far)
+        assert np.array_equal(cells.neighbour_counts(), voxel_neighbour_counts(cells.means(), leaf))
 
 
 def test_sparse_voxel_grid_groups_like_unique():
@@ -225,39 +226,51 @@ def test_sparse_voxel_grid_groups_like_unique():
     assert np.array_equal(np.floor(voxels.xyz.astype(np.float64) / 0.01).astype(np.int64), unique[:, ::-1])
 
 
-def _table_columns(seed, n=20000):
-    """(3, N) float32 coordinate rows of a seeded table-sized block, as the voxel grid
-    gets them."""
+def _table_points(seed, n=20000):
+    """(N, 3) float32 points of a seeded table-sized block, as the voxel grid gets them."""
     rng = np.random.default_rng(seed)
-    return np.ascontiguousarray(rng.uniform([0.33, -0.46, 0.6], [0.87, 0.46, 0.9], (n, 3)).T,
-                                np.float32)
+    return rng.uniform([0.33, -0.46, 0.6], [0.87, 0.46, 0.9], (n, 3)).astype(np.float32)
 
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_voxel_cell_range_and_keys_are_numpys(seed):
-    columns, scale = _table_columns(seed), np.float32(1 / 0.005)
-    low, high, finite = _cell_range(columns, scale)
-    want_low, want_high, want_finite = reference.cell_range(columns, scale)
+    xyz, scale = _table_points(seed), np.float32(1 / 0.005)
+    low, high, finite = _cell_range(xyz, scale)
+    want_low, want_high, want_finite = reference.cell_range(xyz, scale)
     assert np.array_equal(low, want_low) and np.array_equal(high, want_high) and finite is want_finite
     origin, dims = low.astype(np.int64) - 1, (high - low).astype(np.int64) + 3  # a free cell around
-    assert np.array_equal(_cell_keys(columns, scale, origin, dims),
-                          reference.cell_keys(columns, scale, origin, dims))
+    assert np.array_equal(_cell_keys(xyz, scale, origin, dims),
+                          reference.cell_keys(xyz, scale, origin, dims))
     for bad in (np.nan, np.inf):
-        spoilt = columns.copy()
-        spoilt[seed, 7] = bad
+        spoilt = xyz.copy()
+        spoilt[7, seed] = bad
         assert _cell_range(spoilt, scale)[2] is reference.cell_range(spoilt, scale)[2] is False
 
 
-def test_voxel_inverse_and_runs_are_numpys():
+def _flat_bitmap(table, words, n_cells):
+    """The block bitmap's words laid out over the whole grid (zeros for empty blocks)."""
+    flat = np.zeros(len(table) * 8, np.uint64)
+    occupied = np.flatnonzero(table >= 0)
+    for block in occupied:
+        flat[8 * block:8 * block + 8] = words[8 * table[block]:8 * table[block] + 8]
+    return flat[:(n_cells + 63) // 64]
+
+
+def test_voxel_bitmap_inverse_and_runs_are_numpys():
     rng = np.random.default_rng(2)
     # Pixel-ordered keys: runs of a few equal keys, a key coming back after others.
-    # Bits at both ends of a word and in the last, partly used word (5000 = 78 * 64 + 8).
-    key = np.repeat(rng.integers(0, 5000, 4000), rng.integers(1, 5, 4000)).astype(np.int64)
-    key = np.concatenate([key, [0, 63, 64, 4999]])
-    bits = _occupancy(key, 5000)
-    assert np.array_equal(bits, reference.occupancy(key, 5000)) and len(bits) == 79
-    inverse, keys = _bitmap_inverse(key, bits)
-    want_inverse, want_keys = reference.bitmap_inverse(key, bits)
+    # Bits at both ends of a word and of a block, in the last, partly used word
+    # (5000 = 78 * 64 + 8) and in blocks no other key reaches.
+    n_cells = 5000
+    key = np.repeat(rng.integers(0, n_cells, 400), rng.integers(1, 5, 400)).astype(np.int64)
+    key = np.concatenate([key, [0, 63, 64, 511, 512, 4999, 4999]])
+    table, words = _block_occupancy(key, n_cells)
+    assert len(table) == (n_cells >> BLOCK_SHIFT) + 1 and len(words) == 8 * (table >= 0).sum()
+    occupied = table[table >= 0]
+    assert np.array_equal(occupied, np.arange(len(occupied)))  # slots rise with the block
+    assert np.array_equal(_flat_bitmap(table, words, n_cells), reference.occupancy(key, n_cells))
+    inverse, keys = _block_inverse(key, table, words)
+    want_inverse, want_keys = reference.block_inverse(key, table, words)
     assert np.array_equal(inverse, want_inverse) and inverse.dtype == np.int32
     assert np.array_equal(keys, want_keys)
     for keys in (key, key[:1], key[:0]):
@@ -265,37 +278,31 @@ def test_voxel_inverse_and_runs_are_numpys():
             assert np.array_equal(got, want)
 
 
-@pytest.mark.parametrize("weighted", [False, True])
-@pytest.mark.parametrize("m", [3000, SUMS_IN_CACHE + 1, 3 * SUMS_IN_CACHE + 7])  # one table of sums, or voxel order
-def test_voxel_means_are_numpys_bit_for_bit(weighted, m):
-    rng = np.random.default_rng(3)
-    columns = _table_columns(3, n=max(60000, 2 * m))
-    n = columns.shape[1]
+def _voxel_means_case(seed, m, n, weighted, dropped):
+    """Points, their voxels (0..m-1, each used), and each voxel's place: its own, or -1 for
+    a ``dropped`` share of them, the first and last among them, the others numbered in
+    order."""
+    rng = np.random.default_rng(seed)
+    xyz = _table_points(seed, n)
     inverse = rng.permutation(np.concatenate([np.arange(m), rng.integers(0, m, n - m)])).astype(np.int32)
-    colours = rng.integers(0, 256, (3, n)).astype(np.uint8)
+    rgb = rng.integers(0, 256, (n, 3)).astype(np.uint8)
     weight = rng.uniform(1, 9, n).astype(np.float32).astype(np.float64) if weighted else np.empty(0)
-    for got, want in zip(voxel_means(inverse, m, columns, colours, weight),
-                         reference.voxel_means(inverse, m, columns, colours, weight)):
+    keep = rng.random(m) >= dropped
+    if dropped:
+        keep[[0, m - 1]] = False
+    place = np.full(m, -1, np.int32)
+    place[keep] = np.arange(keep.sum(), dtype=np.int32)
+    return inverse, place, int(keep.sum()), xyz, rgb, weight
+
+
+@pytest.mark.parametrize("weighted", [False, True])
+@pytest.mark.parametrize("dropped", [0.0, 0.3])
+@pytest.mark.parametrize("m", [3000, SUMS_IN_CACHE + 1, 3 * SUMS_IN_CACHE + 7])  # one table of sums, or voxel order
+def test_voxel_means_are_numpys_bit_for_bit(weighted, dropped, m):
+    case = _voxel_means_case(3, m, max(60000, 2 * m), weighted, dropped)
+    assert case[2] < m if dropped else case[2] == m
+    for got, want in zip(voxel_means(*case), reference.voxel_means(*case)):
         assert got.dtype == want.dtype and np.array_equal(got, want)
-
-
-@pytest.mark.parametrize("m", [3000, SUMS_IN_CACHE + 1])  # one table of sums, or voxel order
-def test_voxel_means_leave_out_the_points_of_dropped_voxels(m):
-    rng = np.random.default_rng(4)
-    columns = _table_columns(4, n=60000)
-    n = columns.shape[1]
-    inverse = rng.permutation(np.concatenate([np.arange(m), rng.integers(0, m, n - m)])).astype(np.int32)
-    inverse[rng.random(n) < 0.3] = -1
-    inverse[np.isin(inverse, [0, m - 1])] = -1  # the first and last voxels lose every point
-    kept = inverse >= 0
-    inverse[kept] = np.unique(inverse[kept], return_inverse=True)[1]  # the kept ones 0..m'-1
-    m_kept = int(inverse.max()) + 1
-    colours = rng.integers(0, 256, (3, n)).astype(np.uint8)
-    weight = rng.uniform(1, 9, n)
-    got = voxel_means(inverse, m_kept, columns, colours, weight)
-    want = reference.voxel_means_of_kept(inverse, m_kept, columns, colours, weight)
-    for g, w in zip(got, want):
-        assert g.dtype == w.dtype and np.array_equal(g, w)
 
 
 def test_voxel_cells_average_only_the_kept_voxels_bit_for_bit():
@@ -308,11 +315,10 @@ def test_voxel_cells_average_only_the_kept_voxels_bit_for_bit():
                                           np.zeros((1, 3), np.uint8))])
     for cloud in (block, far):
         cells = voxel_cells(cloud, 0.01)
-        assert (cells.bits is None) == (cloud is far)
+        assert (cells.table is None) == (cloud is far)
         keep = cells.neighbour_counts() >= 5
         assert 0 < keep.sum() < len(keep)
-        grid = voxel_grid(cloud, 0.01)
-        want, got = grid.cloud.select(keep), cells.means(keep)
+        want, got = voxel_downsample(cloud, 0.01).select(keep), cells.means(keep)
         for g, w in ((got.xyz, want.xyz), (got.rgb, want.rgb), (got.weight, want.weight)):
             assert np.array_equal(g, w)
     none_kept = voxel_cells(block, 0.01)

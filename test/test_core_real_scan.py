@@ -40,7 +40,8 @@ def test_it_is_the_mug_s_size_that_no_object_of_its_nearest_class_has():
                                          in_working_frame, load_params)
     from pr2_tools import defaults
     from pr2_tools.dataset import read_dataset
-    from pr2_tools.train_svm import fit_open_set, light_groups
+    from pr2_perception.classifier import fit_open_set
+    from pr2_tools.dataset import light_groups
 
     dataset = read_dataset(defaults.dataset_path())
     config = load_params(defaults.params_file()).classifier.feature_config

@@ -4,7 +4,7 @@ import pytest
 
 import reference
 from pr2_perception.cloud import Cloud
-from pr2_perception.segmentation import (_inlier_counts, _inlier_scatter, euclidean_clusters,
+from pr2_perception.segmentation import (_inlier_counts, _inlier_scatter, _plane_inliers, euclidean_clusters,
                                          fit_plane, segment_plane)
 from pr2_perception.synthetic import box_surface, plane_grid
 
@@ -108,6 +108,15 @@ def test_inlier_scatter_is_the_numpy_mean_and_scatter_of_the_inliers():
     np.testing.assert_allclose(scatter, want_scatter, rtol=1e-10, atol=1e-12)
     none = _inlier_scatter(xyz, normal, 50.0, threshold)  # a plane far from every point
     assert none[0] == 0 and not none[2].any()
+
+
+def test_plane_inlier_mask_is_numpys():
+    xyz, _ = _table_and_clutter(13)
+    normal = np.array([0.001, -0.002, 1.0]) / np.linalg.norm([0.001, -0.002, 1.0])
+    for points in (xyz, xyz.astype(np.float32)):  # the kernel reads float32 clouds as float64
+        found = _plane_inliers(points, normal, -0.3, 0.006)
+        assert np.array_equal(found, reference.plane_inliers(points, normal, -0.3, 0.006))
+        assert 3000 < found.sum() < 5500
 
 
 def test_ransac_inlier_counts_are_numpys():

@@ -7,7 +7,7 @@ from scipy.spatial import ConvexHull
 
 import reference
 from pr2_perception.cloud import Cloud
-from pr2_perception.support import (_extremes, _hull_candidates, _mark_standing, _outside_or_on, _patch_cells,
+from pr2_perception.support import (_extremes, _hull_candidates, _mark_below, _mark_standing, _outside_or_on, _patch_cells,
                                     _surface,
                                     _xy_covariance, find_surfaces, points_above, without_object_tops)
 from pr2_perception.synthetic import box_surface, plane_grid
@@ -89,18 +89,38 @@ def test_extreme_points_are_numpys_first_ones():
         assert np.array_equal(_extremes(points), reference.extremes(points))
 
 
-@pytest.mark.parametrize("edge_margin", [0.0, 0.015])
-def test_standing_point_marks_are_numpys(edge_margin):
-    edges, xy, rng = _polygon_and_points(14)
+def _tilted_plane_and_points(seed: int, z_range):
+    """A polygon's edges, points over it with heights in ``z_range`` (float32), a slightly
+    tilted plane at 0.61 m, and the generator."""
+    edges, xy, rng = _polygon_and_points(seed)
     normal = np.array([0.01, -0.02, 1.0]) / np.linalg.norm([0.01, -0.02, 1.0])
     plane = np.append(normal, -0.61 * normal[2])
-    xyz = np.column_stack([xy, rng.uniform(0.55, 1.1, len(xy))]).astype(np.float32)
+    return edges, np.column_stack([xy, rng.uniform(*z_range, len(xy))]).astype(np.float32), plane, rng
+
+
+@pytest.mark.parametrize("edge_margin", [0.0, 0.015])
+def test_standing_point_marks_are_numpys(edge_margin):
+    edges, xyz, plane, rng = _tilted_plane_and_points(14, (0.55, 1.1))
     keep = rng.random(len(xyz)) < 0.05  # points another surface already claimed stay kept
     found = keep.copy()
     _mark_standing(xyz, plane, edges, 0.01, 0.4, edge_margin, found)
     expected = reference.mark_standing(xyz, plane, edges, 0.01, 0.4, edge_margin, keep)
     assert np.array_equal(found, expected)
     assert keep.sum() < found.sum() < len(xyz)
+
+
+@pytest.mark.parametrize("edge_margin", [0.0, 0.015])
+def test_marks_of_points_below_a_surface_are_numpys(edge_margin):
+    edges, xyz, plane, rng = _tilted_plane_and_points(15, (0.4, 0.7))
+    # Marks another surface left: some points already under one, some depths already set.
+    under = rng.random(len(xyz)) < 0.05
+    depth = np.where(rng.random(len(xyz)) < 0.1, rng.uniform(0.0, 0.2, len(xyz)), np.inf)
+    want_under, want_depth = reference.mark_below(xyz, plane, edges, 0.01, edge_margin, under, depth)
+    found_under, found_depth = under.copy(), depth.copy()
+    _mark_below(xyz, plane, edges, 0.01, edge_margin, found_under, found_depth)
+    assert np.array_equal(found_under, want_under) and np.array_equal(found_depth, want_depth)
+    assert under.sum() < found_under.sum() < len(xyz)
+    assert np.isfinite(depth).sum() < np.isfinite(found_depth).sum() < len(xyz)
 
 
 def _wall(x_range, y: float, z_range, spacing: float) -> np.ndarray:

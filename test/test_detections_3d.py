@@ -16,10 +16,11 @@ import pytest
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
+from scipy.spatial.transform import Rotation
 from visualization_msgs.msg import Marker, MarkerArray
 
-from pr2_perception.boxes import oriented_box
-from pr2_perception.ros.detections import detections_3d
+from pr2_perception.boxes import OrientedBox, oriented_box
+from pr2_perception.ros.detections import box_quaternion, detections_3d
 from pr2_perception.ros.markers import (BOX_NAMESPACE, LABEL_MARGIN, LABEL_NAMESPACE,
                                         UNKNOWN_COLOUR, label_colour, object_markers)
 from pr2_perception.synthetic import box_surface
@@ -88,6 +89,21 @@ def test_each_detection_carries_its_box_label_score_and_pick_point():
         assert (result.hypothesis.class_id, result.hypothesis.score) == (label, confidence)
         np.testing.assert_array_equal(xyz(result.pose.pose.position), xyz(obj.centroid))
         np.testing.assert_allclose(xyzw(result.pose.pose.orientation), box.quaternion)
+
+
+def test_the_published_orientation_is_the_boxes_quaternion():
+    array, boxes = frame()
+    # Turned about z through the whole circle (w = 0 at a half turn), and tilted ones.
+    rotations = [box.rotation for box in boxes] + [Rotation.from_euler("z", yaw).as_matrix()
+                                                   for yaw in np.linspace(-np.pi, np.pi, 73)]
+    rotations += list(Rotation.random(50, random_state=3).as_matrix())
+    rotations += [np.diag(d) for d in ([1.0, -1, -1], [-1.0, 1, -1], [-1.0, -1, 1], [1.0, 1, 1])]
+    for rotation in rotations:
+        box = OrientedBox(center=np.zeros(3), rotation=rotation, size=np.ones(3))
+        np.testing.assert_allclose(box_quaternion(box), box.quaternion, rtol=0, atol=1e-15)
+        assert box_quaternion(box)[3] >= 0
+    with pytest.raises(ValueError, match="3 boxes but 2 quaternions"):
+        detections_3d(array, boxes, [box_quaternion(box) for box in boxes[:2]])
 
 
 def test_an_empty_frame_gives_an_empty_array_with_its_header():

@@ -10,13 +10,15 @@ import os
 import signal
 import subprocess
 import sys
+from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Log, Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from visualization_msgs.msg import Marker
+from rclpy.node import Node
+from visualization_msgs.msg import Marker, MarkerArray
 
 from pr2_perception.cloud import Cloud
 from pr2_perception.nodes.classifier_node import ClassifierNode
@@ -24,10 +26,11 @@ from pr2_perception.nodes.cluster_node import ClusterNode
 from pr2_perception.nodes.filter_node import FilterNode
 from pr2_perception.pipeline import (FilterParams, PerceptionParams, cluster_objects, filter_scene,
                                      recognise)
+from pr2_perception.ros import qos
 from pr2_perception.ros.pointcloud2 import arrays_to_msg, cloud_to_msg
 from pr2_perception.synthetic import plane_grid
 from pr2_sim.analytic import tabletop_scene
-from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray
+from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray, StageTimes
 from perception_fixtures import HEIGHT, WIDTH, Probe, pipeline, result
 from rosutil import overrides
 
@@ -137,7 +140,7 @@ def test_without_a_model_every_object_is_unknown_with_one_warning(ros, scene, tm
     classifier = ros.add(ClassifierNode(context=ros.context, parameter_overrides=overrides(
         model_path=str(tmp_path / "absent.skops"))))
     probe = Probe(ros)
-    probe.wait_for_subscribers(probe.clusters_pub, classifier.objects_pub)
+    probe.wait_for_subscribers(probe.clusters_pub, classifier.objects_pub, classifier.detections_pub)
     objects, _, _ = filter_scene(scene.cloud)
     clusters, _ = cluster_objects(objects)
     array = DetectedObjectArray(objects=[DetectedObject(cloud=cloud_to_msg(c)) for c in clusters])
@@ -153,6 +156,39 @@ def test_without_a_model_every_object_is_unknown_with_one_warning(ros, scene, tm
     probe.ros.spin_until(lambda: probe.warnings("classifier_node", "absent.skops"), 5)
     warned = probe.warnings("classifier_node", "absent.skops")
     assert len(warned) == 1 and "train_svm" in warned[0]  # rate-limited: 3 frames, one warning
+
+
+def test_the_boxes_are_fitted_only_while_someone_listens_to_the_viewers_topics(ros, scene, model_path):
+    classifier = ros.add(ClassifierNode(context=ros.context, parameter_overrides=overrides(
+        model_path=str(model_path))))
+    node = ros.add(Node("mover_like", context=ros.context))
+    clusters_pub = node.create_publisher(DetectedObjectArray, "/pr2/clusters", qos.CLOUD)
+    got = defaultdict(list)
+    for topic, kind in [("/pr2/detected_objects", DetectedObjectArray),
+                        ("/pr2/classifier/timing", StageTimes)]:
+        node.create_subscription(kind, topic, lambda m, t=topic: got[t].append(m), qos.DETECTIONS)
+    assert ros.spin_until(lambda: clusters_pub.get_subscription_count() > 0
+                          and classifier.timing_pub.get_subscription_count() > 0, 15)
+    objects, _, _ = filter_scene(scene.cloud)
+    clusters, _ = cluster_objects(objects)
+    array = DetectedObjectArray(objects=[DetectedObject(cloud=cloud_to_msg(c)) for c in clusters])
+
+    def send(second):
+        array.header.stamp.sec = second
+        clusters_pub.publish(array)
+        assert ros.spin_until(lambda: [m for m in got["/pr2/classifier/timing"]
+                                       if m.header.stamp.sec == second], 10)
+        return [m for m in got["/pr2/classifier/timing"] if m.header.stamp.sec == second][0]
+
+    # Only the detections are listened to: no box is fitted, no viewer message sent.
+    assert "boxes" not in send(1).stages
+    assert len(got["/pr2/detected_objects"][-1].objects) == 3
+    markers = []
+    node.create_subscription(MarkerArray, "/pr2/object_markers", markers.append, qos.DETECTIONS)
+    assert ros.spin_until(lambda: classifier.markers_pub.get_subscription_count() > 0, 15)
+    assert "boxes" in send(2).stages
+    assert ros.spin_until(lambda: markers, 5)
+    assert len(markers[0].markers) == 1 + 2 * 3
 
 
 @pytest.mark.parametrize("intra_process", ["on", "off"])

@@ -383,3 +383,20 @@ def test_segmentation_pass_on_a_single_sample_buffer_is_the_multisampled_one():
             assert len(np.unique(ids.reshape(-1, 3), axis=0)) > 10  # many geoms in view
     finally:
         sim.close()
+
+
+def test_a_camera_without_an_opengl_context_says_how_to_get_one():
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    env["MUJOCO_GL"] = "glfw"  # needs a display: there is none
+    code = ("import warnings; warnings.simplefilter('ignore')\n"
+            "from pr2_sim.simulator import Simulator\nSimulator('test1', width=64, height=36)")
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode != 0
+    last = done.stderr.strip().splitlines()[-1]
+    assert last.startswith("RuntimeError: cannot render the camera with a glfw OpenGL context")
+    assert "set MUJOCO_GL=egl" in last

@@ -14,7 +14,7 @@ from pr2_perception.features import FeatureConfig
 from pr2_perception.pipeline import load_params
 from pr2_perception.paths import models_dir
 from pr2_tools import capture_features, defaults, train_svm
-from pr2_tools.dataset import (Dataset, DatasetFeatureMismatch, read_dataset,
+from pr2_tools.dataset import (Dataset, DatasetFeatureMismatch, light_groups, read_dataset,
                                write_dataset)
 from pr2_tools.ground_truth import NO_OWNER, match_clusters, select_catalogue
 
@@ -245,7 +245,7 @@ def test_each_shipped_object_left_out_of_training_comes_out_unknown():
     # the captures: the thresholds depend on how densely the captures cover the views).
     dataset = read_dataset(defaults.dataset_path())
     shares = train_svm.leave_one_object_out(dataset.features, dataset.labels,
-                                            train_svm.light_groups(dataset),
+                                            light_groups(dataset),
                                             dataset.feature_config)
     assert set(shares) == set(dataset.counts)
     assert min(shares.values()) >= 0.9, shares

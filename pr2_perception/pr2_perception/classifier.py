@@ -37,7 +37,10 @@ tests the SVC lacks, each against the training captures of the class it was give
 * size: the distance from the logarithms of the cluster's extents (features.shape_features)
   to the nearest capture's, a shortfall counting ``shortfall_weight`` times an excess: a
   partly hidden object looks smaller than every capture of it, never larger, while the
-  objects a class is mistaken for are of every size.
+  objects a class is mistaken for are of every size. For a cluster that another cluster of
+  its view may partly hide (``occlusion.occluded``, passed in as ``occluded``) the size is
+  only a lower bound, and only an excess counts: in clutter such partial views were
+  nearly all of the known objects the test rejected.
 
 ``calibrate_open_set`` sets each class's two thresholds at ``tolerance`` times a
 percentile of the same distances measured on held-out captures of that class (each
@@ -127,17 +130,23 @@ class OpenSet:
     """How much a size below every reference's counts, relative to one above."""
 
     def novelties(self, standardised: np.ndarray, sizes: np.ndarray,
-                  classes: np.ndarray) -> np.ndarray:
+                  classes: np.ndarray, occluded: np.ndarray | None = None) -> np.ndarray:
         """(n, 2): each row's colour and size distance to the nearest reference of its
-        class, over that class's thresholds. ``sizes``: log extents (``log_sizes``)."""
+        class, over that class's thresholds. ``sizes``: log extents (``log_sizes``);
+        ``occluded``: (n,) bool, rows that may be partly hidden, whose size is a lower
+        bound: only an excess counts for them, no shortfall."""
         rows = standardised[:, :self.columns]
+        partial = np.zeros(len(rows), bool) if occluded is None else occluded
         result = np.empty((len(rows), 2))
         for c in np.unique(classes):
             mine, theirs = classes == c, self.reference_classes == c
             result[mine, 0] = np.sqrt(_squared_distances(rows[mine], self.references[theirs])
                                       .min(axis=1))
-            result[mine, 1] = np.sqrt(size_distances(sizes[mine], self.sizes[theirs],
-                                                      self.shortfall_weight).min(axis=1))
+            for hidden, weight in ((False, self.shortfall_weight), (True, 0.0)):
+                these = mine & (partial == hidden)
+                if these.any():
+                    result[these, 1] = np.sqrt(size_distances(
+                        sizes[these], self.sizes[theirs], weight).min(axis=1))
         return result / self.thresholds[classes]
 
     def to_dict(self) -> dict:
@@ -286,6 +295,16 @@ def fit_classifier(features, labels, feature_config: FeatureConfig, *, kernel: s
     svc.fit(model.standardise(features), labels)
     return TrainedClassifier(svc, scaler, tuple(str(c) for c in svc.classes_), feature_config,
                              model.metadata, model.clip)
+
+
+def fit_open_set(features, labels, feature_config, groups=None,
+                 percentile: float = DEFAULT_PERCENTILE, tolerance: float = DEFAULT_TOLERANCE,
+                 **svc) -> TrainedClassifier:
+    """``fit_classifier`` then, with a percentile > 0, ``calibrate_open_set`` on the same rows."""
+    model = fit_classifier(features, labels, feature_config, **svc)
+    if percentile > 0:
+        model = calibrate_open_set(model, features, labels, groups, percentile, tolerance)
+    return model
 
 
 def save_model(path, model: TrainedClassifier) -> None:
@@ -548,30 +567,45 @@ def predict(model: TrainedClassifier, features) -> tuple[list[str], np.ndarray]:
     return labels, probabilities[np.arange(len(best)), best]
 
 
-def novelties(model: TrainedClassifier, features, labels) -> np.ndarray:
+def _occluded_rows(occluded, n: int) -> np.ndarray | None:
+    """``occluded`` as an (n,) bool array (None stays None: no row is)."""
+    if occluded is None:
+        return None
+    rows = np.asarray(occluded)
+    if rows.shape != (n,) or rows.dtype != bool:
+        raise ValueError(f"occluded must be an ({n},) bool array, one flag per row of the "
+                         f"features, got {rows.dtype} {rows.shape}")
+    return rows
+
+
+def novelties(model: TrainedClassifier, features, labels, occluded=None) -> np.ndarray:
     """(n, 2): per row, the colour and the size test's distance over its class's threshold
     (see the module docstring); zeros for a model without an open set. ``labels`` are the
-    rows' classes (``predict``'s)."""
+    rows' classes (``predict``'s); ``occluded``: None or (n,) bool, the rows that may be
+    partly hidden in their view (``occlusion.occluded``), whose size is only a lower
+    bound."""
     features = np.asarray(features, np.float64)
     if features.ndim == 1:
         features = features[None, :]
+    occluded = _occluded_rows(occluded, len(features))
     if model.open_set is None or not len(features):
         return np.zeros((len(features), 2))
     classes = np.array([model.labels.index(label) for label in labels], np.int64)
-    return model.open_set.novelties(model.standardise(features), log_sizes(features), classes)
+    return model.open_set.novelties(model.standardise(features), log_sizes(features), classes,
+                                    occluded)
 
 
-def novelty(model: TrainedClassifier, features, labels) -> np.ndarray:
+def novelty(model: TrainedClassifier, features, labels, occluded=None) -> np.ndarray:
     """Per row, the larger of ``novelties``: above 1 is unknown."""
-    return novelties(model, features, labels).max(axis=1)
+    return novelties(model, features, labels, occluded).max(axis=1)
 
 
-def predict_open_set(model: TrainedClassifier, features
+def predict_open_set(model: TrainedClassifier, features, occluded=None
                      ) -> tuple[list[str], np.ndarray, list[str], np.ndarray]:
     """``(labels, confidences, guesses, novelties)``: ``guesses`` are ``predict``'s labels,
-    ``labels`` the same with UNKNOWN_LABEL where the novelty exceeds 1 (see ``novelty``);
-    confidences are the guesses'."""
+    ``labels`` the same with UNKNOWN_LABEL where the novelty exceeds 1 (see ``novelty``;
+    ``occluded`` as there); confidences are the guesses'."""
     guesses, confidences = predict(model, features)
-    novelties = novelty(model, features, guesses)
+    novelties = novelty(model, features, guesses, occluded)
     labels = [UNKNOWN_LABEL if n > 1.0 else g for g, n in zip(guesses, novelties)]
     return labels, confidences, guesses, novelties

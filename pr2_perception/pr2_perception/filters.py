@@ -13,7 +13,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 
 from .checks import check_cloud, check_float, check_int, check_interval
 from .cloud import Cloud
@@ -97,16 +98,16 @@ def crop_box(cloud: Cloud, limits: Mapping = TABLE_CROP_LIMITS) -> Cloud:
 MAX_CELLS_PER_AXIS = 1 << 20
 
 
-def voxel_keys(columns: np.ndarray, leaf: float, pad: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """``(key, dims)`` of (3, N) float32 coordinate rows: each point's voxel (cells of edge
-    ``leaf`` aligned to the origin) as one int64 ``x + dims[0] * (y + dims[1] * z)`` of a
-    grid of ``dims`` (3,) cells whose lowest occupied cell lies ``pad`` cells from its
-    corner on every axis (``pad`` free cells on each side). A voxel index is
+def voxel_keys(xyz: np.ndarray, leaf: float, pad: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """``(key, dims)`` of (N, 3) float32 points: each point's voxel (cells of edge ``leaf``
+    aligned to the origin) as one int64 ``x + dims[0] * (y + dims[1] * z)`` of a grid of
+    ``dims`` (3,) cells whose lowest occupied cell lies ``pad`` cells from its corner on
+    every axis (``pad`` free cells on each side). A voxel index is
     floor(coordinate * (1 / leaf)) in float32, as NumPy computes it on a float32 array.
     ValueError when a coordinate is not finite or the cloud spans more cells than a key
     can hold, instead of integers that wrapped round."""
     scale = np.float32(1.0 / leaf)
-    low, high, finite = _cell_range(columns, scale)
+    low, high, finite = _cell_range(xyz, scale)
     if not finite:
         raise ValueError("the cloud has points with a non-finite coordinate: drop them first "
                          "(filter_scene does)")
@@ -116,59 +117,115 @@ def voxel_keys(columns: np.ndarray, leaf: float, pad: int = 0) -> tuple[np.ndarr
                          f"{MAX_CELLS_PER_AXIS} voxels of {leaf} m per axis: crop it to the workspace "
                          f"(crop_x, crop_y, crop_z) or use a larger voxel")
     dims = (high - low).astype(np.int64) + 1 + 2 * pad
-    return _cell_keys(columns, scale, low.astype(np.int64) - pad, dims), dims
+    return _cell_keys(xyz, scale, low.astype(np.int64) - pad, dims), dims
 
 
 @njit(cache=True, nogil=True)
-def _cell_range(columns, scale):
-    """Per axis, the lowest and highest voxel index of (3, N) ``columns`` (as float64), and
+def _cell_range(xyz, scale):
+    """Per axis, the lowest and highest voxel index of (N, 3) points (as float64), and
     whether every coordinate was finite: the extremes of the scaled coordinates, floored
-    once (floor is monotonic), in one pass where NumPy's floor, min, max and conversion
-    make four over whole arrays."""
-    low = np.empty(3)
-    high = np.empty(3)
+    once (floor is monotonic), in one pass over the points as they lie, where NumPy's
+    floor, min, max and conversion make four over whole arrays (and want the coordinates
+    as contiguous rows: a transposed copy of the cloud)."""
+    lowest = np.full(3, np.inf, np.float32)
+    highest = np.full(3, -np.inf, np.float32)
     finite = True
-    for axis in range(3):
-        row = columns[axis]
-        lowest, highest = np.inf, -np.inf
-        for i in range(row.shape[0]):
-            scaled = row[i] * scale
-            lowest = min(lowest, scaled)
-            highest = max(highest, scaled)
+    for i in range(xyz.shape[0]):
+        for axis in range(3):
+            scaled = xyz[i, axis] * scale
+            lowest[axis] = min(lowest[axis], scaled)
+            highest[axis] = max(highest[axis], scaled)
             finite &= np.isfinite(scaled)
-        low[axis], high[axis] = np.floor(lowest), np.floor(highest)
-    return low, high, finite
+    return np.floor(lowest).astype(np.float64), np.floor(highest).astype(np.float64), finite
 
 
 @njit(cache=True, nogil=True)
-def _cell_keys(columns, scale, origin, dims):
-    key = np.empty(columns.shape[1], np.int64)
-    for i in range(columns.shape[1]):
-        x = np.int64(np.floor(columns[0, i] * scale)) - origin[0]
-        y = np.int64(np.floor(columns[1, i] * scale)) - origin[1]
-        z = np.int64(np.floor(columns[2, i] * scale)) - origin[2]
+def _cell_keys(xyz, scale, origin, dims):
+    key = np.empty(xyz.shape[0], np.int64)
+    for i in range(xyz.shape[0]):
+        x = np.int64(np.floor(xyz[i, 0] * scale)) - origin[0]
+        y = np.int64(np.floor(xyz[i, 1] * scale)) - origin[1]
+        z = np.int64(np.floor(xyz[i, 2] * scale)) - origin[2]
         key[i] = x + dims[0] * (y + dims[1] * z)
     return key
 
 
-@dataclass(frozen=True)
-class VoxelGrid:
-    """A voxel grid's output (``cloud``, one point per voxel in key order) and, when its grid
-    fits an occupancy bitmap, the voxels' keys of a grid with a free cell on every side
-    (``dims`` cells), and the bitmap: the outlier count then needs neither new keys nor a
-    new bitmap (:meth:`neighbour_counts`)."""
+@intrinsic
+def _popcount(typingctx, word):
+    """The set bits of a uint64 (the CPU's population count)."""
+    def codegen(context, builder, signature, args):
+        return builder.ctpop(args[0])
+    return types.uint64(types.uint64), codegen
 
-    cloud: Cloud
+
+@dataclass(frozen=True)
+class VoxelCells:
+    """The voxel grid (edge ``leaf``) of a cloud before any voxel is averaged: each point's
+    voxel (``inverse``, 0..m-1 in key order), the m voxels' ``keys`` in a grid of ``dims``
+    cells with a free cell on every side, and the points themselves. The outlier count runs
+    on the keys first (:meth:`neighbour_counts`) and only the voxels it keeps are averaged
+    (:meth:`means`): the sparse voxels of the haze and of far surfaces, half of a room's,
+    never are.
+
+    ``table`` and ``words``: the grid's occupancy as a two-level bitmap
+    (:func:`_block_occupancy`), for a grid of up to MAX_BITMAP_CELLS cells; None for a
+    wider one, whose count then walks the sorted keys."""
+
     leaf: float
-    keys: np.ndarray | None = None
-    bits: np.ndarray | None = None
-    dims: np.ndarray | None = None
+    inverse: np.ndarray
+    keys: np.ndarray
+    dims: np.ndarray
+    xyz: np.ndarray
+    rgb: np.ndarray
+    weight: np.ndarray
+    table: np.ndarray | None = None
+    words: np.ndarray | None = None
+
+    @property
+    def m(self) -> int:
+        return len(self.keys)
 
     def neighbour_counts(self) -> np.ndarray:
-        """:func:`voxel_neighbour_counts` of the grid's output."""
-        if self.bits is None:
-            return voxel_neighbour_counts(self.cloud, self.leaf)
-        return _bitmap_neighbour_counts(self.keys, self.bits, self.dims)
+        """:func:`voxel_neighbour_counts` of the voxels, in key order."""
+        if self.table is None:
+            return _merge_neighbour_counts(self.keys, _row_offsets(self.dims))
+        return _block_neighbour_counts(self.keys, self.table, self.words, self.dims)
+
+    def means(self, keep: np.ndarray | None = None) -> Cloud:
+        """:func:`voxel_downsample`'s output, or ``select(keep)`` of it (a boolean mask of
+        the m voxels) with only the kept voxels averaged: the same points bit for bit."""
+        if keep is None:
+            place, m = np.arange(self.m, dtype=np.int32), self.m
+        else:
+            # Each voxel's place among the kept ones, -1 for a dropped one (voxel_means
+            # skips its points).
+            kept = np.flatnonzero(keep)
+            place = np.full(len(keep), -1, np.int32)
+            place[kept] = np.arange(len(kept), dtype=np.int32)
+            m = len(kept)
+        if m == 0:
+            return Cloud.empty()
+        xyz, rgb, total = voxel_means(self.inverse, place, m, self.xyz, self.rgb, self.weight)
+        return Cloud(xyz, rgb, total.astype(np.float32))
+
+
+def voxel_cells(cloud: Cloud, leaf: float) -> VoxelCells:
+    """The voxels (edge ``leaf``) of ``cloud``'s points, not yet averaged; see :class:`VoxelCells`."""
+    check_cloud(cloud)
+    leaf = check_float(leaf, "leaf", 0.0, 10.0, low_open=True)
+    weight = np.empty(0) if cloud.weight is None else cloud.weight.astype(np.float64)
+    if len(cloud) == 0:
+        return VoxelCells(leaf, np.zeros(0, np.int32), np.zeros(0, np.int64), np.ones(3, np.int64),
+                          cloud.xyz, cloud.rgb, weight)
+    # A free cell on every side, for the outlier count; it keeps the keys' order.
+    key, dims = voxel_keys(cloud.xyz, leaf, pad=1)
+    n_cells = int(dims[0]) * int(dims[1]) * int(dims[2])
+    if n_cells <= MAX_BITMAP_CELLS:
+        table, words = _block_occupancy(key, n_cells)
+        inverse, keys = _block_inverse(key, table, words)
+        return VoxelCells(leaf, inverse, keys, dims, cloud.xyz, cloud.rgb, weight, table, words)
+    inverse, keys = _sparse_inverse(key, n_cells)
+    return VoxelCells(leaf, inverse, keys, dims, cloud.xyz, cloud.rgb, weight)
 
 
 def voxel_downsample(cloud: Cloud, leaf: float) -> Cloud:
@@ -181,130 +238,74 @@ def voxel_downsample(cloud: Cloud, leaf: float) -> Cloud:
     shift from frame to frame.
     Output order is by voxel index, so the result is deterministic.
     """
-    return voxel_grid(cloud, leaf).cloud
+    return voxel_cells(cloud, leaf).means()
 
 
-def voxel_grid(cloud: Cloud, leaf: float) -> VoxelGrid:
-    """:func:`voxel_downsample`'s output with what the outlier count can reuse."""
-    cells = voxel_cells(cloud, leaf)
-    return VoxelGrid(cells.means(), leaf, cells.keys, cells.bits, cells.dims)
-
-
-@dataclass(frozen=True)
-class VoxelCells:
-    """Each point's voxel (``inverse``, 0..m-1 in key order) before any voxel is averaged,
-    with the points' (3, N) rows, so the outlier count can run first and only the voxels it
-    keeps be averaged (:meth:`means`): the haze's lone voxels, half of a room's, never are.
-    ``keys``, ``bits`` and ``dims`` as in :class:`VoxelGrid` (None without a bitmap)."""
-
-    leaf: float
-    inverse: np.ndarray
-    m: int
-    columns: np.ndarray
-    colours: np.ndarray
-    weight: np.ndarray
-    keys: np.ndarray | None = None
-    bits: np.ndarray | None = None
-    dims: np.ndarray | None = None
-
-    def neighbour_counts(self) -> np.ndarray:
-        """:func:`voxel_neighbour_counts` of the voxels, in key order."""
-        if self.bits is None:
-            return voxel_neighbour_counts(self.means(), self.leaf)
-        return _bitmap_neighbour_counts(self.keys, self.bits, self.dims)
-
-    def means(self, keep: np.ndarray | None = None) -> Cloud:
-        """:func:`voxel_downsample`'s output, or ``select(keep)`` of it (a boolean mask of
-        the m voxels) with only the kept voxels averaged: the same points bit for bit."""
-        inverse, m = self.inverse, self.m
-        if keep is not None:
-            # Each voxel's place among the kept ones, -1 for a dropped one (voxel_means
-            # skips its points).
-            kept = np.flatnonzero(keep)
-            place = np.full(len(keep), -1, np.int32)
-            place[kept] = np.arange(len(kept), dtype=np.int32)
-            inverse, m = place[inverse], len(kept)
-        if m == 0:
-            return Cloud.empty()
-        xyz, rgb, total = voxel_means(inverse, m, self.columns, self.colours, self.weight)
-        return Cloud(xyz, rgb, total.astype(np.float32))
-
-
-def voxel_cells(cloud: Cloud, leaf: float) -> VoxelCells:
-    """The voxels (edge ``leaf``) of ``cloud``'s points, not yet averaged; see :class:`VoxelCells`."""
-    check_cloud(cloud)
-    leaf = check_float(leaf, "leaf", 0.0, 10.0, low_open=True)
-    n = len(cloud)
-    if n == 0:
-        return VoxelCells(leaf, np.zeros(0, np.int32), 0, np.zeros((3, 0), np.float32),
-                          np.zeros((3, 0), np.uint8), np.empty(0))
-    # Work on (3, N) rows: reductions along the first axis of an (N, 3) array
-    # are about ten times slower than along contiguous rows.
-    columns = np.ascontiguousarray(cloud.xyz.T)
-    # A free cell on every side, for the outlier count; it keeps the keys' order.
-    key, dims = voxel_keys(columns, leaf, pad=1)
-    n_cells = int(dims[0]) * int(dims[1]) * int(dims[2])
-    bits = keys = None
-    if n_cells <= MAX_BITMAP_CELLS:
-        # A room-sized region (the whole view at 5 mm: 200M cells, 25 MB of bits) or less:
-        # an occupancy bitmap is O(N + cells / 64) and avoids sorting the keys.
-        bits = _occupancy(key, n_cells)
-        inverse, keys = _bitmap_inverse(key, bits)
-        m = len(keys)
-    else:
-        inverse, m = _sparse_inverse(key, n_cells)
-    weight = np.empty(0) if cloud.weight is None else cloud.weight.astype(np.float64)
-    return VoxelCells(leaf, inverse, m, columns, np.ascontiguousarray(cloud.rgb.T), weight, keys,
-                      bits, None if bits is None else dims)
-
-
-# The largest grid (cells) the voxel grid and the outlier count mark in an occupancy bitmap:
-# 64 MB of bits, zeroed and scanned in a few ms; a wider cloud sorts its keys instead.
+# The largest grid (cells) the voxel grid and the outlier count mark in an occupancy bitmap
+# (its block table: 4 MB at most); a wider cloud sorts its keys instead.
 MAX_BITMAP_CELLS = 1 << 29
+# The occupancy bitmap is kept in blocks of 2**BLOCK_SHIFT consecutive cells (eight 64-bit
+# words), only the occupied blocks stored. The whole view at 5 mm is a grid of 200M cells:
+# a flat bitmap of 25 MB to zero and scan, with a 13 MB table of running counts for the
+# voxel index, both read at random by the points; ~34k of its 400k blocks are occupied:
+# 2 MB of words and a 1.6 MB table.
+BLOCK_SHIFT = 9
 
 
 @njit(cache=True, nogil=True)
-def _occupancy(key, n_cells):
-    """The bitmap of the occupied cells of a grid of ``n_cells``: bit ``k & 63`` of word
-    ``k >> 6`` set for every key k."""
-    bits = np.zeros((n_cells + 63) >> 6, np.uint64)
+def _block_occupancy(key, n_cells):
+    """The occupancy bitmap of the keys of a grid of ``n_cells``, in blocks: ``table[b]``
+    is the slot of block b (cells ``b << BLOCK_SHIFT`` on) or -1 when none of its cells is
+    occupied, and ``words[8 * slot + w]`` the block's w-th word: bit ``k & 63`` of word
+    ``(k >> 6) & 7`` set for every key k. The occupied blocks' slots rise with the block,
+    so walks through the grid in key order read the words in rising order too."""
+    table = np.full((n_cells >> BLOCK_SHIFT) + 1, -1, np.int32)
+    last = -1
     for k in key:
-        bits[k >> 6] |= np.uint64(1) << np.uint64(k & 63)
-    return bits
+        if k != last:  # neighbouring pixels in one voxel: a run of equal keys
+            table[k >> BLOCK_SHIFT] = 0
+            last = k
+    slots = 0
+    for b in range(table.shape[0]):
+        if table[b] == 0:
+            table[b] = slots
+            slots += 1
+    words = np.zeros(8 * slots, np.uint64)
+    last = -1
+    for k in key:
+        if k != last:
+            words[8 * table[k >> BLOCK_SHIFT] + ((k >> 6) & 7)] |= np.uint64(1) << np.uint64(k & 63)
+            last = k
+    return table, words
 
 
 @njit(cache=True, nogil=True)
-def _bitmap_inverse(key, bits):
-    """Each point's voxel (0..m-1, in key order) and the m voxels' keys, from the occupancy
-    bitmap of the keys:
-    the number of occupied cells below its own, as the running count of set bits of the
-    words before its word plus those below its bit in it. The time follows the points and
-    the cells / 64 words, where a slot per cell took 32 times the memory."""
-    before = np.empty(bits.shape[0], np.int32)
+def _block_inverse(key, table, words):
+    """Each point's voxel (0..m-1, in key order) and the m voxels' keys, from the keys'
+    occupancy bitmap (:func:`_block_occupancy`): the number of occupied cells below its
+    own, as the count of set bits of the blocks before its block (a running count per
+    block, in slot order, which is block order) plus those below its bit in its block."""
+    before = np.empty(words.shape[0] >> 3, np.int32)
     m = 0
-    for w in range(bits.shape[0]):
-        before[w] = m
-        x = bits[w]
-        if not x:  # most words of a room's grid
-            continue
-        # The set bits of a word, by adding neighbouring fields (SWAR).
-        x = x - ((x >> np.uint64(1)) & np.uint64(0x5555555555555555))
-        x = (x & np.uint64(0x3333333333333333)) + ((x >> np.uint64(2)) & np.uint64(0x3333333333333333))
-        x = (x + (x >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
-        m += np.int32((x * np.uint64(0x0101010101010101)) >> np.uint64(56))
+    for slot in range(before.shape[0]):
+        before[slot] = m
+        for w in range(8 * slot, 8 * slot + 8):
+            m += np.int32(_popcount(words[w]))
     inverse = np.empty(key.shape[0], np.int32)
     voxel_keys = np.empty(m, np.int64)
     for i in range(key.shape[0]):
         k = key[i]
-        if i and k == key[i - 1]:  # neighbouring pixels in one voxel: a run of equal keys
+        if i and k == key[i - 1]:
             inverse[i] = inverse[i - 1]
             continue
-        x = bits[k >> 6] & ((np.uint64(1) << np.uint64(k & 63)) - np.uint64(1))
-        x = x - ((x >> np.uint64(1)) & np.uint64(0x5555555555555555))
-        x = (x & np.uint64(0x3333333333333333)) + ((x >> np.uint64(2)) & np.uint64(0x3333333333333333))
-        x = (x + (x >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
-        inverse[i] = before[k >> 6] + np.int32((x * np.uint64(0x0101010101010101)) >> np.uint64(56))
-        voxel_keys[inverse[i]] = k
+        slot = table[k >> BLOCK_SHIFT]
+        first, word = 8 * slot, 8 * slot + ((k >> 6) & 7)
+        below = before[slot]
+        for w in range(first, word):
+            below += np.int32(_popcount(words[w]))
+        below += np.int32(_popcount(words[word] & ((np.uint64(1) << np.uint64(k & 63)) - np.uint64(1))))
+        inverse[i] = below
+        voxel_keys[below] = k
     return inverse, voxel_keys
 
 
@@ -313,16 +314,16 @@ SUMS_IN_CACHE = 1 << 15
 
 
 @njit(cache=True, nogil=True)
-def voxel_means(inverse, m, columns, colours, weight):
-    """Per voxel (``inverse``: each point's voxel, 0..m-1, or -1 for a point left out): the
-    mean position (float32) and rounded mean colour of (3, N) ``columns`` and ``colours``, weighted by ``weight`` (by 1
-    when it is empty), and the voxel's total weight (float64). The sums run in point order
-    in float64, as np.bincount's do, so the result is the NumPy formulation's (np.bincount
-    sums) bit for bit.
+def voxel_means(inverse, place, m, xyz, rgb, weight):
+    """Per output voxel (``place[inverse[i]]``: point i's voxel's place, 0..m-1, or -1 for a
+    point left out): the mean position (float32) and rounded mean colour of (N, 3) ``xyz``
+    and ``rgb``, weighted by ``weight`` (by 1 when it is empty), and the voxel's total
+    weight (float64). The sums run in point order in float64, as np.bincount's do, so the
+    result is the NumPy formulation's (np.bincount sums) bit for bit.
 
     A table of running sums (56 bytes a voxel) that fits in a core's cache (the table crop's
-    26k voxels) takes every point in turn. A larger one (the whole view's 340k voxels:
-    19 MB) would miss the cache at almost every point: the points are then put in voxel
+    26k voxels) takes every point in turn. A larger one (the whole view's 180k kept voxels:
+    10 MB) would miss the cache at almost every point: the points are then put in voxel
     order (a stable counting sort, whose per-voxel counts do fit) and each voxel is summed
     in registers."""
     n = inverse.shape[0]
@@ -330,68 +331,77 @@ def voxel_means(inverse, m, columns, colours, weight):
     if m <= SUMS_IN_CACHE:
         sums = np.zeros((m, 7))
         for i in range(n):
-            v = inverse[i]
+            v = place[inverse[i]]
             if v < 0:
                 continue
             w = weight[i] if weighted else 1.0
-            for row in range(3):
-                sums[v, row] += np.float64(columns[row, i]) * w
-                sums[v, 3 + row] += np.float64(colours[row, i]) * w
+            for axis in range(3):
+                sums[v, axis] += np.float64(xyz[i, axis]) * w
+                sums[v, 3 + axis] += np.float64(rgb[i, axis]) * w
             sums[v, 6] += w
-        xyz = np.empty((m, 3), np.float32)
-        rgb = np.empty((m, 3), np.uint8)
+        means = np.empty((m, 3), np.float32)
+        colours = np.empty((m, 3), np.uint8)
         for v in range(m):
-            for row in range(3):
-                xyz[v, row] = sums[v, row] / sums[v, 6]
-                rgb[v, row] = np.uint8(np.rint(sums[v, 3 + row] / sums[v, 6]))
-        return xyz, rgb, sums[:, 6].copy()
+            for axis in range(3):
+                means[v, axis] = sums[v, axis] / sums[v, 6]
+                colours[v, axis] = np.uint8(np.rint(sums[v, 3 + axis] / sums[v, 6]))
+        return means, colours, sums[:, 6].copy()
+    voxel = np.empty(n, np.int32)
     start = np.zeros(m + 1, np.int32)
     for i in range(n):
-        # A left-out point (-1) counts in start[0]: the voxels' runs in ``order`` then
-        # begin that many places later, and its first places stay unused.
-        start[inverse[i] + 1] += 1
+        voxel[i] = v = place[inverse[i]]
+        if v >= 0:
+            start[v + 1] += 1
     for v in range(m):
         start[v + 1] += start[v]
+    # The kept points' values copied out in voxel order (random writes, which do not wait
+    # for memory as random reads do), then summed voxel by voxel in one sequential pass.
     fill = start[:-1].copy()
-    order = np.empty(n, np.int32)
+    ordered_xyz = np.empty((start[m], 3), np.float32)
+    ordered_rgb = np.empty((start[m], 3), np.uint8)
+    ordered_weight = np.empty(start[m] if weighted else 0)
     for i in range(n):
-        v = inverse[i]
+        v = voxel[i]
         if v >= 0:
-            order[fill[v]] = i
-            fill[v] += 1
-    xyz = np.empty((m, 3), np.float32)
-    rgb = np.empty((m, 3), np.uint8)
+            slot = fill[v]
+            for axis in range(3):
+                ordered_xyz[slot, axis] = xyz[i, axis]
+                ordered_rgb[slot, axis] = rgb[i, axis]
+            if weighted:
+                ordered_weight[slot] = weight[i]
+            fill[v] = slot + 1
+    means = np.empty((m, 3), np.float32)
+    colours = np.empty((m, 3), np.uint8)
     total = np.empty(m)
     for v in range(m):
         x = y = z = r = g = b = w_sum = 0.0
         for j in range(start[v], start[v + 1]):
-            i = order[j]
-            w = weight[i] if weighted else 1.0
-            x += np.float64(columns[0, i]) * w
-            y += np.float64(columns[1, i]) * w
-            z += np.float64(columns[2, i]) * w
-            r += np.float64(colours[0, i]) * w
-            g += np.float64(colours[1, i]) * w
-            b += np.float64(colours[2, i]) * w
+            w = ordered_weight[j] if weighted else 1.0
+            x += np.float64(ordered_xyz[j, 0]) * w
+            y += np.float64(ordered_xyz[j, 1]) * w
+            z += np.float64(ordered_xyz[j, 2]) * w
+            r += np.float64(ordered_rgb[j, 0]) * w
+            g += np.float64(ordered_rgb[j, 1]) * w
+            b += np.float64(ordered_rgb[j, 2]) * w
             w_sum += w
-        xyz[v, 0], xyz[v, 1], xyz[v, 2] = x / w_sum, y / w_sum, z / w_sum
-        rgb[v, 0] = np.uint8(np.rint(r / w_sum))
-        rgb[v, 1] = np.uint8(np.rint(g / w_sum))
-        rgb[v, 2] = np.uint8(np.rint(b / w_sum))
+        means[v, 0], means[v, 1], means[v, 2] = x / w_sum, y / w_sum, z / w_sum
+        colours[v, 0] = np.uint8(np.rint(r / w_sum))
+        colours[v, 1] = np.uint8(np.rint(g / w_sum))
+        colours[v, 2] = np.uint8(np.rint(b / w_sum))
         total[v] = w_sum
-    return xyz, rgb, total
+    return means, colours, total
 
 
-def _sparse_inverse(key: np.ndarray, key_range: int) -> tuple[np.ndarray, int]:
-    """Each point's voxel (0..m-1, in key order) and m, for keys spread too wide for a dense
-    grid. Only the keys of runs of equal consecutive keys are sorted: a camera cloud in
-    pixel order has runs of a few points per voxel (neighbouring pixels share one), so
-    the sort is several times shorter (the simulator's whole room at 2 cm: 577k points,
+def _sparse_inverse(key: np.ndarray, key_range: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each point's voxel (0..m-1, in key order) and the m voxels' keys, for keys spread too
+    wide for a bitmap. Only the keys of runs of equal consecutive keys are sorted: a camera
+    cloud in pixel order has runs of a few points per voxel (neighbouring pixels share one),
+    so the sort is several times shorter (the simulator's whole room at 2 cm: 577k points,
     ~110k runs); any other order costs one extra pass."""
     run_keys, starts = _runs(key)
-    _, run_voxel, counts = _group(run_keys, key_range)
+    keys, run_voxel, _ = _group(run_keys, key_range)
     lengths = np.diff(np.append(starts, len(key)))
-    return np.repeat(run_voxel.astype(np.int32), lengths), len(counts)
+    return np.repeat(run_voxel.astype(np.int32), lengths), keys
 
 
 @njit(cache=True, nogil=True)
@@ -465,20 +475,28 @@ def voxel_neighbour_counts(cloud: Cloud, leaf: float) -> np.ndarray:
     n = len(cloud)
     if n == 0:
         return np.zeros(0, np.int64)
-    key, dims = voxel_keys(np.ascontiguousarray(cloud.xyz.T), leaf, pad=1)  # no wrap-around
-    if int(dims[0]) * int(dims[1]) * int(dims[2]) <= MAX_BITMAP_CELLS:
+    key, dims = voxel_keys(cloud.xyz, leaf, pad=1)  # no wrap-around
+    n_cells = int(dims[0]) * int(dims[1]) * int(dims[2])
+    if n_cells <= MAX_BITMAP_CELLS:
         # Up to a room (the table crop: ~1.2M cells, the whole view 200M): a bitmap.
-        return _bitmap_neighbour_counts(key, _occupancy(key, int(np.prod(dims))), dims)
-    return _sparse_neighbour_counts(key, int(dims[0]), int(dims[0]) * int(dims[1]))
+        return _block_neighbour_counts(key, *_block_occupancy(key, n_cells), dims)
+    return _sparse_neighbour_counts(key, dims)
+
+
+def _row_offsets(dims: np.ndarray) -> np.ndarray:
+    """The key offsets of the nine rows of cells (along x) around a cell's, itself included."""
+    row, plane = int(dims[0]), int(dims[0]) * int(dims[1])
+    return np.array([dz * plane + dy * row for dz in (-1, 0, 1) for dy in (-1, 0, 1)], np.int64)
 
 
 @njit(cache=True, nogil=True)
-def _bitmap_neighbour_counts(key, bits, dims):
-    """:func:`voxel_neighbour_counts` from keys of a grid with a free cell on every side:
-    26 look-ups per point in an occupancy bitmap, so the time follows the points rather than
-    the grid's cells (the table crop's 25k voxels lie in a grid of 1.2M cells). Points in
-    key order (the voxel grid's output) read each of the nine neighbouring rows' bits in
-    rising order: nine streams through the bitmap rather than random reads."""
+def _block_neighbour_counts(key, table, words, dims):
+    """:func:`voxel_neighbour_counts` from keys of a grid with a free cell on every side and
+    their occupancy bitmap (:func:`_block_occupancy`): 26 look-ups per point, so the time
+    follows the points rather than the grid's cells (the table crop's 25k voxels lie in a
+    grid of 1.2M cells). Points in key order (the voxel grid's) read each of the nine
+    neighbouring rows' blocks and words in rising order: nine streams through the bitmap
+    rather than random reads."""
     row, plane = dims[0], dims[0] * dims[1]
     counts = np.empty(key.shape[0], np.int64)
     for i in range(key.shape[0]):
@@ -487,41 +505,37 @@ def _bitmap_neighbour_counts(key, bits, dims):
             for dy in (-row, 0, row):
                 # The row's three cells from key - 1, as three bits of one or two words.
                 k = key[i] + dz + dy - 1
+                w = k >> 6
                 shift = np.uint64(k & 63)
-                three = bits[k >> 6] >> shift
+                slot = table[w >> 3]
+                three = words[8 * slot + (w & 7)] >> shift if slot >= 0 else np.uint64(0)
                 if shift > np.uint64(61):
-                    three |= bits[(k >> 6) + 1] << (np.uint64(64) - shift)
-                total += (three & np.uint64(1)) + ((three >> np.uint64(1)) & np.uint64(1)) + \
-                    ((three >> np.uint64(2)) & np.uint64(1))
+                    slot = table[(w + 1) >> 3]
+                    if slot >= 0:
+                        three |= words[8 * slot + ((w + 1) & 7)] << (np.uint64(64) - shift)
+                total += np.int64(_popcount(three & np.uint64(7)))
         counts[i] = total
     return counts
 
 
-def _sparse_neighbour_counts(key: np.ndarray, row: int, plane: int) -> np.ndarray:
-    """:func:`voxel_neighbour_counts` of a spread-out cloud (no bitmap of its grid would fit), from
-    each point's voxel key ``x + row * y + plane * z`` (a free voxel on every side).
-
-    Keys sorted by (z, y, x) put a voxel's x-neighbours next to it and each neighbouring
-    row's three candidates side by side; the sorted keys of a neighbouring row's start
-    (key + row offset - 1) rise with the key, so one pointer per row offset walks the keys
-    once: nine merge walks rather than a search per voxel and row, which take three times
-    as long on the 343k voxels of the simulator's whole room.
-    """
-    # The voxel grid's output is already sorted and unique (one point per voxel, ordered by
-    # voxel index): no sort then.
-    if len(key) < 2 or bool((key[1:] > key[:-1]).all()):
-        keys, inverse = key, None
-    else:
-        keys, inverse, _ = _group(key, int(key.max()) + 1)
-    offsets = np.array([dz * plane + dy * row for dz in (-1, 0, 1) for dy in (-1, 0, 1)], np.int64)
-    counts = _merge_neighbour_counts(np.ascontiguousarray(keys, np.int64), offsets)
-    return counts if inverse is None else counts[inverse]
+def _sparse_neighbour_counts(key: np.ndarray, dims: np.ndarray) -> np.ndarray:
+    """:func:`voxel_neighbour_counts` of a spread-out cloud (no bitmap of its grid would fit),
+    from each point's voxel key of a grid of ``dims`` cells with a free cell on every side:
+    the counts of its distinct keys (:func:`_merge_neighbour_counts`), per point."""
+    keys, inverse, _ = _group(key, int(key.max()) + 1)
+    return _merge_neighbour_counts(np.ascontiguousarray(keys, np.int64), _row_offsets(dims))[inverse]
 
 
 @njit(cache=True, nogil=True)
 def _merge_neighbour_counts(keys, offsets):
     """For each of the sorted, distinct ``keys``: how many keys lie within 1 of key + offset
-    for some row offset (the voxel's own key not counted)."""
+    for some row offset (the voxel's own key not counted).
+
+    Keys sorted by (z, y, x) put a voxel's x-neighbours next to it and each neighbouring
+    row's three candidates side by side; the sorted keys of a neighbouring row's start
+    (key + row offset - 1) rise with the key, so one pointer per row offset walks the keys
+    once: nine merge walks rather than a search per voxel and row, which take three times
+    as long on the 343k voxels of the simulator's whole room."""
     m = keys.shape[0]
     counts = np.full(m, -1, np.int64)  # the voxel itself is met in the offset-0 row
     for offset in offsets:

@@ -37,7 +37,7 @@ from .checks import check_cloud, check_float, check_int, check_interval
 from .cloud import Cloud
 from .features import COLOUR_NORMALISATIONS, COLOUR_SPACES, FeatureConfig, compute_features
 from .filters import (crop_box, remove_statistical_outliers, remove_voxel_outliers, voxel_downsample,
-                      voxel_cells, voxel_grid)
+                      voxel_cells)
 from .frames import (Levelling, auto_level, check_transform, is_identity, transform_cloud,
                      transform_points)
 from .segmentation import euclidean_clusters
@@ -330,8 +330,8 @@ def warm_up() -> None:
     spread = Cloud(np.vstack([xyz, [[30.0, 30.0, 30.0]]]), np.zeros((len(xyz) + 1, 3), np.uint8))
     for cloud in (plate, spread):
         remove_voxel_outliers(voxel_downsample(cloud, 0.01), 0.01, 1)
-        grid = voxel_grid(cloud, 0.01)
-        clean = grid.cloud.select(grid.neighbour_counts() >= 1)
+        cells = voxel_cells(cloud, 0.01)
+        clean = cells.means(cells.neighbour_counts() >= 1)
         surfaces, _, _ = find_surfaces(clean, 0.005, 10, max_angle_deg=10.0, min_points=50,
                                        patch_gap=0.01)
         points_above(clean, surfaces, min_height=0.005, max_height=0.1, edge_margin=0.0)
@@ -524,10 +524,13 @@ def classify_clusters(clusters, model, params=None) -> Recognition:
     test's scores.
 
     Without a model (``None``) every cluster is ``'unknown'`` with confidence 0. A cluster
-    whose colours are far from every training capture of the class the SVC gives it (the
-    model's open set), or whose confidence is below ``min_confidence``, is ``'unknown'``.
+    whose colours or size are far from every training capture of the class the SVC gives
+    it (the model's open set; the size of a cluster another one may hide from the camera at
+    ``viewpoint`` only as a lower bound), or whose confidence is below ``min_confidence``,
+    is ``'unknown'``.
     """
     from .classifier import UNKNOWN_LABEL, predict_open_set
+    from .occlusion import occluded
 
     if params is None:
         params = PerceptionParams()
@@ -543,6 +546,13 @@ def classify_clusters(clusters, model, params=None) -> Recognition:
     times["features"] = _lap(start)
     start = time.perf_counter()
     labels, confidences, guesses, novelties = predict_open_set(model, features)
+    novel = np.asarray(novelties) > 1.0
+    if novel.any():
+        # A cluster another one may partly hide is only a lower bound on its object's size;
+        # only the novel ones need the test (it can only lower a novelty).
+        hidden = occluded([c.xyz for c in clusters], p.viewpoint, only=novel)
+        if hidden.any():
+            labels, confidences, guesses, novelties = predict_open_set(model, features, hidden)
     labels = [label if conf >= p.min_confidence else UNKNOWN_LABEL
               for label, conf in zip(labels, confidences)]
     times["classify"] = _lap(start)

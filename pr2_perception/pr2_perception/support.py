@@ -266,7 +266,7 @@ def points_above(cloud: Cloud, surfaces: list[Surface], *, min_height: float, ma
     if len(surfaces) < 2 or edge_margin <= 0:  # nothing lies under another surface, or no margin
         return keep
     candidates = np.flatnonzero(keep)
-    under, depth = _below(cloud.xyz[candidates].astype(np.float64), surfaces, min_height, edge_margin)
+    under, depth = _below(cloud.xyz.take(candidates, axis=0), surfaces, min_height, edge_margin)
     slab = np.flatnonzero(np.isfinite(depth))
     face = np.zeros(len(candidates), bool)
     if len(slab):
@@ -294,12 +294,26 @@ def _below(xyz: np.ndarray, surfaces: list[Surface], min_height: float, edge_mar
     under = np.zeros(len(xyz), bool)
     depth = np.full(len(xyz), np.inf)
     for surface in surfaces:
-        above = xyz @ surface.plane[:3] + surface.plane[3]
-        outside = (xyz[:, :2] @ surface.edges[:, :2].T + surface.edges[:, 2]).max(axis=1)
-        near = (above < min_height) & (outside <= edge_margin)
-        under |= near & (outside <= 0.0)
-        depth = np.where(near, np.minimum(depth, np.maximum(-above, 0.0)), depth)
+        _mark_below(xyz, surface.plane, surface.edges, min_height, edge_margin, under, depth)
     return under, depth
+
+
+@njit(cache=True, nogil=True)
+def _mark_below(xyz, plane, edges, min_height, edge_margin, under, depth):
+    """:func:`_below` for one surface, updating ``under`` and ``depth``: one compiled pass
+    in float64, the height test first, where NumPy formed (N, edges) arrays of products."""
+    for i in range(xyz.shape[0]):
+        x, y, z = np.float64(xyz[i, 0]), np.float64(xyz[i, 1]), np.float64(xyz[i, 2])
+        above = x * plane[0] + y * plane[1] + z * plane[2] + plane[3]
+        if not above < min_height:
+            continue
+        outside = -np.inf
+        for e in range(edges.shape[0]):
+            outside = max(outside, x * edges[e, 0] + y * edges[e, 1] + edges[e, 2])
+        if outside <= edge_margin:
+            if outside <= 0.0:
+                under[i] = True
+            depth[i] = min(depth[i], max(-above, 0.0))
 
 
 @njit(cache=True, nogil=True)

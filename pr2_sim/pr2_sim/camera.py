@@ -279,6 +279,16 @@ class Frame:
         return self.view.cloud
 
 
+def _no_gl_context(error: Exception) -> RuntimeError:
+    """The one-line error for a camera that gets no OpenGL context: the kind MUJOCO_GL chose
+    when mujoco was first imported (pr2_sim sets egl unless told otherwise: headless, on
+    any GPU or Mesa's software renderer) could not make one, e.g. glfw without a display."""
+    chosen = mujoco.GLContext.__module__.rpartition(".")[2]
+    return RuntimeError(f"cannot render the camera with a {chosen} OpenGL context ({error}); "
+                        f"headless, set MUJOCO_GL=egl before anything imports mujoco (pr2_sim "
+                        f"does when it is imported first)")
+
+
 class RGBDCamera:
     """Renders a named MuJoCo camera of ``model`` headless and turns frames into clouds.
 
@@ -299,10 +309,13 @@ class RGBDCamera:
             raise ValueError(f"the model has no camera named {camera!r}")
         self.intrinsics = Intrinsics.from_fovy(width, height, float(model.cam_fovy[self.camera_id]))
         self.min_range, self.max_range = min_range, max_range
-        self._gl = mujoco.GLContext(width, height)
-        with self._gl.as_current():
-            self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
-            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
+        try:
+            self._gl = mujoco.GLContext(width, height)
+            with self._gl.as_current():
+                self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+                mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
+        except (mujoco.FatalError, RuntimeError, ImportError) as error:
+            raise _no_gl_context(error) from None
         self._segment_context = self._single_sample_context()
         self._scene = mujoco.MjvScene(model, maxgeom=2000)
         self._option = mujoco.MjvOption()

@@ -143,3 +143,11 @@ def read_dataset(path) -> Dataset:
         raise DatasetError(f"{path}: bad metadata: {error}") from None
     return Dataset(content["features"], content["labels"], config, int(content["seed"]),
                    params, capture)
+
+
+def light_groups(dataset) -> np.ndarray | None:
+    """Each row's light number when the dataset was captured under several lights, else None."""
+    light = dataset.capture.get("light")
+    if not light or len(light) != len(dataset.labels) or len(set(light)) < 2:
+        return None
+    return np.asarray(light, np.int64)

@@ -1,12 +1,17 @@
 """scene_check: recognise the objects of simulator scenes with a model, against ground truth.
 
     python -m pr2_tools.scene_check [--model M] [--scenes test1,test2,test3]
-        [--random N] [--lights [N]] [--turn YAWS]
+        [--random N] [--lights [N]] [--turn YAWS] [--leave-out OBJECTS]
 
 For each scene: one full-resolution noisy frame -> filter_scene -> cluster_objects ->
 recognise (the runtime path), then each cluster's true object is read off the
 simulator's per-point object ids (the object owning most of its points). An object
-counts as recognised when a cluster of its own carries its label.
+counts as recognised when a cluster of its own carries its label. A cluster labelled
+unknown is listed with why: the SVC's guess, each open-set test's distance over its
+threshold, and whether another cluster may hide part of it; the summary counts the known
+objects labelled unknown and those labelled as another object. ``--leave-out`` measures
+the other side of the open set in the same scenes: how many clusters of an object the
+model never saw come out unknown.
 
 A scene whose pick list turns the robot to look (turn_to_look of
 pr2_pick_place/config/pick_list_N.yaml: the challenge turns to each wing) is checked
@@ -31,7 +36,8 @@ from pr2_perception.classifier import ModelError, ModelNotFoundError, load_model
 from pr2_perception.paths import resolve_data_path
 from pr2_perception.frames import IDENTITY
 from pr2_perception.classifier import UNKNOWN_LABEL
-from pr2_perception.pipeline import cluster_objects, filter_scene, load_params, recognise
+from pr2_perception.pipeline import (classify_clusters, cluster_objects, featurise,
+                                     filter_scene, load_params)
 from . import defaults
 from .ground_truth import NO_OWNER, match_clusters, select_catalogue
 
@@ -49,6 +55,9 @@ class SceneResult:
     """The scene's objects (ground truth)."""
     detections: list[tuple[str, str, float, int]]
     """Per cluster: (true object, predicted label, confidence, points)."""
+    notes: tuple[str, ...] = ()
+    """Per cluster, why it is unknown ('' when it is not): the SVC's guess, each open-set
+    test's distance over its threshold, and whether another cluster may hide part of it."""
 
     @property
     def recognised(self) -> list[str]:
@@ -141,17 +150,39 @@ def check_scene_lights(scene, model, params, lights, catalogue=None,
             scene_cloud = frame.cloud if cloud is None else cloud
             objects, _, _ = filter_scene(scene_cloud, params, to_working=IDENTITY)  # world, z up
             clusters, _ = cluster_objects(objects, params)
-            labels, confidences, _ = recognise(clusters, model, params)
+            recognition = classify_clusters(clusters, model, params)
+            labels, confidences = recognition.labels, recognition.confidences
             truths = cluster_truth(clusters, frame, cloud)
             detections = [(t, p, float(c), len(cl))
                           for t, p, c, cl in zip(truths, labels, confidences, clusters)]
+            notes = unknown_notes(clusters, recognition, model, params)
             if turn is not None:  # the objects in view
                 seen = np.bincount(frame.object_ids[frame.object_ids >= 0], minlength=len(sim.object_names))
                 in_view = [o for o, n in zip(sim.object_names, seen) if n >= params.cluster.cluster_min_size]
-            results.append(SceneResult(name, in_view, detections))
+            results.append(SceneResult(name, in_view, detections, notes))
     finally:
         sim.close()
     return results
+
+
+def unknown_notes(clusters, recognition, model, params) -> tuple[str, ...]:
+    """Per cluster, why it is unknown (see SceneResult.notes), '' for the others."""
+    import numpy as np
+    from pr2_perception.classifier import novelties
+    from pr2_perception.occlusion import occluded
+
+    notes = [""] * len(clusters)
+    rows = [i for i, label in enumerate(recognition.labels) if label == UNKNOWN_LABEL]
+    if not rows or model is None:
+        return tuple(notes)
+    hidden = occluded([c.xyz for c in clusters], params.classifier.viewpoint)
+    features = np.stack([featurise(clusters[i], model.feature_config,
+                                   params.classifier.viewpoint) for i in rows])
+    terms = novelties(model, features, [recognition.guesses[i] for i in rows], hidden[rows])
+    for i, (colour, size) in zip(rows, terms):
+        notes[i] = (f"guess {recognition.guesses[i]}, colour {colour:.2f}, size {size:.2f}"
+                    + (", may be partly hidden" if hidden[i] else ""))
+    return tuple(notes)
 
 
 def held_out_lights(count: int, seed: int = DEFAULT_LIGHT_SEED) -> dict:
@@ -215,10 +246,11 @@ def report(results) -> str:
     lines = []
     for result in results:
         lines.append(f"{result.scene}: {result.score} recognised")
-        for truth, label, confidence, points in result.detections:
+        notes = result.notes or ("",) * len(result.detections)
+        for (truth, label, confidence, points), note in zip(result.detections, notes):
             mark = "ok" if truth == label else "WRONG"
             lines.append(f"  {truth:14s} -> {label:14s} {confidence:.2f}  {points:5d} points"
-                         f"  {mark}")
+                         f"  {mark}" + (f"  ({note})" if note else ""))
         missing = [o for o in result.objects if o not in result.recognised]
         clustered = {t for t, _, _, _ in result.detections}
         for name in missing:
@@ -232,8 +264,13 @@ def summary(results) -> str:
     found = sum(len(r.recognised) for r in results)
     total = sum(len(r.objects) for r in results)
     clustered = sum(len(set(r.objects) & {t for t, _, _, _ in r.detections}) for r in results)
+    known = sum(1 for r in results for t, _, _, _ in r.detections if t in r.objects)
+    unknown = sum(r.false_unknowns for r in results)
+    wrong = sum(1 for r in results for t, p, _, _ in r.detections
+                if t in r.objects and p not in (t, UNKNOWN_LABEL))
     return (f"total: {found}/{total} objects recognised in {len(results)} scenes "
-            f"({found}/{clustered} of those with a cluster of their own)")
+            f"({found}/{clustered} of those with a cluster of their own); of {known} clusters "
+            f"of known objects, {unknown} labelled unknown, {wrong} labelled another object")
 
 
 def main(argv=None) -> int:
@@ -258,6 +295,13 @@ def main(argv=None) -> int:
                              f"{DEFAULT_HELD_OUT_LIGHTS}); prints a table per light")
     parser.add_argument("--light-seed", type=int, default=DEFAULT_LIGHT_SEED,
                         help=f"seed of the random held-out lights (default {DEFAULT_LIGHT_SEED})")
+    parser.add_argument("--leave-out", metavar="OBJECTS",
+                        help="comma-separated objects ('all': every one): per object, a model "
+                             "trained on the dataset without it (as train_svm's "
+                             "leave-one-object-out) checks the scenes, and the share of that "
+                             "object's clusters labelled unknown is printed")
+    parser.add_argument("--dataset", help="the dataset --leave-out trains on (default: the "
+                                          "shipped training_set.npz)")
     parser.add_argument("--turn", metavar="YAWS",
                         help="comma-separated world-joint yaws (rad) to check every scene at, "
                              "one view each (default: the scene's pick list's turn_to_look, "
@@ -274,6 +318,10 @@ def main(argv=None) -> int:
                        for seed in range(args.random)]
         views = scene_views(scenes, turns)
         by_views = _params_groups(views, args.params)
+        if args.leave_out:
+            print(leave_out_table(args.leave_out, views, args.params, args.dataset, catalogue,
+                                  args.seed))
+            return 0
         results, by_scene = [], []
         lights = held_out_lights(args.lights, args.light_seed) if args.lights is not None else {}
         for params_path, group in by_views.items():
@@ -301,6 +349,37 @@ def main(argv=None) -> int:
     print(report(results))
     print(summary(results))
     return 0 if all(len(r.recognised) == len(r.objects) for r in results) else 1
+
+
+def leave_out_table(names: str, views, params_path, dataset_path, catalogue, seed) -> str:
+    """Per object of ``names`` ('all': every dataset label): the share of its clusters in
+    ``views`` labelled unknown by a model trained and calibrated without it."""
+    import numpy as np
+
+    from pr2_perception.classifier import fit_open_set
+
+    from .dataset import light_groups, read_dataset
+
+    params = load_params(params_path)
+    dataset = read_dataset(resolve_data_path(dataset_path) if dataset_path
+                           else defaults.dataset_path())
+    labels, groups = np.asarray(dataset.labels), light_groups(dataset)
+    chosen = sorted(set(labels)) if names.strip() == "all" else scene_names(names)
+    missing = [n for n in chosen if n not in set(labels)]
+    if missing:
+        raise ValueError(f"--leave-out {missing}: not in the dataset, which has "
+                         f"{', '.join(sorted(set(labels)))}")
+    lines = ["| left out | its clusters | labelled unknown |", "|---|---|---|"]
+    for name in chosen:
+        others = labels != name
+        model = fit_open_set(dataset.features[others], labels[others],
+                             params.classifier.feature_config,
+                             None if groups is None else groups[others])
+        results = check_scenes(views, model, params, catalogue, seed)
+        mine = [p for r in results for t, p, _, _ in r.detections if t == name]
+        share = np.mean([p == UNKNOWN_LABEL for p in mine]) if mine else float("nan")
+        lines.append(f"| {name} | {len(mine)} | {100 * share:.1f} % |")
+    return "\n".join(lines)
 
 
 def _yaws(text: str) -> list[float]:

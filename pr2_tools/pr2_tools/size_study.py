@@ -32,9 +32,9 @@ from pr2_perception.classifier import (DEFAULT_PERCENTILE, DEFAULT_SHORTFALL_WEI
                                        novelties, predict, size_distances)
 from pr2_perception.features import shape_features
 from pr2_perception.pipeline import load_params
-from . import defaults, train_svm
+from . import defaults
 from .colour_study import read_clusters
-from .dataset import read_dataset
+from .dataset import light_groups, read_dataset
 
 VARIANTS = ("whole", "references", "thresholds")
 
@@ -173,7 +173,7 @@ def main(argv=None) -> int:
         if list(dataset.labels) != list(labels):
             raise ValueError(f"{args.clusters}: its rows are not the dataset's rows; pass the "
                              f"dataset captured with it (--dataset)")
-        groups = train_svm.light_groups(dataset)
+        groups = light_groups(dataset)
         if groups is None:
             raise ValueError("the dataset was captured under one light; the study holds "
                              "lights out, capture under several (capture_features --lights)")

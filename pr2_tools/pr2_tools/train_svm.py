@@ -30,11 +30,11 @@ import numpy as np
 
 from pr2_perception.atomic import write_bytes_atomic
 from pr2_perception.classifier import (DEFAULT_PERCENTILE, DEFAULT_TOLERANCE, UNKNOWN_LABEL,
-                                       TrainedClassifier, calibrate_open_set, fit_classifier,
+                                       TrainedClassifier, fit_classifier, fit_open_set,
                                        predict, predict_open_set, save_model)
 from pr2_perception.pipeline import load_params
 from . import defaults
-from .dataset import DatasetError, read_dataset
+from .dataset import DatasetError, light_groups, read_dataset
 from .ground_truth import select_catalogue
 from .scene_check import check_scenes, report, scene_names
 
@@ -122,24 +122,6 @@ def cross_validate(features, labels, feature_config, folds: int, seed: int, quie
         predicted[test] = fold_labels
         accuracies.append(float(np.mean(predicted[test] == labels[test])))
     return predicted, accuracies
-
-
-def light_groups(dataset) -> np.ndarray | None:
-    """Each row's light number when the dataset was captured under several lights, else None."""
-    light = dataset.capture.get("light")
-    if not light or len(light) != len(dataset.labels) or len(set(light)) < 2:
-        return None
-    return np.asarray(light, np.int64)
-
-
-def fit_open_set(features, labels, feature_config, groups=None,
-                 percentile: float = DEFAULT_PERCENTILE, tolerance: float = DEFAULT_TOLERANCE,
-                 **svc) -> TrainedClassifier:
-    """``fit_classifier`` then, with a percentile > 0, ``calibrate_open_set`` on the same rows."""
-    model = fit_classifier(features, labels, feature_config, **svc)
-    if percentile > 0:
-        model = calibrate_open_set(model, features, labels, groups, percentile, tolerance)
-    return model
 
 
 def cross_validate_by_light(features, labels, groups, feature_config, folds: int,

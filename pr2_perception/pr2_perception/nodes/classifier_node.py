@@ -3,7 +3,8 @@
 pr2/clusters -> colour + surface-normal histograms -> SVM ->
   pr2/detected_objects (DetectedObjectArray: label, confidence, centroid, cloud),
   pr2/detections_3d (vision_msgs Detection3DArray: the same objects with their boxes),
-  pr2/object_markers (MarkerArray: a box and a text label for each object),
+  pr2/object_markers (MarkerArray: a box and a text label for each object)
+    (these two for viewers: built, boxes included, only while someone subscribes),
   pr2/classifier/timing (StageTimes)
 Names are relative (they resolve under the node's namespace); status on /diagnostics
 (ERROR while there is no usable model).
@@ -22,7 +23,7 @@ from visualization_msgs.msg import MarkerArray
 from pr2_perception.ros import intra_process, qos
 from pr2_perception.boxes import oriented_box
 from pr2_perception.classifier import UNKNOWN_LABEL, ModelError, ModelNotFoundError, load_model
-from pr2_perception.ros.detections import detections_3d
+from pr2_perception.ros.detections import box_quaternion, detections_3d
 from pr2_perception.ros.markers import object_markers
 from pr2_perception.ros.diagnostics import ERROR, NodeDiagnostics, StageClock, ThrottledWarning, guarded
 from pr2_perception.ros.params import core_parameters, declare_all, on_set
@@ -122,14 +123,23 @@ class ClassifierNode(Node):
             # The cluster's cloud goes out as it came in: no re-encoding.
             out.objects.append(DetectedObject(label=label, confidence=float(confidence),
                                               centroid=obj.centroid, cloud=obj.cloud))
-        with clock("boxes"):
-            # About the working frame's z, the support surface's normal. One box per
-            # published object: `clusters` and `out.objects` go in step.
-            boxes = [oriented_box(cluster.xyz) for cluster in clusters]
+        # The boxes are for the viewers' topics only: fitted while someone listens to one
+        # (both are volatile, so a new listener just gets the next frame).
+        with_3d = self.detections_pub.get_subscription_count() > 0
+        with_markers = self.markers_pub.get_subscription_count() > 0
+        boxes = quaternions = None
+        if with_3d or with_markers:
+            with clock("boxes"):
+                # About the working frame's z, the support surface's normal. One box per
+                # published object: `clusters` and `out.objects` go in step.
+                boxes = [oriented_box(cluster.xyz) for cluster in clusters]
+                quaternions = [box_quaternion(box) for box in boxes]  # once for both topics
         with clock("publish"):
             self.objects_pub.publish(out)
-            self.detections_pub.publish(detections_3d(out, boxes))
-            self.markers_pub.publish(object_markers(out, boxes))
+            if with_3d:
+                self.detections_pub.publish(detections_3d(out, boxes, quaternions))
+            if with_markers:
+                self.markers_pub.publish(object_markers(out, boxes, quaternions))
         self.timing_pub.publish(clock.message(msg.header, self.get_name(), len(msg.objects), len(out.objects)))
         self.diagnostics.frame(clock)
         self.get_logger().debug(f"{', '.join(labels) or 'nothing'} in {clock.summary()}")

@@ -79,23 +79,26 @@ def make_executor(kind: str):
 def spin_downstream_first(executor, nodes) -> None:
     """Spin `executor` running one callback at a time, preferring later `nodes`.
 
-    Each round polls the nodes from the last to the first without waiting and
-    runs the first ready callback; only when none is ready does it block on
-    all of them. A poll costs well under a millisecond against tens of
+    Each round polls the nodes from the last to the second without waiting and
+    runs the first ready callback; when none is ready it waits on all of them, listed
+    from the last to the first, and runs the first that is ready (rclpy yields a wait's
+    callbacks node by node in the order given), so the first node, the one the input
+    wakes, is not polled on its own first. A poll costs well under a millisecond
+    (building a wait set walks every entity of its nodes in Python) against tens of
     milliseconds of work per frame.
     """
     order = list(reversed(nodes))
     while executor.context.ok():
         handler = None
         try:
-            for node in order:
+            for node in order[:-1]:
                 try:
                     handler = executor.wait_for_ready_callbacks(timeout_sec=0.0, nodes=[node])[0]
                     break
                 except TimeoutException:
                     continue
             if handler is None:
-                handler = executor.wait_for_ready_callbacks(timeout_sec=1.0)[0]
+                handler = executor.wait_for_ready_callbacks(timeout_sec=1.0, nodes=order)[0]
         except TimeoutException:
             continue
         except ShutdownException:

@@ -16,6 +16,7 @@ frame and stamp of the cloud the objects were found in):
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 from geometry_msgs.msg import Pose
@@ -34,32 +35,74 @@ def pose_msg(position, quaternion) -> Pose:
     return pose
 
 
+def box_quaternion(box: OrientedBox) -> tuple[float, float, float, float]:
+    """The box's rotation as ``(x, y, z, w)``, w >= 0: ``box.quaternion``, computed here on
+    Python floats.
+
+    ``OrientedBox.quaternion`` goes through SciPy's Rotation, ~0.1 ms a call for its
+    argument checks, and every published box needs one, in two messages. The method is the
+    same as SciPy's (the largest of the diagonal and the trace decides which component
+    is computed first, so nothing is divided by a small number), so the results agree to
+    rounding.
+    """
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = box.rotation.tolist()
+    m = ((m00, m01, m02), (m10, m11, m12), (m20, m21, m22))
+    trace = m00 + m11 + m22
+    decision = (m00, m11, m22, trace)
+    choice = decision.index(max(decision))
+    if choice == 3:
+        q = [m21 - m12, m02 - m20, m10 - m01, 1.0 + trace]
+    else:
+        i = choice
+        j, k = (i + 1) % 3, (i + 2) % 3
+        q = [0.0, 0.0, 0.0, 0.0]
+        q[i] = 1.0 - trace + 2.0 * m[i][i]
+        q[j] = m[j][i] + m[i][j]
+        q[k] = m[k][i] + m[i][k]
+        q[3] = m[k][j] - m[j][k]
+    norm = math.sqrt(sum(v * v for v in q))
+    if q[3] < 0.0:
+        norm = -norm
+    return (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
+
+
 def box_msg(box: OrientedBox, quaternion) -> BoundingBox3D:
-    """The box as a BoundingBox3D, turned by ``quaternion`` (the box's, which OrientedBox
-    computes from its matrix on every access: the caller takes it once)."""
+    """The box as a BoundingBox3D, turned by ``quaternion`` (the box's, computed once by
+    the caller for both of a detection's poses)."""
     bbox = BoundingBox3D(center=pose_msg(box.center, quaternion))
     bbox.size.x, bbox.size.y, bbox.size.z = (float(v) for v in box.size)
     return bbox
 
 
-def detection_msg(obj: DetectedObject, box: OrientedBox, header) -> Detection3D:
+def detection_msg(obj: DetectedObject, box: OrientedBox, header, quaternion=None) -> Detection3D:
+    """``quaternion``: the box's (:func:`box_quaternion`), when the caller has it already."""
     centroid = (obj.centroid.x, obj.centroid.y, obj.centroid.z)
     result = ObjectHypothesisWithPose(
         hypothesis=ObjectHypothesis(class_id=obj.label, score=float(obj.confidence)))
-    quaternion = box.quaternion  # once for both poses
+    if quaternion is None:
+        quaternion = box_quaternion(box)
     result.pose.pose = pose_msg(centroid, quaternion)
     return Detection3D(header=header, results=[result], bbox=box_msg(box, quaternion))
 
 
-def check_boxes(array: DetectedObjectArray, boxes: Sequence[OrientedBox]) -> None:
-    """A ValueError unless there is exactly one box per object."""
+def check_boxes(array: DetectedObjectArray, boxes: Sequence[OrientedBox], quaternions=None) -> list:
+    """``quaternions`` (the boxes' :func:`box_quaternion`, computed when None); a ValueError
+    unless there is exactly one box, and one quaternion, per object."""
     if len(boxes) != len(array.objects):
         raise ValueError(f"{len(array.objects)} objects but {len(boxes)} boxes: each object needs "
                          f"its own box")
+    if quaternions is None:
+        return [box_quaternion(box) for box in boxes]
+    if len(quaternions) != len(boxes):
+        raise ValueError(f"{len(boxes)} boxes but {len(quaternions)} quaternions: give one per box")
+    return list(quaternions)
 
 
-def detections_3d(array: DetectedObjectArray, boxes: Sequence[OrientedBox]) -> Detection3DArray:
-    """The Detection3DArray of ``array``'s objects, ``boxes[i]`` being object i's box."""
-    check_boxes(array, boxes)
+def detections_3d(array: DetectedObjectArray, boxes: Sequence[OrientedBox],
+                  quaternions=None) -> Detection3DArray:
+    """The Detection3DArray of ``array``'s objects, ``boxes[i]`` being object i's box
+    (``quaternions[i]`` its :func:`box_quaternion`, when the caller has them)."""
+    quaternions = check_boxes(array, boxes, quaternions)
     return Detection3DArray(header=array.header, detections=[
-        detection_msg(obj, box, array.header) for obj, box in zip(array.objects, boxes)])
+        detection_msg(obj, box, array.header, quaternion)
+        for obj, box, quaternion in zip(array.objects, boxes, quaternions)])

@@ -41,17 +41,18 @@ def label_colour(label: str) -> tuple[float, float, float]:
     return colorsys.hsv_to_rgb(hue, 0.8, 0.95)
 
 
-def object_markers(array: DetectedObjectArray, boxes: Sequence[OrientedBox]) -> MarkerArray:
+def object_markers(array: DetectedObjectArray, boxes: Sequence[OrientedBox],
+                   quaternions=None) -> MarkerArray:
     """DELETEALL, then a CUBE and a text label for each of ``array``'s objects (``boxes[i]``
-    being object i's box)."""
-    check_boxes(array, boxes)
+    being object i's box, ``quaternions[i]`` its ``box_quaternion`` when the caller has them)."""
+    quaternions = check_boxes(array, boxes, quaternions)
     clear = Marker(action=Marker.DELETEALL)
     clear.header = array.header
     markers = [clear]
-    for index, (obj, box) in enumerate(zip(array.objects, boxes)):
+    for index, (obj, box, quaternion) in enumerate(zip(array.objects, boxes, quaternions)):
         colour = label_colour(obj.label)
         cube = Marker(ns=BOX_NAMESPACE, id=index, type=Marker.CUBE, action=Marker.ADD,
-                      pose=pose_msg(box.center, box.quaternion))
+                      pose=pose_msg(box.center, quaternion))
         cube.header = array.header
         cube.scale.x, cube.scale.y, cube.scale.z = (float(v) for v in box.size)
         cube.color.r, cube.color.g, cube.color.b = colour

@@ -1,0 +1,40 @@
+"""Which clusters of a view another cluster may partly hide from the camera."""
+import numpy as np
+import pytest
+
+from pr2_perception.occlusion import occluded
+
+CAMERA = (0.0, 0.0, 1.4)  # above and in front of the table, as the PR2's head camera
+
+
+def _box(centre, size, leaf=0.005):
+    """The points of a box's visible faces on a leaf grid (a voxelised cluster)."""
+    axes = [np.arange(-s / 2, s / 2 + 1e-9, leaf) for s in size]
+    x, y, z = np.meshgrid(*axes, indexing="ij")
+    grid = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
+    on_face = (np.isclose(np.abs(grid), np.asarray(size) / 2, atol=leaf / 2)).any(axis=1)
+    return grid[on_face] + centre
+
+
+def test_a_box_behind_a_taller_one_is_occluded_and_the_front_one_is_not():
+    front = _box((0.50, 0.0, 0.70), (0.06, 0.10, 0.18))
+    behind = _box((0.62, 0.0, 0.66), (0.06, 0.10, 0.10))  # 6 cm behind it, lower
+    aside = _box((0.50, 0.30, 0.66), (0.06, 0.06, 0.10))  # beside the front one, in the open
+    assert occluded([front, behind, aside], CAMERA).tolist() == [False, True, False]
+    # Without the front box nothing hides anything.
+    assert occluded([behind, aside], CAMERA).tolist() == [False, False]
+    # Testing some clusters only: the others still hide them, and come out False.
+    views = [front, behind, aside]
+    assert occluded(views, CAMERA, only=np.array([False, True, False])).tolist() \
+        == [False, True, False]
+    assert not occluded(views, CAMERA, only=np.array([True, False, True])).any()
+    with pytest.raises(ValueError, match=r"only must be an \(3,\) bool array"):
+        occluded(views, CAMERA, only=np.array([0, 1, 0]))
+
+
+def test_a_lone_cluster_is_never_occluded_and_a_bad_viewpoint_is_refused():
+    box = _box((0.5, 0.0, 0.66), (0.06, 0.06, 0.10))
+    assert occluded([box], CAMERA).tolist() == [False]
+    assert occluded([], CAMERA).shape == (0,)
+    with pytest.raises(ValueError, match="viewpoint must be a finite 3-vector"):
+        occluded([box, box + 0.3], (0.0, np.nan, 1.0))
