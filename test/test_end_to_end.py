@@ -37,3 +37,25 @@ def test_scene_1_end_to_end(tmp_path):
         path = tmp_path / picture
         assert path.exists(), f"no {picture}; demo said:\n{demo.stdout[-2000:]}"
         assert path.stat().st_size > 10_000
+
+
+def test_the_demo_refuses_to_run_beside_a_graph_already_on_its_domain(tmp_path):
+    # A graph left running (a bringup in another terminal) on the demo's domain would mix its
+    # topics with the demo's; the demo says so and starts nothing.
+    node = subprocess.Popen(
+        [sys.executable, "-c", "import rclpy\nrclpy.init()\nnode = rclpy.create_node('tabletop_sim')\n"
+                               "print('up', flush=True)\nrclpy.spin(node)"],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert node.stdout.readline().strip() == "up"
+        demo = subprocess.run(
+            [sys.executable, "-m", "pr2_tools.demo", "--scenes", "1", "--output-dir", str(tmp_path)],
+            capture_output=True, text=True, timeout=120)
+    finally:
+        node.terminate()
+        node.wait(timeout=30)
+    assert demo.returncode == 2, demo.stdout[-2000:] + demo.stderr[-2000:]
+    last = demo.stderr.strip().splitlines()[-1]
+    assert last.startswith("demo: error: a graph is already running on ROS_DOMAIN_ID=") and "(/tabletop_sim)" in last
+    assert "run the demo with another ROS_DOMAIN_ID" in last
+    assert not (tmp_path / "output_1.yaml").exists() and not (tmp_path / "logs" / "scene_1.log").exists()

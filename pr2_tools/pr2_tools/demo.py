@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import os
 import shutil
 import subprocess
 import sys
@@ -59,6 +60,26 @@ def score_output(output: dict, truth: dict[str, np.ndarray]) -> tuple[int, list[
             recognised += 1
             errors.append(100.0 * error)
     return recognised, errors
+
+
+# The graph's nodes (alone or composed: the same names). One already at the root namespace of
+# the demo's domain (a `bringup` left running in another terminal) would mix its topics with
+# the demo's: two simulators' frames, two movers' picks.
+GRAPH_NODES = {"tabletop_sim", "filter_node", "cluster_node", "classifier_node", "collision_map_node",
+               "mover_node"}
+DISCOVERY_WAIT_S = 1.5
+
+
+def graph_already_running(node, executor, wait_s: float = DISCOVERY_WAIT_S) -> list[str]:
+    """The graph's nodes ``node`` discovers at the root namespace of its domain within
+    ``wait_s`` (returning as soon as one shows), sorted."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        found = sorted(f"/{name}" for name, namespace in node.get_node_names_and_namespaces()
+                       if namespace == "/" and name in GRAPH_NODES)
+        if found or time.monotonic() > deadline:
+            return found
+        executor.spin_once(timeout_sec=0.1)
 
 
 class Observer:
@@ -330,6 +351,13 @@ def main(argv=None) -> int:
     scores = []
     started = time.monotonic()
     try:
+        if running := graph_already_running(observer.node, executor):
+            domain = os.environ.get("ROS_DOMAIN_ID", "0")
+            print(f"demo: error: a graph is already running on ROS_DOMAIN_ID={domain} "
+                  f"({', '.join(running)}) and would mix its topics with the demo's; stop it "
+                  f"(a bringup in another terminal?) or run the demo with another ROS_DOMAIN_ID",
+                  file=sys.stderr)
+            return 2
         for number in numbers:
             print(f"demo: scene {number} ...", flush=True)
             scores.append(run_scene(number, context, executor, observer, output_dir, options.timeout, log_dir))
