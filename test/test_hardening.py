@@ -153,8 +153,14 @@ def test_run_service_works_from_another_process(ros, tmp_path):
 
         client = ros.add(Node("caller", context=ros.context)).create_client(Trigger, "/mover_node/run")
         assert ros.spin_until(client.service_is_ready, timeout_s=30)
-        future = client.call_async(Trigger.Request())
-        assert ros.spin_until(future.done, timeout_s=10)
+        # Ready means the server reads requests; its reply writer may not have matched this
+        # client's reader yet, and DDS drops a reply with no matched reader: a first call can
+        # go unanswered, so it is asked again (the mover answers every call the same way).
+        for _ in range(3):
+            future = client.call_async(Trigger.Request())
+            if ros.spin_until(future.done, timeout_s=10):
+                break
+        assert future.done()
         assert future.result().success and future.result().message == "waiting for stable detections"
     finally:
         mover.terminate()

@@ -150,10 +150,11 @@ def test_pick_in_a_thread_while_capturing(unshadowed_sim):
     worker.join()
     assert result["r"].success, result["r"]
     # The camera went on all through the pick: a frame renders in milliseconds against the
-    # pick's seconds, so many frames, each of a later moment (none waited for the pick to
-    # end); how many depends on the machine's load, so the count asked for is a small one.
+    # pick's seconds, so many frames of many moments (none waited for the pick to end; two
+    # may show the same moment, before its physics starts); how many depends on the
+    # machine's load, so the count asked for is a small one.
     assert elapsed > 1.0
-    assert len(set(times)) == len(times) >= 5
+    assert len(set(times)) >= 5
     # The frames interleave with the pick's physics: their times run from its start to its
     # end instead of all waiting for it, and every one shows the soap on the table.
     assert times == sorted(times)
