@@ -607,5 +607,9 @@ def predict_open_set(model: TrainedClassifier, features, occluded=None
     ``occluded`` as there); confidences are the guesses'."""
     guesses, confidences = predict(model, features)
     novelties = novelty(model, features, guesses, occluded)
-    labels = [UNKNOWN_LABEL if n > 1.0 else g for g, n in zip(guesses, novelties)]
-    return labels, confidences, guesses, novelties
+    return open_set_labels(guesses, novelties), confidences, guesses, novelties
+
+
+def open_set_labels(guesses, novelties) -> list[str]:
+    """The guesses, with UNKNOWN_LABEL where the novelty exceeds 1."""
+    return [UNKNOWN_LABEL if n > 1.0 else g for g, n in zip(guesses, novelties)]

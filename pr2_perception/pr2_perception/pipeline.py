@@ -529,7 +529,7 @@ def classify_clusters(clusters, model, params=None) -> Recognition:
     ``viewpoint`` only as a lower bound), or whose confidence is below ``min_confidence``,
     is ``'unknown'``.
     """
-    from .classifier import UNKNOWN_LABEL, predict_open_set
+    from .classifier import UNKNOWN_LABEL, novelty, open_set_labels, predict_open_set
     from .occlusion import occluded
 
     if params is None:
@@ -551,8 +551,9 @@ def classify_clusters(clusters, model, params=None) -> Recognition:
         # A cluster another one may partly hide is only a lower bound on its object's size;
         # only the novel ones need the test (it can only lower a novelty).
         hidden = occluded([c.xyz for c in clusters], p.viewpoint, only=novel)
-        if hidden.any():
-            labels, confidences, guesses, novelties = predict_open_set(model, features, hidden)
+        if hidden.any():  # the SVC's guesses stand; only the novelties change
+            novelties = novelty(model, features, guesses, hidden)
+            labels = open_set_labels(guesses, novelties)
     labels = [label if conf >= p.min_confidence else UNKNOWN_LABEL
               for label, conf in zip(labels, confidences)]
     times["classify"] = _lap(start)
