@@ -199,7 +199,8 @@ def test_the_simulated_scene_s_command_lines():
          "-p", "noise:=true", "-p", "width:=1024", "-p", "height:=576"],
         [exe("perception_container"), "--nodes", "filter,cluster,classifier,collision_map", "--ros-args",
          "--params-file", str(CONFIG / "perception.yaml"),
-         "-p", "filter_node:working_frame:=world", "-p", "collision_map_node:frame_id:=world"],
+         "-p", "filter_node:working_frame:=world", "-p", "collision_map_node:frame_id:=world",
+         "-p", "classifier_node:camera_frame:=camera_rgb_optical_frame"],
         [exe("mover_node"), "--ros-args", "--params-file", str(TASK_CONFIG / "pick_list_1.yaml"),
          "--params-file", str(TASK_CONFIG / "dropbox.yaml"),
          "-p", "output_dir:=outputs", "-p", "execute_picks:=true", "-p", "frame_id:=world"]]
@@ -269,7 +270,9 @@ def test_every_node_with_a_frame_parameter_gets_the_working_frame():
     for section in reference.split("\n## ")[1:]:
         node = section.split("\n", 1)[0].strip()
         for name in re.findall(r"^\| `([a-z_.]+)` \| string \|", section, flags=re.M):
-            if node in graph_nodes and (name == "frame_id" or name.endswith("_frame")):
+            # camera_frame names the camera, not the working frame (tested below).
+            if node in graph_nodes and (name == "frame_id" or name.endswith("_frame")) \
+                    and name != "camera_frame":
                 declared[node] = name
     assert declared == FRAME_PARAMETERS
     separate = graph_commands(dict(DEFAULTS, scene="test1", composed="false", working_frame="odom"))
@@ -277,6 +280,25 @@ def test_every_node_with_a_frame_parameter_gets_the_working_frame():
     for node, parameter in FRAME_PARAMETERS.items():
         prefix = "" if node == "mover_node" else f"{node}:"
         assert f"{prefix}{parameter}:=odom" in by_node[node], by_node[node]
+
+
+def test_the_classifier_faces_the_simulator_s_camera_on_tf_or_the_one_named():
+    from pr2_sim.sim_node import OPTICAL_FRAME
+    from pr2_tools.bringup import DEFAULTS, SIMULATOR_CAMERA_FRAME, graph_commands
+
+    assert SIMULATOR_CAMERA_FRAME == OPTICAL_FRAME
+
+    def classifier_args(**settings):
+        commands = graph_commands(dict(DEFAULTS, composed="false", **settings))
+        return [arg for command in commands if Path(command[0]).name == "classifier_node"
+                for arg in command if "camera_frame" in arg]
+
+    assert classifier_args(scene="test1") == ["classifier_node:camera_frame:=camera_rgb_optical_frame"]
+    assert classifier_args(sim="false", scene="test3") == \
+        ["classifier_node:camera_frame:=camera_rgb_optical_frame"]
+    assert classifier_args(sim="false") == []  # a robot's camera is unknown: the fixed viewpoint
+    assert classifier_args(sim="false", camera_frame="kinect_rgb_optical_frame") == \
+        ["classifier_node:camera_frame:=kinect_rgb_optical_frame"]
 
 
 def test_the_simulator_on_another_host_takes_the_scene_s_files():
@@ -298,7 +320,7 @@ def test_a_user_s_perception_file_goes_over_the_simulator_s(tmp_path):
     # Under a namespace both are copied, and the same name must not make them one copy.
     container = graph_commands(dict(DEFAULTS, scene="test1", perception_params=perception, ns="robot1"), copies)[1]
     files = [Path(container[i + 1]) for i, arg in enumerate(container) if arg == "--params-file"]
-    assert len(set(files)) == len(files) == 4  # ours, the user's, the two nodes' frames
+    assert len(set(files)) == len(files) == 5  # ours, the user's, the two nodes' frames, the camera
     shipped, own = (yaml.safe_load(f.read_text())["robot1"]["filter_node"]["ros__parameters"] for f in files[:2])
     assert shipped["crop_x"] == [0.33, 0.87]
     assert own == {"voxel_leaf": 0.01}
@@ -318,7 +340,8 @@ def test_the_camera_side_and_the_perception_side_split_the_graph_at_the_filter()
          "--params-file", str(CONFIG / "perception.yaml"), "-p", "filter_node:working_frame:=world"]]
     assert perception == [
         [exe("perception_container"), "--nodes", "cluster,classifier,collision_map", "--ros-args",
-         "--params-file", str(CONFIG / "perception.yaml"), "-p", "collision_map_node:frame_id:=world"],
+         "--params-file", str(CONFIG / "perception.yaml"), "-p", "collision_map_node:frame_id:=world",
+         "-p", "classifier_node:camera_frame:=camera_rgb_optical_frame"],
         everything[2]]
     separate = [Path(c[0]).name for side in ("camera", "perception")
                 for c in graph_commands(dict(DEFAULTS, side=side, composed="false"))]

@@ -18,6 +18,7 @@ import pytest
 from rcl_interfaces.msg import Log, Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from visualization_msgs.msg import Marker, MarkerArray
 
 from pr2_perception.cloud import Cloud
@@ -417,3 +418,43 @@ def test_an_unexpected_error_is_logged_and_the_node_goes_on(ros, scene, monkeypa
                       lambda: probe.frames("/pr2/detected_objects", 2))
     assert not probe.frames("/pr2/detected_objects", 1)
     assert len(probe.frames("/pr2/detected_objects", 2)[0].objects) == 3
+
+
+def test_the_viewpoint_is_the_camera_frame_s_origin_on_tf_at_each_frame_s_stamp(ros, model_path):
+    """camera_frame set: the camera's pose comes over a real /tf, interpolated at the clusters'
+    stamp; a stamp tf does not cover falls back to the fixed viewpoint, with one warning."""
+    from builtin_interfaces.msg import Time
+    from geometry_msgs.msg import TransformStamped
+    from std_msgs.msg import Header
+    from tf2_msgs.msg import TFMessage
+
+    classifier = ros.add(ClassifierNode(context=ros.context, parameter_overrides=overrides(
+        model_path=str(model_path), camera_frame="head_camera", viewpoint=[0.0, 0.0, 2.0])))
+    node = ros.add(Node("tf_publisher", context=ros.context))
+    tf_pub = node.create_publisher(TFMessage, "/tf", qos.TF)
+    probe = Probe(ros)
+    transforms = []
+    for second, z in ((5, 1.2), (6, 1.4)):
+        t = TransformStamped(header=Header(frame_id="world", stamp=Time(sec=second)),
+                             child_frame_id="head_camera")
+        t.transform.translation.x, t.transform.translation.y, t.transform.translation.z = 0.5, -0.25, z
+        t.transform.rotation.w = 1.0
+        transforms.append(t)
+    header = Header(frame_id="world", stamp=Time(sec=5, nanosec=500_000_000))
+    assert ros.spin_until(lambda: tf_pub.get_subscription_count() > 0, 15)
+    tf_pub.publish(TFMessage(transforms=transforms))
+
+    def viewpoint(at):
+        return classifier.with_viewpoint(classifier.params, at).viewpoint
+
+    assert ros.spin_until(lambda: viewpoint(header) != [0.0, 0.0, 2.0], 10)
+    assert np.allclose(viewpoint(header), [0.5, -0.25, 1.3])
+    late = Header(frame_id="world", stamp=Time(sec=9))
+    assert viewpoint(late) == [0.0, 0.0, 2.0]
+    assert viewpoint(late) == [0.0, 0.0, 2.0]
+    probe.ros.spin_until(lambda: probe.warnings("classifier_node", "head_camera"), 5)
+    warned = probe.warnings("classifier_node", "head_camera")
+    assert len(warned) == 1 and "fixed viewpoint [0.0, 0.0, 2.0]" in warned[0]
+    # Set to '' at run time (ros2 param set): the fixed viewpoint, whatever tf says.
+    assert classifier.set_parameters([Parameter("camera_frame", value="")])[0].successful
+    assert viewpoint(header) == [0.0, 0.0, 2.0]

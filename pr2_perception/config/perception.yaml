@@ -66,7 +66,9 @@ classifier_node:
   ros__parameters:
     # Trained model (skops archive written by train_svm).
     model_path: models/classifier/model.skops
-    # Camera position in the world frame (m); surface normals face it.
+    # Camera position in the world frame (m); surface normals face it. The classifier
+    # node's camera_frame (bringup's camera_frame:=, the simulator's camera by default)
+    # replaces it with the camera's pose on tf at each frame.
     viewpoint: [0.015, 0.022, 1.39]
     # Detections with a lower confidence are published as "unknown".
     min_confidence: 0.0

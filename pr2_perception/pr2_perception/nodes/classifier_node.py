@@ -9,12 +9,20 @@ pr2/clusters -> colour + surface-normal histograms -> SVM ->
 Names are relative (they resolve under the node's namespace); status on /diagnostics
 (ERROR while there is no usable model).
 
+The camera position that surface normals face and the occlusion test looks from (the
+viewpoint) is the origin of `camera_frame` in the clusters' frame, looked up on tf at each
+frame's stamp, so it follows a robot that turns or drives; with `camera_frame` empty, or
+while tf has no such transform (a throttled warning says why), it is the fixed `viewpoint`.
+
 Without a usable model (none trained yet, a damaged file, features that do
 not match) every object is published as 'unknown' with confidence 0, with a
 warning repeated every few seconds. A malformed or colourless cluster cloud
 is left out of the output with a warning; the rest of the frame goes on.
 """
 from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
 
 from rclpy.node import Node
 from vision_msgs.msg import Detection3DArray
@@ -26,21 +34,39 @@ from pr2_perception.classifier import UNKNOWN_LABEL, ModelError, ModelNotFoundEr
 from pr2_perception.ros.detections import box_quaternion, detections_3d
 from pr2_perception.ros.markers import object_markers
 from pr2_perception.ros.diagnostics import ERROR, NodeDiagnostics, StageClock, ThrottledWarning, guarded
-from pr2_perception.ros.params import core_parameters, declare_all, on_set
+from pr2_perception.ros.params import Param, core_parameters, declare_all, on_set
 from pr2_perception.ros.process import spin_node
+from pr2_perception.ros.tf_listener import TransformListener, frame_name, stamp_seconds
+from pr2_perception.transforms import TransformBuffer, TransformError
 from pr2_perception.paths import resolve_data_path
-from pr2_perception.pipeline import recognise, warm_up
+from pr2_perception.pipeline import ClassifierParams, recognise, warm_up
 from pr2_perception.ros.pointcloud2 import has_colour, msg_to_cloud
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray, StageTimes
 
 INPUT_TOPIC = "pr2/clusters"
 
+# The node's own parameter; the pipeline's are ClassifierParams' fields (pipeline.py).
+CAMERA_FRAME = Param("camera_frame", "", "the camera's tf frame: its origin, looked up at each "
+                                         "frame's stamp, is the viewpoint; '' = the fixed viewpoint")
+
+
+@dataclass(frozen=True)
+class ClassifierSettings:
+    core: ClassifierParams
+    camera_frame: str  # '' for the fixed viewpoint
+
 
 class ClassifierNode(Node):
     def __init__(self, **kwargs):
         super().__init__("classifier_node", **kwargs)
-        specs, build = core_parameters("classifier_node")
-        params = declare_all(self, specs, build)
+        core_specs, core_build = core_parameters("classifier_node")
+
+        def build(values: dict) -> ClassifierSettings:
+            core = core_build({k: v for k, v in values.items() if k != CAMERA_FRAME.name})
+            return ClassifierSettings(core, frame_name(values[CAMERA_FRAME.name]))
+
+        specs = core_specs + [CAMERA_FRAME]
+        settings = declare_all(self, specs, build)
         on_set(self, specs, build, self.set_params)
         warm_up()
         # Without a model the node runs but recognises nothing: that is an ERROR, not bad input.
@@ -50,7 +76,9 @@ class ClassifierNode(Node):
         self.warn = ThrottledWarning(self, report=self.diagnostics.problem)
         self.model = None
         self.model_problem = ""
-        self.set_params(params)
+        self.set_params(settings)
+        self.transforms = TransformBuffer()
+        self.tf_listener = TransformListener(self, self.transforms, self.warn)
         self.objects_pub = self.create_publisher(DetectedObjectArray, "pr2/detected_objects", qos.CLOUD)
         self.markers_pub = self.create_publisher(MarkerArray, "pr2/object_markers", qos.DETECTIONS)
         self.detections_pub = self.create_publisher(Detection3DArray, "pr2/detections_3d", qos.DETECTIONS)
@@ -63,12 +91,31 @@ class ClassifierNode(Node):
 
     def destroy_node(self):
         intra_process.release(self)
+        self.tf_listener.close()
         return super().destroy_node()
 
-    def set_params(self, params) -> None:
+    def with_viewpoint(self, params, header):
+        """``params`` with the camera's position at ``header``'s stamp as the viewpoint, in
+        the clusters' frame (``header.frame_id``); ``params`` unchanged without a camera_frame
+        or while tf has no transform for it."""
+        camera = self.camera_frame
+        if not camera:
+            return params
+        try:
+            pose = self.transforms.lookup(frame_name(header.frame_id), camera, stamp_seconds(header.stamp))
+        except TransformError as error:
+            self.warn("viewpoint", f"no pose of the camera frame '{camera}' for the clusters on "
+                                   f"{self.input_topic} ({error}): normals face the fixed viewpoint "
+                                   f"{list(params.viewpoint)}; publish the camera on /tf or set "
+                                   f"camera_frame to ''")
+            return params
+        return dataclasses.replace(params, viewpoint=[float(v) for v in pose[:3, 3]])
+
+    def set_params(self, settings: ClassifierSettings) -> None:
         """Install new settings; (re)load the model when its path or the features changed."""
         old = getattr(self, "params", None)
-        self.params = params
+        self.params, self.camera_frame = settings.core, settings.camera_frame
+        params = settings.core
         if old is None or old.model_path != params.model_path or old.feature_config != params.feature_config:
             self.load(params)
 
@@ -113,7 +160,7 @@ class ClassifierNode(Node):
         self.classify(msg, clusters, kept, clock)
 
     def classify(self, msg: DetectedObjectArray, clusters, kept, clock: StageClock) -> None:
-        params, model = self.params, self.model
+        params, model = self.with_viewpoint(self.params, msg.header), self.model
         if model is None and clusters:
             self.warn("model", self.model_problem)
         labels, confidences, core_times = recognise(clusters, model, params)
