@@ -119,11 +119,12 @@ def test_feature_config_differences_and_validation():
         FeatureConfig(colour_bins=1)
     with pytest.raises(ValueError, match="unknown FeatureConfig fields"):
         FeatureConfig.from_dict({"bins": 3, "version": FeatureConfig().version})
-    # A model's features from an older computation: refused, naming the fix.
+    # A model's features from another computation (version 1: Open3D's nearest normals):
+    # refused, naming the fix.
     old = dict(a.to_dict(), version=1, normal_max_nn=30)
     with pytest.raises(ValueError, match="version 1.*retrain the model"):
         FeatureConfig.from_dict(old)
-    # Version 2 had no size: its models are refused the same way.
+    # Version 2 (without the size): refused the same way.
     with pytest.raises(ValueError, match="version 2.*size appended.*retrain the model"):
         FeatureConfig.from_dict(dict(a.to_dict(), version=2))
     with pytest.raises(ValueError, match="empty"):

@@ -89,7 +89,7 @@ def test_benchmarks_claim_a_private_domain(bench):
     # The benchmarks that start DDS graphs: their main() calls the one function.
     source = (ROOT / "bench" / bench).read_text()
     assert "isolate_graph(private=True)" in source
-    assert "os.getpid() % " not in source  # the old, colliding choice
+    assert "os.getpid() % " not in source  # a pid-derived id: two runs can collide
 
 
 @pytest.mark.parametrize("user, expected", [

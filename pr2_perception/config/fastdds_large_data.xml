@@ -4,8 +4,8 @@
 
   A 576k-point PointCloud2 is 9 MB. Fast DDS's built-in shared-memory
   transport has a 0.5 MB segment per participant, so such a sample goes over
-  UDP loopback in 64 kB fragments instead. Measured here (two processes,
-  15 Hz, reliable, depth 1): 50-62 ms median publication -> callback with the
+  UDP loopback in 64 kB fragments instead. Measured on a 2-core Xeon (two
+  processes, 15 Hz, reliable, depth 1): 50-62 ms median publication -> callback with the
   built-in transports, 20 ms with this profile's 64 MB segment. The segment
   that matters is the *publisher's*; the transports interoperate with
   participants on the default profile (over UDP, at the slower speed).

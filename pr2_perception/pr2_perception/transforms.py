@@ -1,6 +1,7 @@
 """Rigid transforms and a small tree of coordinate frames over time (what tf2's buffer does).
 
-No tf2 library can be installed here, so this is our own buffer with tf2's semantics:
+tf2 comes with a ROS installation, not from PyPI, so this is our own buffer with tf2's
+semantics:
 
 - Each frame has one parent; a transform ``parent <- child`` maps points given in the child
   frame into the parent frame (a ``geometry_msgs/TransformStamped`` with

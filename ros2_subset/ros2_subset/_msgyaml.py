@@ -1,6 +1,6 @@
 """ROS messages as YAML, in the layout `ros2 topic echo` prints.
 
-rosidl_runtime_py is not installed here, so the conversion walks the
+rosidl_runtime_py is not among the wheels the project installs, so the conversion walks the
 generated classes' ``get_fields_and_field_types()`` itself.  Unlike the real
 tool, an array longer than the truncation length is replaced by a one-line
 summary (as ``--no-arr`` does) instead of being cut after N elements: a

@@ -21,12 +21,12 @@ filter has spent its work on them. Nodes beside that chain (the collision map,
 which takes the filter's outputs but feeds no stage) come after the cluster and
 classifier and before the filter, whatever the --nodes order (see
 :func:`spin_order`). `single` is rclpy's
-SingleThreadedExecutor, whose order among nodes is arbitrary (measured: it
-dropped half the frames between filter and cluster at 15 Hz). `multi` is
-rclpy's MultiThreadedExecutor (measured slower here: threads contend for the
-GIL). bench/bench_latency.py measures them. rclpy's experimental
-EventsExecutor was tried and left out: in this Jazzy wheel it kept a core
-busy while idle and ignored SIGTERM.
+SingleThreadedExecutor, whose order among nodes is arbitrary: at 15 Hz it drops
+about half the frames between filter and cluster. `multi` is rclpy's
+MultiThreadedExecutor, slower here as its threads contend for the GIL.
+`bench/bench_latency.py --executor` measures each. rclpy's experimental
+EventsExecutor is not offered: in this Jazzy wheel it keeps a core busy while
+idle and ignores SIGTERM.
 """
 from __future__ import annotations
 

@@ -155,12 +155,12 @@ def keep_freed_memory() -> bool:
 
     Every received PointCloud2 passes through a few fresh 9 MB buffers (Fast DDS's
     sample, the C message, the Python message), allocated and freed by different
-    threads. Left to itself, glibc mapped and unmapped them anew for each message:
-    measured here (two processes, 100 messages of 9 MB at 15 Hz), the subscriber took
+    threads. Left to itself, glibc maps and unmaps them anew for each message: in two
+    processes passing 100 messages of 9 MB at 15 Hz (a 2-core Xeon), the subscriber takes
     703k page faults and 14.6 ms of kernel time per message, and publication -> callback
-    was 21 ms median; with this, 38k faults in the whole run (start-up included),
-    1.5 ms of kernel time per message and 11 ms. The cost: a few cloud-sized blocks
-    stay allocated to the process.
+    21 ms median; with this, 38k faults in the whole run (start-up included), 1.5 ms of
+    kernel time per message and 11 ms. The cost: a few cloud-sized blocks stay allocated
+    to the process.
     """
     import ctypes
 

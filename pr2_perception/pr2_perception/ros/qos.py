@@ -1,6 +1,6 @@
 """QoS profiles, one per kind of topic, chosen deliberately.
 
-Clouds are published reliable: measured here, a 10 MB PointCloud2 over Fast DDS with
+Clouds are published reliable: measured on a 2-core Xeon, a 10 MB PointCloud2 over Fast DDS with
 best-effort (sensor-data) QoS never arrived in 60 tries, while reliable delivered 60/60
 with a 51 ms median. Depth 1 keeps only the newest frame so a slow subscriber drops old
 frames instead of queueing them.
