@@ -43,6 +43,7 @@ from pr2_pick_place.nodes.mover_node import WORLD_JOINT
 from .bringup import DEFAULTS, Graph, graph_commands
 from .defaults import OUTPUT_DIR, TEST_SCENE_NUMBERS, scene_name
 from .scorecard import COURSE_BAR, SceneScore, local_time, rebuild_index, table, this_machine, write_scene
+from .node_reference import NODES
 
 RECOGNISED_WITHIN = 0.05  # m; a mislabel puts the pick pose on another object, further away
 
@@ -62,11 +63,10 @@ def score_output(output: dict, truth: dict[str, np.ndarray]) -> tuple[int, list[
     return recognised, errors
 
 
-# The graph's nodes (alone or composed: the same names). One already at the root namespace of
-# the demo's domain (a `bringup` left running in another terminal) would mix its topics with
-# the demo's: two simulators' frames, two movers' picks.
-GRAPH_NODES = {"tabletop_sim", "filter_node", "cluster_node", "classifier_node", "collision_map_node",
-               "mover_node"}
+# The graph's nodes (alone or composed: the same names; the viewers aside). One already at
+# the root namespace of the demo's domain (a `bringup` left running in another terminal)
+# would mix its topics with the demo's: two simulators' frames, two movers' picks.
+GRAPH_NODES = {executable for package, executable, _ in NODES if package != "pr2_tools"}
 DISCOVERY_WAIT_S = 1.5
 
 
