@@ -254,7 +254,7 @@ class TabletopSimNode(Node):
         self.joint_pub.publish(joint_state_msg(*self.sim.joint_state(), stamp))
         if wants_cloud:
             self.cloud_pub.publish(self.cloud_msg(frame, settings, world_from_optical, stamp))
-        # 1.7 MB a frame: made only while someone (a viewer, a recorder) listens.
+        # 1.8 MB a frame: made only while someone (a viewer, a recorder) listens.
         if settings["publish_image"] and self.image_pub.get_subscription_count() > 0:
             self.image_pub.publish(image_msg(frame.rgb, stamp))
         self.info_pub.publish(camera_info_msg(frame.intrinsics, stamp))
