@@ -76,9 +76,9 @@ class ClassifierNode(Node):
         self.warn = ThrottledWarning(self, report=self.diagnostics.problem)
         self.model = None
         self.model_problem = ""
-        self.set_params(settings)
         self.transforms = TransformBuffer()
-        self.tf_listener = TransformListener(self, self.transforms, self.warn)
+        self.tf_listener: TransformListener | None = None  # started with the first camera_frame
+        self.set_params(settings)
         self.objects_pub = self.create_publisher(DetectedObjectArray, "pr2/detected_objects", qos.CLOUD)
         self.markers_pub = self.create_publisher(MarkerArray, "pr2/object_markers", qos.DETECTIONS)
         self.detections_pub = self.create_publisher(Detection3DArray, "pr2/detections_3d", qos.DETECTIONS)
@@ -91,7 +91,8 @@ class ClassifierNode(Node):
 
     def destroy_node(self):
         intra_process.release(self)
-        self.tf_listener.close()
+        if self.tf_listener is not None:
+            self.tf_listener.close()
         return super().destroy_node()
 
     def with_viewpoint(self, params, header):
@@ -116,6 +117,8 @@ class ClassifierNode(Node):
         old = getattr(self, "params", None)
         self.params, self.camera_frame = settings.core, settings.camera_frame
         params = settings.core
+        if self.camera_frame and self.tf_listener is None:  # a fixed viewpoint needs no tf
+            self.tf_listener = TransformListener(self, self.transforms, self.warn)
         if old is None or old.model_path != params.model_path or old.feature_config != params.feature_config:
             self.load(params)
 
