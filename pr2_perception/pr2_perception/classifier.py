@@ -51,6 +51,8 @@ distances over their thresholds: above 1 is unknown.
 """
 from __future__ import annotations
 
+import functools
+
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -136,18 +138,28 @@ class OpenSet:
         ``occluded``: (n,) bool, rows that may be partly hidden, whose size is a lower
         bound: only an excess counts for them, no shortfall."""
         rows = standardised[:, :self.columns]
-        partial = np.zeros(len(rows), bool) if occluded is None else occluded
+        shortfall = np.full(len(rows), self.shortfall_weight)
+        if occluded is not None:
+            shortfall[occluded] = 0.0
         result = np.empty((len(rows), 2))
         for c in np.unique(classes):
-            mine, theirs = classes == c, self.reference_classes == c
+            mine, theirs = classes == c, self._class_rows[c]
             result[mine, 0] = np.sqrt(_squared_distances(rows[mine], self.references[theirs])
                                       .min(axis=1))
-            for hidden, weight in ((False, self.shortfall_weight), (True, 0.0)):
-                these = mine & (partial == hidden)
-                if these.any():
-                    result[these, 1] = np.sqrt(size_distances(
-                        sizes[these], self.sizes[theirs], weight).min(axis=1))
+            result[mine, 1] = np.sqrt(size_distances(sizes[mine], self.sizes[theirs],
+                                                     shortfall[mine]).min(axis=1))
         return result / self.thresholds[classes]
+
+    @functools.cached_property
+    def _class_rows(self) -> dict[int, slice | np.ndarray]:
+        """Per class, its references' rows: a slice where they lie together (as a model's
+        captures do, class by class), so a frame's test copies none of them."""
+        rows = {}
+        for c in np.unique(self.reference_classes):
+            where = np.flatnonzero(self.reference_classes == c)
+            contiguous = where[-1] - where[0] + 1 == len(where)
+            rows[int(c)] = slice(int(where[0]), int(where[-1]) + 1) if contiguous else where
+        return rows
 
     def to_dict(self) -> dict:
         return {"columns": int(self.columns), "references": self.references,
@@ -164,12 +176,16 @@ def _squared_distances(rows: np.ndarray, references: np.ndarray) -> np.ndarray:
     return np.maximum(squared, 0.0)
 
 
-def size_distances(sizes: np.ndarray, references: np.ndarray, shortfall_weight: float
+def size_distances(sizes: np.ndarray, references: np.ndarray, shortfall_weight
                     ) -> np.ndarray:
     """(len(sizes), len(references)) squared size distances: per extent, the excess of
-    the log size over the reference's in full, a shortfall times ``shortfall_weight``."""
+    the log size over the reference's in full, a shortfall times ``shortfall_weight`` (one
+    number, or one per row of ``sizes``)."""
     difference = sizes[:, None, :] - references[None, :, :]
-    scaled = np.where(difference > 0, difference, shortfall_weight * difference)
+    weight = np.asarray(shortfall_weight, np.float64)
+    if weight.ndim:
+        weight = weight[:, None, None]
+    scaled = np.where(difference > 0, difference, weight * difference)
     return (scaled ** 2).sum(axis=2)
 
 
@@ -194,8 +210,14 @@ class TrainedClassifier:
     """The novelty test; None: every cluster gets one of ``labels`` (models without one)."""
 
     def standardise(self, features: np.ndarray) -> np.ndarray:
-        """The histograms of (n, length) features (the SVC's input), standardised, clipped."""
-        z = self.scaler.transform(features[:, :self.feature_config.appearance_length])
+        """The histograms of (n, length) features (the SVC's input), standardised, clipped.
+        StandardScaler.transform's arithmetic on its fitted arrays (checked on load), without
+        its input validation, which costs twenty times the arithmetic on a frame's clusters."""
+        z = np.asarray(features, np.float64)[:, :self.feature_config.appearance_length]
+        if self.scaler.with_mean:
+            z = z - self.scaler.mean_
+        if self.scaler.with_std:
+            z = z / self.scaler.scale_
         return z if self.clip is None else np.clip(z, -self.clip, self.clip)
 
 
@@ -548,15 +570,26 @@ def predict(model: TrainedClassifier, features) -> tuple[list[str], np.ndarray]:
     """``(labels, confidences)`` for (n, length) or (length,) features; see module docstring.
     Closed set: every row gets one of the model's labels (``predict_open_set`` adds the
     novelty test)."""
+    features = _feature_rows(model, features)
+    return _predict_standardised(model, model.standardise(features))
+
+
+def _feature_rows(model: TrainedClassifier, features) -> np.ndarray:
+    """(n, length) float64 features of one row or many; ValueError for another length."""
     features = np.asarray(features, np.float64)
     if features.ndim == 1:
         features = features[None, :]
     length = model.feature_config.length
     if features.ndim != 2 or features.shape[1] != length:
         raise ValueError(f"features must have shape (n, {length}), got {features.shape}")
-    if len(features) == 0:
+    return features
+
+
+def _predict_standardised(model: TrainedClassifier, standardised: np.ndarray
+                          ) -> tuple[list[str], np.ndarray]:
+    if len(standardised) == 0:
         return [], np.zeros(0)
-    scores = np.asarray(model.classifier.decision_function(model.standardise(features)))
+    scores = np.asarray(model.classifier.decision_function(standardised))
     if scores.ndim == 1:  # two classes: one signed score for the second class
         scores = np.stack([-scores, scores], axis=1)
     scores = scores - scores.max(axis=1, keepdims=True)
@@ -578,12 +611,13 @@ def _occluded_rows(occluded, n: int) -> np.ndarray | None:
     return rows
 
 
-def novelties(model: TrainedClassifier, features, labels, occluded=None) -> np.ndarray:
+def novelties(model: TrainedClassifier, features, labels, occluded=None, *,
+              standardised: np.ndarray | None = None) -> np.ndarray:
     """(n, 2): per row, the colour and the size test's distance over its class's threshold
     (see the module docstring); zeros for a model without an open set. ``labels`` are the
     rows' classes (``predict``'s); ``occluded``: None or (n,) bool, the rows that may be
     partly hidden in their view (``occlusion.occluded``), whose size is only a lower
-    bound."""
+    bound; ``standardised``: ``model.standardise(features)`` when the caller has it."""
     features = np.asarray(features, np.float64)
     if features.ndim == 1:
         features = features[None, :]
@@ -591,13 +625,15 @@ def novelties(model: TrainedClassifier, features, labels, occluded=None) -> np.n
     if model.open_set is None or not len(features):
         return np.zeros((len(features), 2))
     classes = np.array([model.labels.index(label) for label in labels], np.int64)
-    return model.open_set.novelties(model.standardise(features), log_sizes(features), classes,
-                                    occluded)
+    if standardised is None:
+        standardised = model.standardise(features)
+    return model.open_set.novelties(standardised, log_sizes(features), classes, occluded)
 
 
-def novelty(model: TrainedClassifier, features, labels, occluded=None) -> np.ndarray:
+def novelty(model: TrainedClassifier, features, labels, occluded=None, *,
+            standardised: np.ndarray | None = None) -> np.ndarray:
     """Per row, the larger of ``novelties``: above 1 is unknown."""
-    return novelties(model, features, labels, occluded).max(axis=1)
+    return novelties(model, features, labels, occluded, standardised=standardised).max(axis=1)
 
 
 def predict_open_set(model: TrainedClassifier, features, occluded=None
@@ -605,8 +641,10 @@ def predict_open_set(model: TrainedClassifier, features, occluded=None
     """``(labels, confidences, guesses, novelties)``: ``guesses`` are ``predict``'s labels,
     ``labels`` the same with UNKNOWN_LABEL where the novelty exceeds 1 (see ``novelty``;
     ``occluded`` as there); confidences are the guesses'."""
-    guesses, confidences = predict(model, features)
-    novelties = novelty(model, features, guesses, occluded)
+    features = _feature_rows(model, features)
+    standardised = model.standardise(features)
+    guesses, confidences = _predict_standardised(model, standardised)
+    novelties = novelty(model, features, guesses, occluded, standardised=standardised)
     return open_set_labels(guesses, novelties), confidences, guesses, novelties
 
 

@@ -250,9 +250,30 @@ def shape_features(xyz: np.ndarray) -> np.ndarray:
     centred = xyz - xyz.mean(axis=0)
     # eigh sorts its eigenvalues ascending: the last axis is the longest.
     _, axes = np.linalg.eigh(centred.T @ centred)
-    along = centred @ axes[:, ::-1]
-    low, high = np.quantile(along, [SHAPE_TRIM, 1.0 - SHAPE_TRIM], axis=0)
+    # The coordinates along each axis as one contiguous row (a partition along rows is
+    # several times faster than along the columns of an (N, 3) array).
+    along = np.ascontiguousarray((centred @ axes[:, ::-1]).T)
+    low, high = _quantiles(along, SHAPE_TRIM, 1.0 - SHAPE_TRIM)
     return np.maximum(high - low, MIN_EXTENT)
+
+
+def _quantiles(rows: np.ndarray, *qs: float) -> list[np.ndarray]:
+    """``np.quantile(rows, q, axis=1)`` of (C, N) float64 rows (N >= 1) for each q, bit for
+    bit (its default: linear interpolation between the two order statistics around
+    (N - 1) q), from one partition of each row: np.quantile's generic machinery costs more
+    than the partition on a cluster's few thousand points, and shape_features runs on
+    every cluster of every frame."""
+    last = rows.shape[1] - 1
+    positions = [(last * q, min(int(np.floor(last * q)), last)) for q in qs]
+    kth = sorted({k for _, below in positions for k in (below, min(below + 1, last))})
+    ordered = np.partition(rows, kth, axis=1)
+    result = []
+    for position, below in positions:
+        a, b = ordered[:, below], ordered[:, min(below + 1, last)]
+        t = position - np.floor(position)
+        # np.quantile's lerp: from the nearer end, so that t 0 and 1 give the ends exactly.
+        result.append(a + (b - a) * t if t < 0.5 else b - (b - a) * (1.0 - t))
+    return result
 
 
 def compute_features(cloud: Cloud, config: FeatureConfig, viewpoint=None,
