@@ -34,7 +34,7 @@ from pr2_perception.classifier import UNKNOWN_LABEL, ModelError, ModelNotFoundEr
 from pr2_perception.ros.detections import box_quaternion, detections_3d
 from pr2_perception.ros.markers import object_markers
 from pr2_perception.ros.diagnostics import ERROR, NodeDiagnostics, StageClock, ThrottledWarning, guarded
-from pr2_perception.ros.params import Param, core_parameters, declare_all, on_set
+from pr2_perception.ros.params import Param, declare_pipeline_parameters
 from pr2_perception.ros.process import spin_node
 from pr2_perception.ros.tf_listener import TransformListener, frame_name, stamp_seconds
 from pr2_perception.transforms import TransformBuffer, TransformError
@@ -59,15 +59,9 @@ class ClassifierSettings:
 class ClassifierNode(Node):
     def __init__(self, **kwargs):
         super().__init__("classifier_node", **kwargs)
-        core_specs, core_build = core_parameters("classifier_node")
-
-        def build(values: dict) -> ClassifierSettings:
-            core = core_build({k: v for k, v in values.items() if k != CAMERA_FRAME.name})
-            return ClassifierSettings(core, frame_name(values[CAMERA_FRAME.name]))
-
-        specs = core_specs + [CAMERA_FRAME]
-        settings = declare_all(self, specs, build)
-        on_set(self, specs, build, self.set_params)
+        settings = declare_pipeline_parameters(
+            self, "classifier_node", self.set_params, own=[CAMERA_FRAME],
+            settings=lambda core, values: ClassifierSettings(core, frame_name(values[CAMERA_FRAME.name])))
         warm_up()
         # Without a model the node runs but recognises nothing: that is an ERROR, not bad input.
         self.diagnostics = NodeDiagnostics(

@@ -18,7 +18,7 @@ from sensor_msgs.msg import PointCloud2
 from pr2_perception.ros import intra_process, qos
 from pr2_perception.cloud import Cloud
 from pr2_perception.ros.diagnostics import NodeDiagnostics, StageClock, ThrottledWarning, guarded
-from pr2_perception.ros.params import core_parameters, declare_all, on_set
+from pr2_perception.ros.params import declare_pipeline_parameters
 from pr2_perception.ros.process import spin_node
 from pr2_perception.pipeline import cluster_objects, warm_up
 from pr2_perception.ros.pointcloud2 import cloud_to_msg, has_colour, msg_to_cloud
@@ -44,9 +44,7 @@ def colour_by_cluster(clusters) -> Cloud:
 class ClusterNode(Node):
     def __init__(self, **kwargs):
         super().__init__("cluster_node", **kwargs)
-        specs, build = core_parameters("cluster_node")
-        self.params = declare_all(self, specs, build)
-        on_set(self, specs, build, self.set_params)
+        self.params = declare_pipeline_parameters(self, "cluster_node", self.set_params)
         warm_up()
         self.diagnostics = NodeDiagnostics(self, "clustering", input_topic=INPUT_TOPIC)
         self.warn = ThrottledWarning(self, report=self.diagnostics.problem)

@@ -37,7 +37,7 @@ from pr2_perception.frames import IDENTITY
 from pr2_perception.pipeline import FilterParams, filter_scene, warm_up
 from pr2_perception.ros import intra_process, qos
 from pr2_perception.ros.diagnostics import NodeDiagnostics, StageClock, ThrottledWarning, guarded
-from pr2_perception.ros.params import Param, core_parameters, declare_all, on_set
+from pr2_perception.ros.params import Param, declare_pipeline_parameters
 from pr2_perception.ros.pointcloud2 import cloud_to_msg, compile_decoder, has_colour, msg_to_cloud
 from pr2_perception.ros.process import spin_node
 from pr2_perception.ros.tf_listener import TransformListener, frame_name, stamp_seconds
@@ -68,15 +68,8 @@ class FilterSettings:
 class FilterNode(Node):
     def __init__(self, **kwargs):
         super().__init__("filter_node", **kwargs)
-        core_specs, core_build = core_parameters("filter_node")
-        core_names = {spec.name for spec in core_specs}
-
-        def build(values: dict) -> FilterSettings:
-            return settings_from(core_build({k: v for k, v in values.items() if k in core_names}), values)
-
-        specs = core_specs + FRAME_PARAMETERS
-        self.set_settings(declare_all(self, specs, build))
-        on_set(self, specs, build, self.set_settings)
+        self.set_settings(declare_pipeline_parameters(self, "filter_node", self.set_settings,
+                                                      own=FRAME_PARAMETERS, settings=settings_from))
         warm_up()
         compile_decoder()
         self.diagnostics = NodeDiagnostics(self, "cloud filter", input_topic=INPUT_TOPIC)

@@ -197,3 +197,29 @@ def core_parameters(node_name: str) -> tuple[list[Param], Callable[[dict], Any]]
         return group.from_dict(values, f"parameters of {node_name}")
 
     return specs, build
+
+
+def declare_pipeline_parameters(node: Node, group: str, apply: Callable[[Any], None], *,
+                                own: Sequence[Param] = (),
+                                settings: Callable[[Any, dict], Any] | None = None):
+    """Declare a perception node's pipeline parameters (``core_parameters(group)``) and its
+    ``own`` ones, keep them live, and return the node's first settings.
+
+    The settings are the pipeline's validated group (FilterParams, ...), or, with
+    ``settings``, ``settings(core, values)``: the group and every value, own ones included.
+    ``apply`` receives new settings on each accepted ``ros2 param set`` (see :func:`on_set`).
+    ``group`` is the node's default name, which stays its parameters' group when the node
+    is renamed (``__node:=``).
+    """
+    core_specs, core_build = core_parameters(group)
+    core_names = {spec.name for spec in core_specs}
+
+    def build(values: dict):
+        core = core_build({k: v for k, v in values.items() if k in core_names})
+        return core if settings is None else settings(core, values)
+
+    specs = core_specs + list(own)
+    first = declare_all(node, specs, build)
+    on_set(node, specs, build, apply)
+    return first
+
