@@ -66,8 +66,8 @@ PARAMS = [
                                "machine only; 0.0.0.0: every interface)", read_only=True),
     Param("port", 8765, "WebSocket server port (0: any free port, printed at start)", 0, 65535,
           read_only=True),
-    Param("cloud_stride", 8, "the world cloud is sent with every k-th point (a full "
-                             "1024x576 camera cloud is 9.4 MB on the wire)", 1, 1000),
+    Param("cloud_stride", 8, "the world cloud is sent with every k-th point (16 bytes a "
+                             "point: the simulator's 577k-point frame is 9.2 MB whole)", 1, 1000),
     Param("message_backlog", 32, "messages the server queues per client; when a slow client's "
                                  "queue is full its oldest message is dropped", 1, 100000,
           read_only=True),
