@@ -71,8 +71,10 @@ from pr2_perception.ros.process import isolate_graph
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 # Per mode: (median, p90) publication -> detections, ms, with every frame answered. The
-# container with the hand-off aims at half a 15 Hz frame; the others at one frame.
-GOALS = {"separate": (66, 80), "container-dds": (66, 80), "container": (33, 40)}
+# container with the hand-off aims at half a 15 Hz frame, three processes at three quarters
+# (one frame with a margin for a slower machine), the container through DDS, a comparison,
+# at one frame.
+GOALS = {"separate": (50, 60), "container-dds": (66, 80), "container": (33, 40)}
 MODE_SETS = {"both": ["separate", "container"], "hand-off": ["container-dds", "container"]}
 SERIES = "3"  # the rows this benchmark appends itself (bench/results/README.md)
 NODE_TOPICS = {"filter_node": "/pr2/filter/timing", "cluster_node": "/pr2/cluster/timing",
