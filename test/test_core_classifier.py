@@ -45,6 +45,15 @@ def test_predict_single_vector_and_two_classes():
         predict(model, features[:, :10])
 
 
+def test_standardising_is_the_fitted_scaler_s_transform_bit_for_bit():
+    features, labels = _data()
+    model = fit_classifier(features, labels, CONFIG)
+    rows = features[:, :CONFIG.appearance_length] * 1.5  # beyond the training range: clipped
+    want = np.clip(model.scaler.transform(rows), -model.clip, model.clip)
+    assert np.abs(want).max() == model.clip
+    assert np.array_equal(model.standardise(features * 1.5), want)
+
+
 def test_missing_file_names_path_and_training_command(tmp_path):
     with pytest.raises(ModelNotFoundError, match=r"nope\.skops.*train_svm"):
         load_model(tmp_path / "nope.skops")

@@ -4,8 +4,8 @@ import pytest
 
 import reference
 from pr2_perception.cloud import Cloud
-from pr2_perception.features import (SHAPE_LENGTH, FeatureConfig, compute_features,
-                                     estimate_normals, rgb_to_hsv, shape_features)
+from pr2_perception.features import (SHAPE_LENGTH, SHAPE_TRIM, FeatureConfig, _quantiles,
+                                     compute_features, estimate_normals, rgb_to_hsv, shape_features)
 from pr2_perception.synthetic import box_surface, plane_grid
 
 VIEWPOINT = (0.0, 0.0, 1.4)
@@ -75,6 +75,18 @@ def test_colour_part_is_invariant_to_a_rotation_about_z():
     nz_change = _l1(upright[96 + 64:], rotated[96 + 64:])
     assert nz_change < 0.1
     assert _l1(upright[96:96 + 64], rotated[96:96 + 64]) > 10 * nz_change
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 49, 50, 51, 2832])
+def test_the_size_s_quantiles_are_numpys_bit_for_bit(n):
+    # 1 to 3 points put both order statistics at the ends; 49-51 move (n - 1) * 0.02 across
+    # a whole index; repeated values tie.
+    rng = np.random.default_rng(n)
+    rows = rng.normal(0, 0.05, (3, n))
+    rows[1] = np.round(rows[1], 2)
+    qs = (SHAPE_TRIM, 1.0 - SHAPE_TRIM, 0.0, 0.5, 1.0)
+    for q, found in zip(qs, _quantiles(rows, *qs)):
+        assert np.array_equal(found, np.quantile(rows, q, axis=1)), q
 
 
 def test_the_size_is_the_box_s_extents_whatever_its_pose_and_density():

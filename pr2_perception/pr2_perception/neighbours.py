@@ -5,9 +5,8 @@ bucketed into cubic cells of edge >= ``radius`` (a counting sort), so every neig
 point lies in its own cell or one of the 26 around it; compiled loops (Numba) visit those
 cells' points and keep the ones truly within ``radius``. Compiled loops, because on scene
 3's 10k object points (2-core Xeon, one thread) they find the normals of all eight
-clusters in ~5 ms and the clusters in ~3.5 ms, where Open3D's kd-tree search takes
-16-19 ms and a scipy kd-tree's pair list with a sparse graph's components 15-19 ms.
-Whole-array NumPy is no faster than Open3D here: its formulations (pair lists with sparse
+clusters in 5-6 ms and the clusters in a third of the time Open3D's DBSCAN takes
+(``python bench/bench_core.py``: 7.6 against 23.9 ms, the same clusters). Whole-array NumPy is no faster than Open3D here: its formulations (pair lists with sparse
 products, dense moment grids with summed-area tables, batched eigh) pay for arrays of all
 pairs or of empty cells, and ``np.linalg.eigh`` alone takes 13 ms for 10k 3x3 matrices.
 
@@ -116,8 +115,8 @@ def _normals_kernel(xyz, cells, dims, order, starts, radius, viewpoint, orient):
     # numbers: no cancellation when the covariance is formed): count, x, y, z, xx, xy, xz,
     # yy, yz, zz. Each pair within the radius is met once, from its first point in cell
     # order, and counts for both: the offset is negated for the second point (exactly),
-    # the second moments are the same. A quarter faster than visiting every neighbourhood
-    # in full (scene 3's clusters, 2-core Xeon).
+    # the second moments are the same. A sixth faster than visiting every neighbourhood in
+    # full, with the same normals (scene 3's clusters, 2-core Xeon).
     moments = np.zeros((n, 10))
     r2 = radius * radius
     for i in range(n):
