@@ -52,7 +52,6 @@ distances over their thresholds: above 1 is unknown.
 from __future__ import annotations
 
 import functools
-
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
