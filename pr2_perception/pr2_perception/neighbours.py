@@ -6,9 +6,10 @@ point lies in its own cell or one of the 26 around it; compiled loops (Numba) vi
 cells' points and keep the ones truly within ``radius``. Compiled loops, because on scene
 3's 10k object points (2-core Xeon, one thread) they find the normals of all eight
 clusters in 5-6 ms and the clusters in a third of the time Open3D's DBSCAN takes
-(``python bench/bench_core.py``: 7.6 against 23.9 ms, the same clusters). Whole-array NumPy is no faster than Open3D here: its formulations (pair lists with sparse
-products, dense moment grids with summed-area tables, batched eigh) pay for arrays of all
-pairs or of empty cells, and ``np.linalg.eigh`` alone takes 13 ms for 10k 3x3 matrices.
+(``python bench/bench_core.py``: 7.6 against 23.9 ms, the same clusters). Whole-array
+NumPy is no faster than Open3D here: its formulations (pair lists with sparse products,
+dense moment grids with summed-area tables, batched eigh) pay for arrays of all pairs or
+of empty cells, and ``np.linalg.eigh`` alone takes 13 ms for 10k 3x3 matrices.
 
 The kernels are compiled on first use and cached on disk next to this file
 (``cache=True``); :func:`compile_kernels` does it up front, so a node's first frame does
