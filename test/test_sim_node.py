@@ -5,7 +5,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
 from pr2_perception.ros import qos
-from pr2_perception.ros.pointcloud2 import msg_to_cloud
+from pr2_perception.ros.pointcloud2 import arrays_to_msg, msg_to_cloud
 from pr2_perception_interfaces.msg import DetectedObjectArray, PickReport
 from pr2_perception_interfaces.srv import PickPlace
 from pr2_pick_place.nodes.mover_node import pick_result_from_msg
@@ -81,6 +81,63 @@ def test_sim_node_publishes_and_picks(ros):
     truths.clear()
     assert ros.spin_until(lambda: truths and "soap" not in {o.label for o in truths[-1].objects}, timeout_s=10)
     assert sorted(o.label for o in truths[-1].objects) == ["biscuits", "soap2"]
+
+
+def _voxel_centres(xyz, voxel=0.01):
+    return (np.unique(np.floor(np.asarray(xyz) / voxel), axis=0) + 0.5) * voxel
+
+
+def test_a_pick_waits_for_the_map_answering_the_latest_exclusion(ros):
+    # On another host the map answering an exclusion (stamped with the exclusion's stamp)
+    # can arrive after the pick request the mover sent once it saw that map on its own host.
+    # Picks run as fast as physics goes (the first in about 1.3 s on the 2-core Xeon, warm-up
+    # included), so one that did not wait would have answered within the 2 s below.
+    ros.add(TabletopSimNode(context=ros.context, parameter_overrides=overrides(
+        scene="test1", width=256, height=144, shadows=False, rate=10.0, pick_real_time_factor=0.0)))
+    probe = ros.add(Node("probe", context=ros.context))
+    maps = probe.create_publisher(PointCloud2, "/pr2/collision_map/points", qos.LATCHED)
+    exclusions = probe.create_publisher(PointCloud2, "/pr2/collision_map/exclude", 10)
+    truths = []
+    probe.create_subscription(DetectedObjectArray, "/pr2/sim/ground_truth", truths.append, qos.LATCHED)
+    assert ros.spin_until(lambda: truths, timeout_s=20)
+    objects = {o.label: o for o in truths[-1].objects}
+    client = probe.create_client(PickPlace, "/pick_place_routine")
+    assert client.wait_for_service(timeout_sec=5)
+    xs, ys = np.meshgrid(np.arange(0.40, 0.80, 0.01), np.arange(-0.30, 0.30, 0.01))
+    table = _voxel_centres(np.stack([xs.ravel(), ys.ravel(), np.full(xs.size, 0.6099)], axis=1))
+    soap_cloud = msg_to_cloud(objects["soap"].cloud).xyz
+
+    def cloud_msg(xyz, stamp):
+        return arrays_to_msg(np.asarray(xyz, np.float32), frame_id="world", stamp=stamp, colour_field=None)
+
+    def request(name):
+        centroid = objects[name].centroid
+        message = PickPlace.Request()
+        message.test_scene_num.data = 1
+        message.object_name.data, message.arm_name.data = name, "right"
+        message.pick_pose.position.x, message.pick_pose.position.y = centroid.x, centroid.y
+        message.pick_pose.position.z = centroid.z
+        message.place_pose.position.y = -0.71
+        return client.call_async(message)
+
+    # The soap excluded, then a map still holding it (published just before the answer, as
+    # collision_map_node does when the map changed), and the request.
+    excluded = probe.get_clock().now()
+    exclusions.publish(cloud_msg(soap_cloud, excluded.to_msg()))
+    maps.publish(cloud_msg(np.concatenate([table, _voxel_centres(soap_cloud)]), probe.get_clock().now().to_msg()))
+    answer = request("soap")
+    ros.spin_for(2.0)  # within EXCLUSION_MAP_WAIT_S
+    assert not answer.done(), "the pick must wait for the map answering the exclusion"
+    maps.publish(cloud_msg(table, excluded.to_msg()))  # the answer: the table, the soap gone
+    assert ros.spin_until(answer.done, timeout_s=30)
+    assert answer.result().success is True
+    # An exclusion nobody answers: the request waits its bound, then plans on the last map,
+    # which shows nothing at soap2's place.
+    exclusions.publish(cloud_msg(msg_to_cloud(objects["soap2"].cloud).xyz, probe.get_clock().now().to_msg()))
+    ros.spin_for(0.5)
+    unanswered = request("soap2")
+    assert ros.spin_until(unanswered.done, timeout_s=30)
+    assert unanswered.result().success is False
 
 
 def test_reset_service_puts_the_objects_back_and_is_refused_during_a_pick(ros):

@@ -35,7 +35,10 @@ objects: ``-p objects_dirs:=[/home/me/my_objects]`` adds catalogue folders for s
 
 Motion planning knows the world only from perception: the latest pr2/collision_map/points (the
 collision map, latched; collision_map_node) is what a pick-place keeps the arm, hand and
-carried object clear of (pr2_sim.pick_place); without one it checks nothing. Each pick's
+carried object clear of (pr2_sim.pick_place); without one it checks nothing. A target
+excluded from the map (pr2/collision_map/exclude, seen here too) is answered by a map
+carrying the exclusion's stamp; a request waits up to EXCLUSION_MAP_WAIT_S for that map,
+which on another host may come after the request that followed it. Each pick's
 outcome goes to pr2/sim/pick_report (pr2_perception_interfaces/PickReport: the object and
 arm, the reason code and message, and the (arm body, other body) pairs that touched, the
 target aside).
@@ -43,6 +46,7 @@ target aside).
 from __future__ import annotations
 
 import array
+import collections
 import threading
 import time
 
@@ -63,6 +67,7 @@ from pr2_perception.ros import qos
 from pr2_perception.ros.diagnostics import NodeDiagnostics, StageClock, ThrottledWarning
 from pr2_perception.ros.params import Param, declare_all, on_set
 from pr2_perception.ros.process import spin_node
+from pr2_perception.ros.tf_listener import stamp_ns
 from pr2_perception.ros.pointcloud2 import RepeatedHeadEncoder, cloud_to_msg, msg_to_arrays
 from pr2_perception_interfaces.msg import DetectedObject, DetectedObjectArray, PickReport
 from pr2_perception.transforms import invert, quaternion_from_matrix
@@ -127,6 +132,14 @@ def build_simulator(scene: str, seed: int, n_objects: int, width: int, height: i
                      shadows=shadows, head_pan=head_pan)
 
 
+# How long a pick-place request waits for the collision map that answers the latest
+# exclusion (collision_map_node publishes it at once; the mover waits for the same map on its
+# own host before asking, so this covers only the map's way to this host).
+EXCLUSION_MAP_WAIT_S = 3.0
+# Map stamps remembered, for an exclusion that arrives after the map answering it.
+RECENT_MAP_STAMPS = 16
+
+
 class TabletopSimNode(Node):
     def __init__(self, **kwargs):
         super().__init__("tabletop_sim", **kwargs)
@@ -177,7 +190,17 @@ class TabletopSimNode(Node):
         # for the pick's end and then go ahead instead of being refused.
         self.create_service(Trigger, "~/reset", self.on_reset,
                             callback_group=MutuallyExclusiveCallbackGroup())
-        self.create_subscription(PointCloud2, "pr2/collision_map/points", self.on_collision_map, qos.LATCHED)
+        # Their own group: a pick request waits (in the default group) for the map answering
+        # the latest exclusion, which must be taken meanwhile.
+        maps = MutuallyExclusiveCallbackGroup()
+        self.create_subscription(PointCloud2, "pr2/collision_map/points", self.on_collision_map, qos.LATCHED,
+                                 callback_group=maps)
+        self.create_subscription(PointCloud2, "pr2/collision_map/exclude", self.on_exclusion, 10,
+                                 callback_group=maps)
+        self.map_stamps: collections.deque = collections.deque(maxlen=RECENT_MAP_STAMPS)
+        self.exclusion_stamp: int | None = None  # the latest exclusion's, ns
+        self.map_arrived: Future | None = None  # a request waiting for its map
+        self.maps_group = maps
         self.pick_report_pub = self.create_publisher(PickReport, "pr2/sim/pick_report", qos.DETECTIONS)
         self.frames = 0
         self.latest_truth: DetectedObjectArray | None = None
@@ -310,11 +333,40 @@ class TabletopSimNode(Node):
             self.warn("collision map", f"ignoring a malformed collision map: {error}", dropped=True)
             return
         self.sim.set_collision_map(xyz)
+        self.map_stamps.append(stamp_ns(msg.header.stamp))
+        if self.map_arrived is not None and not self.awaiting_map():
+            self.map_arrived.set_result(True)
+
+    def on_exclusion(self, msg: PointCloud2) -> None:
+        self.exclusion_stamp = stamp_ns(msg.header.stamp)
+
+    def awaiting_map(self) -> bool:
+        """Whether the map answering the latest exclusion has not come yet."""
+        return self.exclusion_stamp is not None and self.exclusion_stamp not in self.map_stamps
+
+    async def wait_for_exclusion_map(self) -> None:
+        """Until the map answering the latest exclusion is here, at most EXCLUSION_MAP_WAIT_S
+        (then the pick plans on the map it has, with a warning)."""
+        if not self.awaiting_map():
+            return
+        arrived = self.map_arrived = Future()
+        timer = self.create_timer(EXCLUSION_MAP_WAIT_S, lambda: arrived.done() or arrived.set_result(False),
+                                  callback_group=self.maps_group)
+        try:
+            if not await arrived:
+                self.warn("exclusion map", f"no collision map answering the exclusion stamped "
+                                           f"{self.exclusion_stamp * 1e-9:.3f} s within "
+                                           f"{EXCLUSION_MAP_WAIT_S:g} s: planning on the last map")
+                self.exclusion_stamp = None  # waited for once: later requests do not
+        finally:
+            self.destroy_timer(timer)
+            self.map_arrived = None
 
     async def on_pick_place(self, request, response):
         name, arm = request.object_name.data, request.arm_name.data
         pick = request.pick_pose.position
         place = request.place_pose.position
+        await self.wait_for_exclusion_map()
         known = self.sim.collision_map
         around = "no collision map" if known is None else f"a collision map of {len(known)} voxels"
         self.get_logger().info(f"pick-place request: {name} with the {arm} arm, planning around {around}")
@@ -347,6 +399,7 @@ class TabletopSimNode(Node):
                                 "call again once it has answered")
         else:
             self.sim.settle()
+            self.exclusion_stamp = None  # a new run excludes its own targets
             response.success = True
             response.message = (f"scene {self.sim.scene.name} reset: {len(self.sim.object_names)} objects "
                                 "at their scene poses, the arms home")

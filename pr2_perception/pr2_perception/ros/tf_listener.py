@@ -30,6 +30,11 @@ def stamp_seconds(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+def stamp_ns(stamp) -> int:
+    """A header stamp as integer nanoseconds: exact, for matching one stamp to another."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
 def frame_name(frame_id: str) -> str:
     """tf2 ignores a leading slash (ROS 1 names); so do we."""
     return frame_id.lstrip("/")

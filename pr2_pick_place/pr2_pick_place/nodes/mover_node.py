@@ -54,6 +54,7 @@ from pr2_perception.ros import qos
 from pr2_perception.ros.diagnostics import ERROR, OK, NodeDiagnostics, ThrottledWarning
 from pr2_perception.ros.params import Param, declare_all, on_set, parameter_values
 from pr2_perception.ros.process import spin_node
+from pr2_perception.ros.tf_listener import stamp_ns
 from pr2_pick_place.pick_plan import Detection, PickRequest, implausible
 from pr2_pick_place.pick_sequence import (
     Action, CommandYaw, ExcludeFromMap, Log, LogLevel, Phase, PickSequence, PublishReport,
@@ -271,10 +272,6 @@ def check_settings(values: dict) -> dict:
             raise ValueError(f"{name} must be [min, max], got {list(values[name])}")
         check_interval(*values[name], name)
     return values
-
-
-def stamp_ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def to_service_request(request: PickRequest) -> PickPlace.Request:
