@@ -617,9 +617,7 @@ def novelties(model: TrainedClassifier, features, labels, occluded=None, *,
     rows' classes (``predict``'s); ``occluded``: None or (n,) bool, the rows that may be
     partly hidden in their view (``occlusion.occluded``), whose size is only a lower
     bound; ``standardised``: ``model.standardise(features)`` when the caller has it."""
-    features = np.asarray(features, np.float64)
-    if features.ndim == 1:
-        features = features[None, :]
+    features = _feature_rows(model, features)
     occluded = _occluded_rows(occluded, len(features))
     if model.open_set is None or not len(features):
         return np.zeros((len(features), 2))

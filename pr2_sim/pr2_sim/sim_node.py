@@ -192,15 +192,14 @@ class TabletopSimNode(Node):
                             callback_group=MutuallyExclusiveCallbackGroup())
         # Their own group: a pick request waits (in the default group) for the map answering
         # the latest exclusion, which must be taken meanwhile.
-        maps = MutuallyExclusiveCallbackGroup()
+        self.maps_group = MutuallyExclusiveCallbackGroup()
         self.create_subscription(PointCloud2, "pr2/collision_map/points", self.on_collision_map, qos.LATCHED,
-                                 callback_group=maps)
+                                 callback_group=self.maps_group)
         self.create_subscription(PointCloud2, "pr2/collision_map/exclude", self.on_exclusion, 10,
-                                 callback_group=maps)
+                                 callback_group=self.maps_group)
         self.map_stamps: collections.deque = collections.deque(maxlen=RECENT_MAP_STAMPS)
         self.exclusion_stamp: int | None = None  # the latest exclusion's, ns
         self.map_arrived: Future | None = None  # a request waiting for its map
-        self.maps_group = maps
         self.pick_report_pub = self.create_publisher(PickReport, "pr2/sim/pick_report", qos.DETECTIONS)
         self.frames = 0
         self.latest_truth: DetectedObjectArray | None = None
