@@ -25,6 +25,7 @@ def test_sampled_conditions_are_reproducible_and_inside_their_ranges():
         assert ranges.intensity[0] <= c.intensity <= ranges.intensity[1]
         assert ranges.ambient[0] <= c.ambient <= ranges.ambient[1]
         assert ranges.exposure[0] <= c.exposure <= ranges.exposure[1]
+        assert ranges.gamma[0] <= c.gamma <= ranges.gamma[1]
         assert 0 <= c.colour_noise <= ranges.colour_noise[1]
         assert 0 <= c.depth_noise <= ranges.depth_noise[1]
         direction = np.asarray(c.direction)
@@ -34,6 +35,7 @@ def test_sampled_conditions_are_reproducible_and_inside_their_ranges():
     # The samples span the ranges, not a corner of them.
     assert min(c.temperature for c in draws) < -0.8 and max(c.temperature for c in draws) > 0.8
     assert min(c.intensity for c in draws) < 0.5 and max(c.intensity for c in draws) > 1.5
+    assert min(c.gamma for c in draws) < 0.8 and max(c.gamma for c in draws) > 1.5
 
 
 def test_the_temperature_line_runs_from_warm_through_white_to_cold():
@@ -92,6 +94,21 @@ def test_the_sensor_changes_camera_points_only_and_is_reproducible():
     # A perfect sensor changes nothing.
     same = apply_sensor(cloud, 1000, (0, 0, 0), COURSE, np.random.default_rng(4))
     assert np.array_equal(same.xyz, cloud.xyz) and np.array_equal(same.rgb, cloud.rgb)
+
+
+def test_the_tone_response_lifts_the_mid_tones_and_keeps_black_and_full_scale():
+    levels = np.array([0, 32, 64, 128, 192, 255], np.uint8)
+    cloud = Cloud(np.ones((len(levels), 3), np.float32), np.repeat(levels[:, None], 3, axis=1))
+    for gamma in (0.8, 1.5):
+        sensed = apply_sensor(cloud, len(cloud), (0, 0, 0), dataclasses.replace(COURSE, gamma=gamma),
+                              np.random.default_rng(0))
+        want = np.rint(255.0 * (levels / 255.0) ** (1.0 / gamma))
+        assert np.array_equal(sensed.rgb[:, 0], want.astype(np.uint8))
+        assert np.array_equal(sensed.rgb[:, 0], sensed.rgb[:, 2])  # every channel alike
+    # 128 of 255 at gamma 1.5 is 161: brighter mid-tones, paler colours.
+    lifted = apply_sensor(cloud, len(cloud), (0, 0, 0), dataclasses.replace(COURSE, gamma=1.5),
+                          np.random.default_rng(0))
+    assert lifted.rgb[3, 0] == 161
 
 
 def _object_clouds():

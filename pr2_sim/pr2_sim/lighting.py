@@ -9,9 +9,10 @@ capture's light and sensor:
   green/magenta tint), its intensity (a factor on the course's 0.8), its direction, and
   the ambient light's level and colour;
 * the sensor: white balance (per-channel gains, the residual error of an auto white
-  balance), exposure (one gain on every channel), per-point colour noise, and depth noise
-  that grows with the square of the distance, as a structured-light or stereo RGB-D
-  sensor's does.
+  balance), exposure (one gain on every channel), its tone response (a gamma: cameras and
+  renderers map light to pixel values by different curves), per-point colour noise, and
+  depth noise that grows with the square of the distance, as a structured-light or stereo
+  RGB-D sensor's does.
 
 ``sample_conditions`` draws them from ``ConditionRanges`` with a given generator, so a
 dataset's conditions are reproducible from its seed; ``apply_light`` puts a light into a
@@ -77,6 +78,9 @@ class Conditions:
     """The camera's per-channel gains."""
     exposure: float = 1.0
     """The camera's gain on every channel."""
+    gamma: float = 1.0
+    """The camera's tone response: a channel at c of full scale (after the gains) comes out
+    at c ** (1 / gamma); above 1 brightens the mid-tones and pales the colours."""
     colour_noise: float = 0.0
     """Standard deviation of per-point colour noise, in 0-255 levels."""
     depth_noise: float = 0.0
@@ -104,7 +108,7 @@ class Conditions:
     def light(self) -> "Conditions":
         """The light alone, the sensor perfect: what ``apply_light`` uses."""
         return dataclasses.replace(self, white_balance=(1.0, 1.0, 1.0), exposure=1.0,
-                                   colour_noise=0.0, depth_noise=0.0)
+                                   gamma=1.0, colour_noise=0.0, depth_noise=0.0)
 
 
 COURSE = Conditions()
@@ -116,8 +120,8 @@ class ConditionRanges:
     the course's sun from 0.4 to 1.6 times as bright, warm to cold, from 40 degrees above
     the horizon to straight above, from any side, with half to one and a half times the
     course's ambient; and a consumer RGB-D camera's residual white-balance error (a few
-    per cent per channel), exposure, colour noise and depth noise (none up to about twice
-    the Kinect's)."""
+    per cent per channel), exposure, tone response, colour noise and depth noise (none up
+    to about twice the Kinect's)."""
 
     temperature: tuple = (-1.0, 1.0)
     tint: tuple = (-0.05, 0.05)
@@ -127,6 +131,7 @@ class ConditionRanges:
     ambient_temperature: tuple = (-0.6, 0.6)
     white_balance_sigma: float = 0.05
     exposure: tuple = (0.75, 1.33)
+    gamma: tuple = (0.75, 1.6)
     colour_noise: tuple = (0.0, 8.0)
     depth_noise: tuple = (0.0, 3.0e-3)
 
@@ -152,8 +157,8 @@ def sample_light(rng: np.random.Generator, ranges: ConditionRanges = ConditionRa
 
 def sample_sensor(light: Conditions, rng: np.random.Generator,
                   ranges: ConditionRanges = ConditionRanges()) -> Conditions:
-    """``light`` with random sensor settings from ``ranges``. Exposure is drawn uniformly in
-    its logarithm: a camera's exposure steps are ratios."""
+    """``light`` with random sensor settings from ``ranges``. Exposure and gamma are drawn
+    uniformly in their logarithms: both are ratios."""
     gains = np.exp(rng.normal(0.0, ranges.white_balance_sigma, 3))
     gains /= gains[1]  # white balance is relative to green, as a camera's gains are
     low, high = np.log(ranges.exposure)
@@ -161,7 +166,8 @@ def sample_sensor(light: Conditions, rng: np.random.Generator,
         light, white_balance=tuple(float(g) for g in gains),
         exposure=float(np.exp(rng.uniform(low, high))),
         colour_noise=float(rng.uniform(*ranges.colour_noise)),
-        depth_noise=float(rng.uniform(*ranges.depth_noise)))
+        depth_noise=float(rng.uniform(*ranges.depth_noise)),
+        gamma=float(np.exp(rng.uniform(*np.log(ranges.gamma)))))
 
 
 def apply_light(model: mujoco.MjModel, data: mujoco.MjData, conditions: Conditions) -> None:
@@ -183,14 +189,17 @@ def apply_light(model: mujoco.MjModel, data: mujoco.MjData, conditions: Conditio
 def apply_sensor(cloud: Cloud, n_camera_points: int, camera_position,
                  conditions: Conditions, rng: np.random.Generator) -> Cloud:
     """``cloud`` as the sensor of ``conditions`` would give it: its first ``n_camera_points``
-    (the camera's; the rest, the haze, are left alone) with white balance, exposure and
-    colour noise applied to their colours and depth noise along their rays from
-    ``camera_position``. A new cloud; weights are kept."""
+    (the camera's; the rest, the haze, are left alone) with white balance, exposure, the
+    tone response and colour noise applied to their colours, in that order, and depth
+    noise along their rays from ``camera_position``. A new cloud; weights are kept."""
     n = int(n_camera_points)
     xyz = cloud.xyz.copy()
     rgb = cloud.rgb.copy()
     gains = np.asarray(conditions.white_balance, np.float32) * np.float32(conditions.exposure)
     colour = cloud.rgb[:n].astype(np.float32) * gains
+    if conditions.gamma != 1.0:
+        scaled = np.clip(colour / np.float32(255.0), 0.0, 1.0)
+        colour = np.float32(255.0) * scaled ** np.float32(1.0 / conditions.gamma)
     if conditions.colour_noise > 0:
         colour += rng.normal(0.0, conditions.colour_noise, colour.shape).astype(np.float32)
     rgb[:n] = np.clip(np.rint(colour), 0, 255).astype(np.uint8)

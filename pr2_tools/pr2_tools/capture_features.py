@@ -17,8 +17,8 @@ yields no cluster of its own is retried at a new pose (and counted).
 Lights and sensors vary (``--lights N``, ``pr2_sim.lighting``): N lights are drawn from the
 seed (colour from warm to cold, 0.4 to 1.6 times the course's intensity, direction,
 ambient), capture i of each object is lit by light i mod N, and each capture draws its own
-sensor settings (white balance, exposure, colour noise, depth noise growing with the square
-of the distance). The dataset records every row's light number and settings, so a model can
+sensor settings (white balance, exposure, tone response, colour noise, depth noise growing
+with the square of the distance). The dataset records every row's light number and settings, so a model can
 be cross-validated on lights it was not trained under. ``--lights 0`` is the course's world
 as built, with a perfect sensor.
 

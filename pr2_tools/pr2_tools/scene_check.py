@@ -205,7 +205,7 @@ def held_out_lights(count: int, seed: int = DEFAULT_LIGHT_SEED) -> dict:
     for number in range(count):
         light = sample_sensor(sample_light(rng), rng)
         lights[f"random {number} (T {light.temperature:+.2f}, {light.intensity:.2f}x, "
-               f"exposure {light.exposure:.2f})"] = light
+               f"exposure {light.exposure:.2f}, gamma {light.gamma:.2f})"] = light
     return lights
 
 

@@ -1,0 +1,224 @@
+"""A second renderer of the scenes, independent of MuJoCo: the objects' textured meshes,
+ray-cast with Open3D and shaded by a model of its own.
+
+The classifier learns from MuJoCo's OpenGL picture. Another renderer (the course's
+Gazebo, a camera's own image pipeline) draws the same objects with other shading, light
+and sensor noise, and the recognition should not depend on which one drew them. Here one
+ray per pixel meets the objects' own meshes (``open3d.t.geometry.RaycastingScene``); a
+hit takes its colour from the mesh's texture at the interpolated texture coordinates,
+is lit by one directional light (Lambert diffuse, a Blinn-Phong highlight, a shadow ray
+towards the light) plus ambient light, and the sensor adds depth noise that grows with
+the square of the range (a structured-light camera's), colour noise and a gamma. The
+furniture and the bins are the analytic renderer's boxes (:mod:`.analytic`) and the
+course's haze is added as the simulator adds it. No robot is drawn.
+
+The result carries each camera point's object, as the simulator's frames do.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from pr2_perception.cloud import Cloud
+
+from . import furniture, robot
+from .analytic import camera_rays, furniture_boxes, yaw_rotation
+from .camera import HAZE, MAX_RANGE, MIN_RANGE, NOT_AN_OBJECT, reference_noise
+from .objects import ObjectModel
+from .scenes import Scene
+
+
+@dataclass(frozen=True)
+class RayCamera:
+    """A pinhole camera at the PR2's head mount, and its sensor's noise."""
+
+    width: int = 640
+    height: int = 480
+    hfov: float = 1.02
+    """Horizontal field of view (rad); 1.02 is a Kinect's 58 degrees."""
+    position: tuple[float, float, float] = robot.CAMERA_MOUNT_POSITION
+    pitch: float = robot.CAMERA_MOUNT_PITCH
+    depth_noise: float = 0.0015
+    """Standard deviation of the range (m) at 1 m; it grows with the range squared."""
+    colour_noise: float = 3.0
+    """Standard deviation of each colour channel (of 255)."""
+    gamma: float = 1.0
+    """The sensor's response: a channel c in 0..1 comes out as c ** (1 / gamma)."""
+
+
+@dataclass(frozen=True)
+class RayLight:
+    """One directional light and the ambient light, as RGB in 0..1."""
+
+    direction: tuple[float, float, float] = (0.3, 0.2, -1.0)
+    """Where the light shines towards (need not be unit)."""
+    colour: tuple[float, float, float] = (0.8, 0.8, 0.8)
+    ambient: tuple[float, float, float] = (0.35, 0.35, 0.35)
+    specular: float = 0.25
+    shininess: float = 24.0
+
+
+@dataclass(frozen=True)
+class RayFrame:
+    """A rendered frame: the camera points and the haze, each point's object (an index into
+    ``names``, NOT_AN_OBJECT for furniture and floor, HAZE for haze), and the picture."""
+
+    cloud: Cloud
+    object_index: np.ndarray
+    names: list[str]
+    image: np.ndarray
+    """(height, width, 3) uint8, black where no surface lies within range."""
+
+
+@dataclass(frozen=True)
+class _Mesh:
+    vertices: np.ndarray  # (V, 3) float64, object frame
+    triangles: np.ndarray  # (T, 3) int
+    uvs: np.ndarray | None  # (T, 3, 2) texture coordinates of each corner
+    texture: np.ndarray | None  # (H, W, 3) float64 in 0..1
+    colour: np.ndarray  # (3,) in 0..1, for a mesh without a texture
+
+
+@lru_cache(maxsize=32)
+def _read_mesh(path: Path, texture: Path | None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None,
+                                                          np.ndarray | None]:
+    import open3d as o3d
+
+    mesh = o3d.io.read_triangle_mesh(str(path), False)
+    triangles = np.asarray(mesh.triangles)
+    if len(triangles) == 0:
+        raise ValueError(f"{path}: no triangles (an OBJ or STL mesh is needed)")
+    uvs = np.asarray(mesh.triangle_uvs).reshape(-1, 3, 2) if mesh.has_triangle_uvs() else None
+    image = None
+    if texture is not None:
+        image = np.asarray(o3d.io.read_image(str(texture)))
+        if image.ndim == 2:
+            image = np.repeat(image[:, :, None], 3, axis=2)
+        image = image[:, :, :3].astype(np.float64) / 255.0
+    return np.asarray(mesh.vertices, np.float64), triangles, uvs, image
+
+
+def object_mesh(model: ObjectModel) -> _Mesh:
+    """The object's drawn mesh in its object frame: the visual mesh (scaled, turned and
+    offset as object.yaml says), or its collision box when it has none."""
+    colour = np.asarray(model.rgba[:3], np.float64)
+    if model.visual_mesh is None:
+        import open3d as o3d
+
+        box = o3d.geometry.TriangleMesh.create_box(*model.size)
+        vertices = np.asarray(box.vertices) - np.asarray(model.size) / 2
+        vertices = vertices @ yaw_rotation(model.yaw).T + model.box_centre
+        return _Mesh(vertices, np.asarray(box.triangles), None, None, colour)
+    vertices, triangles, uvs, texture = _read_mesh(model.visual_mesh, model.texture)
+    vertices = (model.visual_scale * vertices) @ yaw_rotation(model.visual_yaw).T
+    vertices = vertices + np.asarray(model.visual_offset)
+    return _Mesh(vertices, triangles, uvs if texture is not None else None, texture, colour)
+
+
+def _box_mesh(box) -> _Mesh:
+    import open3d as o3d
+
+    solid = o3d.geometry.TriangleMesh.create_box(*box.size)
+    vertices = (np.asarray(solid.vertices) - np.asarray(box.size) / 2) @ np.asarray(box.rotation).T
+    return _Mesh(vertices + np.asarray(box.centre), np.asarray(solid.triangles), None, None,
+                 np.asarray(box.colour, np.float64) / 255.0)
+
+
+def _floor_mesh() -> _Mesh:
+    half = MAX_RANGE + 1.0
+    vertices = np.array([[-half, -half, 0.0], [half, -half, 0.0], [half, half, 0.0], [-half, half, 0.0]])
+    return _Mesh(vertices, np.array([[0, 1, 2], [0, 2, 3]]), None, None,
+                 np.asarray(furniture.FLOOR_GREY[:3], np.float64))
+
+
+def render(scene: Scene, catalogue: dict[str, ObjectModel], camera: RayCamera = RayCamera(),
+           light: RayLight = RayLight(), *, haze: bool = True, seed: int = 0) -> RayFrame:
+    """``scene`` (its furniture and objects) seen by ``camera`` under ``light``."""
+    import open3d as o3d
+
+    meshes, owners = [], []
+    for index, placed in enumerate(scene.objects):
+        model = catalogue[placed.name]
+        mesh = object_mesh(model)
+        pose = Rotation.from_quat(placed.quaternion, scalar_first=True).as_matrix()
+        meshes.append(_Mesh(mesh.vertices @ pose.T + placed.position, mesh.triangles, mesh.uvs,
+                            mesh.texture, mesh.colour))
+        owners.append(index)
+    for box in furniture_boxes(scene.furniture):
+        meshes.append(_box_mesh(box))
+        owners.append(NOT_AN_OBJECT)
+    meshes.append(_floor_mesh())
+    owners.append(NOT_AN_OBJECT)
+
+    raycaster = o3d.t.geometry.RaycastingScene()
+    for mesh in meshes:
+        raycaster.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)),
+                                o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
+    origin = np.asarray(camera.position, np.float64)
+    rays = camera_rays(camera.width, camera.height, origin, camera.pitch, camera.hfov)
+    hits = raycaster.cast_rays(o3d.core.Tensor(
+        np.hstack([np.broadcast_to(origin, rays.shape), rays]).astype(np.float32)))
+    distance = hits["t_hit"].numpy().astype(np.float64)
+    geometry = hits["geometry_ids"].numpy().astype(np.int64)
+    primitive = hits["primitive_ids"].numpy().astype(np.int64)
+    barycentric = hits["primitive_uvs"].numpy().astype(np.float64)
+    normals = hits["primitive_normals"].numpy().astype(np.float64)
+
+    rng = np.random.default_rng(seed)
+    seen = np.isfinite(distance) & (distance >= MIN_RANGE) & (distance <= MAX_RANGE)
+    pixels = np.flatnonzero(seen)
+    geometry, primitive, barycentric = geometry[pixels], primitive[pixels], barycentric[pixels]
+    normals, rays, distance = normals[pixels], rays[pixels], distance[pixels]
+    normals = np.where((np.einsum("ij,ij->i", normals, rays) > 0)[:, None], -normals, normals)
+    surface = origin + rays * distance[:, None]
+
+    albedo = np.empty((len(pixels), 3))
+    for g, mesh in enumerate(meshes):
+        on = np.flatnonzero(geometry == g)
+        if not len(on):
+            continue
+        if mesh.texture is None:
+            albedo[on] = mesh.colour
+            continue
+        corners = mesh.uvs[primitive[on]]  # (k, 3, 2)
+        u, v = barycentric[on, 0:1], barycentric[on, 1:2]
+        uv = (1 - u - v) * corners[:, 0] + u * corners[:, 1] + v * corners[:, 2]
+        height, width = mesh.texture.shape[:2]
+        # Texture coordinates repeat; v runs up the image (OBJ's convention).
+        column = np.clip((np.mod(uv[:, 0], 1.0) * width).astype(np.int64), 0, width - 1)
+        row = np.clip(((1.0 - np.mod(uv[:, 1], 1.0)) * height).astype(np.int64), 0, height - 1)
+        albedo[on] = mesh.texture[row, column]
+
+    to_light = -np.asarray(light.direction, np.float64)
+    to_light /= np.linalg.norm(to_light)
+    # A shadow ray from just above each hit towards the light.
+    starts = surface + normals * 1e-3
+    shadow_rays = np.hstack([starts, np.broadcast_to(to_light, starts.shape)]).astype(np.float32)
+    lit = ~raycaster.test_occlusions(o3d.core.Tensor(shadow_rays)).numpy()
+    diffuse = np.clip(normals @ to_light, 0.0, None) * lit
+    halfway = to_light - rays
+    halfway /= np.linalg.norm(halfway, axis=1, keepdims=True)
+    highlight = light.specular * np.clip(np.einsum("ij,ij->i", normals, halfway), 0.0, None) ** light.shininess
+    colour = (albedo * (np.asarray(light.ambient) + diffuse[:, None] * np.asarray(light.colour))
+              + (highlight * lit)[:, None] * np.asarray(light.colour))
+    colour = np.clip(colour, 0.0, 1.0) ** (1.0 / camera.gamma) * 255.0
+    colour += rng.normal(0.0, camera.colour_noise, colour.shape)
+    rgb = np.clip(np.rint(colour), 0, 255).astype(np.uint8)
+
+    # The sensor's range, noisier with the square of the distance (a structured-light
+    # camera's), along each pixel's ray; the picture is the surface's.
+    noisy = distance + rng.normal(0.0, 1.0, distance.shape) * camera.depth_noise * distance ** 2
+    xyz = origin + rays * noisy[:, None]
+    image = np.zeros((camera.height * camera.width, 3), np.uint8)
+    image[pixels] = rgb
+    owner = np.asarray(owners)[geometry]
+    cloud = Cloud(xyz.astype(np.float32), rgb)
+    if haze:
+        noise = reference_noise(cloud, np.random.default_rng(seed + 1))
+        cloud = Cloud.concatenate([cloud, noise])
+        owner = np.concatenate([owner, np.full(len(noise), HAZE)])
+    return RayFrame(cloud, owner, scene.object_names, image.reshape(camera.height, camera.width, 3))

@@ -1,0 +1,162 @@
+"""render_check: recognition on scenes drawn by a second renderer, not the one it learnt from.
+
+    python -m pr2_tools.render_check [--scenes test1,test2,test3] [--cameras kinect,course,hd]
+        [--lights white,warm,...] [--gammas 0.8,1,1.25,1.5] [--model M] [--pictures DIR]
+
+The model is trained on MuJoCo's picture. Here each scene is drawn by pr2_sim.raycast
+instead (Open3D ray casting of the objects' textured meshes, its own shading, shadows and
+sensor noise), through each camera, under each light and with each tone response (gamma)
+of the sensor. Every frame then takes the runtime path (filter_scene -> cluster_objects
+-> classify_clusters, the params file's settings) and each cluster's object is read off
+the renderer's per-point objects. One row per light and gamma: each scene's objects
+recognised of those with a cluster of their own, the total, and the known objects
+labelled unknown. Nothing is asserted; the numbers are in docs/performance.md.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from . import defaults
+from .scene_check import SceneResult, light_table, report, scene_names, summary
+
+CAMERAS = {
+    # A Kinect-type sensor: 640 x 480, 58 degrees across, the range noise of one.
+    "kinect": dict(width=640, height=480, hfov=1.02, depth_noise=1.5e-3, colour_noise=3.0),
+    # The course's camera (1024 x 576, 1.5 rad) with a perfect sensor.
+    "course": dict(width=1024, height=576, hfov=1.5, depth_noise=0.0, colour_noise=0.0),
+    # A 720p camera with a narrower lens.
+    "hd": dict(width=1280, height=720, hfov=1.2, depth_noise=1.0e-3, colour_noise=2.0),
+}
+LIGHTS = {
+    # direction (where it shines towards), colour, ambient
+    "white": ((0.3, 0.2, -1.0), (0.8, 0.8, 0.8), (0.35, 0.35, 0.35)),
+    "warm": ((-0.6, 0.4, -0.7), (1.0, 0.8, 0.55), (0.3, 0.25, 0.2)),
+    "cold": ((0.2, -0.5, -0.8), (0.6, 0.7, 0.9), (0.25, 0.28, 0.35)),
+    "bright": ((0.1, 0.1, -1.0), (1.1, 1.1, 1.1), (0.45, 0.45, 0.45)),
+    "dim": ((0.5, 0.3, -0.6), (0.4, 0.4, 0.4), (0.15, 0.15, 0.15)),
+    "low side": ((0.0, 0.9, -0.45), (0.9, 0.85, 0.8), (0.3, 0.3, 0.3)),
+}
+GAMMAS = (0.8, 1.0, 1.25, 1.5)
+
+
+def check_frame(scene, catalogue, camera, light, model, params, seed: int):
+    """``(SceneResult, RayFrame)``: one scene drawn by the ray caster, recognised, against
+    the renderer's ground truth."""
+    import numpy as np
+    from pr2_perception.frames import IDENTITY
+    from pr2_perception.pipeline import classify_clusters, cluster_objects, filter_scene
+    from pr2_sim.raycast import render
+
+    from .ground_truth import NO_OWNER, match_clusters
+    from .scene_check import NO_OBJECT, unknown_notes
+
+    frame = render(scene, catalogue, camera, light, seed=seed)
+    objects, _, _ = filter_scene(frame.cloud, params, to_working=IDENTITY)  # world, z up
+    clusters, _ = cluster_objects(objects, params)
+    recognition = classify_clusters(clusters, model, params)
+    on_object = frame.object_index >= 0
+    owner, _ = match_clusters(clusters, frame.cloud.xyz[on_object], frame.object_index[on_object],
+                              len(frame.names))
+    truths = [NO_OBJECT if o == NO_OWNER else frame.names[o] for o in owner]
+    seen = np.bincount(frame.object_index[on_object], minlength=len(frame.names))
+    in_view = [name for name, n in zip(frame.names, seen) if n >= params.cluster.cluster_min_size]
+    detections = [(t, p, float(c), len(cl)) for t, p, c, cl in
+                  zip(truths, recognition.labels, recognition.confidences, clusters)]
+    return SceneResult(scene.name, in_view, detections,
+                       unknown_notes(clusters, recognition, model, params)), frame
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="render_check", description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", default=",".join(defaults.TEST_SCENES),
+                        help="comma-separated scene names or YAML paths")
+    parser.add_argument("--cameras", default=",".join(CAMERAS),
+                        help=f"comma-separated, of {', '.join(CAMERAS)}")
+    parser.add_argument("--lights", default=",".join(LIGHTS),
+                        help=f"comma-separated, of {', '.join(LIGHTS)}")
+    parser.add_argument("--gammas", default=",".join(f"{g:g}" for g in GAMMAS),
+                        help="comma-separated tone responses of the sensor (1: linear)")
+    parser.add_argument("--model", help="model file (default: the params file's model_path)")
+    parser.add_argument("--params", help="perception params file (default: config/perception.yaml)")
+    parser.add_argument("--seed", type=int, default=defaults.SEED, help="noise seed of the frames")
+    parser.add_argument("--pictures", type=Path, metavar="DIR",
+                        help="also write each scene's picture (first camera, light and gamma)")
+    parser.add_argument("--detail", action="store_true", help="every frame's clusters, as scene_check")
+    args = parser.parse_args(argv)
+    try:
+        cameras = {name: CAMERAS[name] for name in scene_names(args.cameras)}
+        lights = {name: LIGHTS[name] for name in scene_names(args.lights)}
+    except KeyError as error:
+        print(f"render_check: no camera or light {error}: choose from cameras "
+              f"{', '.join(CAMERAS)} and lights {', '.join(LIGHTS)}", file=sys.stderr)
+        return 2
+    try:
+        gammas = [float(g) for g in scene_names(args.gammas)]
+    except ValueError:
+        print(f"render_check: --gammas {args.gammas!r}: give numbers, e.g. 1,1.5", file=sys.stderr)
+        return 2
+    if not all(g > 0 for g in gammas):
+        print("render_check: every gamma must be > 0", file=sys.stderr)
+        return 2
+
+    from pr2_perception.classifier import ModelError, ModelNotFoundError, load_model
+    from pr2_perception.paths import resolve_data_path
+    from pr2_perception.pipeline import load_params
+    from pr2_sim.objects import load_catalogue
+    from pr2_sim.raycast import RayCamera, RayLight
+    from pr2_sim.scenes import load_scene
+
+    try:
+        params = load_params(args.params or defaults.params_file())
+        model_path = resolve_data_path(args.model) if args.model else defaults.model_path(params)
+        model = load_model(model_path, params.classifier.feature_config)
+    except (OSError, ValueError, ModelError, ModelNotFoundError) as error:
+        print(f"render_check: {error}", file=sys.stderr)
+        return 2
+    catalogue = load_catalogue()
+    try:
+        scenes = [load_scene(name) for name in scene_names(args.scenes)]
+    except (OSError, ValueError) as error:
+        print(f"render_check: {error}", file=sys.stderr)
+        return 2
+    everything = []  # every frame's result, for the summary
+    for camera_name, settings in cameras.items():
+        results_by_row = {}
+        for gamma in gammas:
+            camera = RayCamera(**settings, gamma=gamma)
+            for light_name, (direction, colour, ambient) in lights.items():
+                light = RayLight(direction, colour, ambient)
+                row = f"{light_name}, gamma {gamma:g}"
+                results = []
+                for scene in scenes:
+                    result, frame = check_frame(scene, catalogue, camera, light, model, params,
+                                                args.seed)
+                    results.append(result)
+                    if args.pictures and not results_by_row:
+                        _save_picture(args.pictures / f"raycast_{scene.name}.png", frame.image)
+                results_by_row[row] = results
+                everything.extend(results)
+                if args.detail:
+                    print(f"-- {camera_name}, {row}\n{report(results)}")
+        print(f"\ncamera {camera_name}: {settings['width']} x {settings['height']}, "
+              f"{settings['hfov']:g} rad across, depth noise k {settings['depth_noise']:g}, "
+              f"colour noise {settings['colour_noise']:g}")
+        print(light_table(list(results_by_row), results_by_row))
+    print("\n" + summary(everything))
+    return 0
+
+
+def _save_picture(path: Path, image) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pyplot.imsave(path, image)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

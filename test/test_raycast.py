@@ -1,0 +1,94 @@
+"""The second renderer (pr2_sim.raycast: Open3D ray casting of the textured meshes) and
+recognition of what it draws (pr2_tools.render_check)."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pr2_perception.classifier import load_model
+from pr2_perception.pipeline import load_params
+from pr2_sim.camera import HAZE, NOT_AN_OBJECT
+from pr2_sim.objects import load_catalogue
+from pr2_sim.raycast import RayCamera, RayLight, render
+from pr2_sim.scenes import PlacedObject, Scene, load_scene
+from pr2_tools import defaults, render_check
+
+
+def _textured_card(tmp_path, catalogue):
+    """A copy of the soap whose visual is a 0.2 m square card standing upright, facing -x
+    (towards the robot), its texture red on the left half and blue on the right."""
+    import open3d as o3d
+
+    (tmp_path / "card.obj").write_text(
+        "v 0 0.1 0\nv 0 -0.1 0\nv 0 -0.1 0.2\nv 0 0.1 0.2\n"
+        "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+        "f 1/1 2/2 3/3\nf 1/1 3/3 4/4\n")
+    texture = np.zeros((8, 8, 3), np.uint8)
+    texture[:, :4] = (200, 30, 30)
+    texture[:, 4:] = (30, 30, 200)
+    o3d.io.write_image(str(tmp_path / "card.png"), o3d.geometry.Image(texture))
+    return dataclasses.replace(catalogue["soap"], name="card", visual_mesh=tmp_path / "card.obj",
+                               texture=tmp_path / "card.png", visual_scale=1.0,
+                               visual_offset=(0.0, 0.0, 0.0), visual_yaw=0.0)
+
+
+def test_a_texture_lands_where_its_coordinates_put_it(tmp_path):
+    catalogue = load_catalogue()
+    card = _textured_card(tmp_path, catalogue)
+    scene = Scene("card", "tabletop", (PlacedObject("card", 0.6, 0.0, 0.61),))
+    frame = render(scene, {"card": card}, RayCamera(depth_noise=0.0, colour_noise=0.0),
+                   RayLight(direction=(1.0, 0.0, -0.2), ambient=(0.3, 0.3, 0.3)), haze=False)
+    on_card = frame.object_index == 0
+    xyz, rgb = frame.cloud.xyz[on_card], frame.cloud.rgb[on_card].astype(int)
+    assert on_card.sum() > 1000
+    # The card's plane, its extent: ray-cast points on the mesh itself.
+    assert np.abs(xyz[:, 0] - 0.6).max() < 1e-4
+    assert xyz[:, 1].min() > -0.1 - 1e-4 and xyz[:, 1].max() < 0.1 + 1e-4
+    # Texture u runs from the card's +y edge (its first vertex) to -y: red at +y, blue at -y,
+    # lit by the light facing the card.
+    left, right = rgb[xyz[:, 1] > 0.01], rgb[xyz[:, 1] < -0.01]
+    assert (left[:, 0] > 2 * left[:, 2]).all() and (right[:, 2] > 2 * right[:, 0]).all()
+    assert np.array_equal(frame.object_index[~on_card], np.full((~on_card).sum(), NOT_AN_OBJECT))
+
+
+def test_the_ray_caster_draws_each_object_on_its_collision_box_with_the_courses_haze():
+    catalogue = load_catalogue()
+    scene = load_scene("test1")
+    frame = render(scene, catalogue, RayCamera(depth_noise=0.0), RayLight(), seed=3)
+    assert frame.names == scene.object_names
+    assert frame.image.shape == (480, 640, 3)
+    for index, placed in enumerate(scene.objects):
+        model = catalogue[placed.name]
+        points = frame.cloud.xyz[frame.object_index == index].astype(np.float64)
+        assert len(points) > 500, placed.name
+        # In the object's frame, inside its collision box grown by 1.5 cm (the scans are a
+        # little larger than the course's boxes).
+        from scipy.spatial.transform import Rotation
+
+        pose = Rotation.from_quat(placed.quaternion, scalar_first=True).as_matrix()
+        local = (points - placed.position) @ pose
+        corners = model.box_corners()
+        assert (local >= corners.min(axis=0) - 0.015).all() and (local <= corners.max(axis=0) + 0.015).all()
+    haze = frame.object_index == HAZE
+    camera_points = (~haze).sum()
+    # The course's haze: a 2 cm voxel copy of the camera points, as many as it has voxels.
+    assert 0.02 * camera_points < haze.sum() < 0.3 * camera_points
+    again = render(scene, catalogue, RayCamera(depth_noise=0.0), RayLight(), seed=3)
+    assert np.array_equal(again.cloud.xyz, frame.cloud.xyz) and np.array_equal(again.cloud.rgb, frame.cloud.rgb)
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    params = load_params(defaults.params_file())
+    return params, load_model(defaults.model_path(params), params.classifier.feature_config)
+
+
+@pytest.mark.parametrize("light, gamma", [("white", 1.0), ("warm", 1.5), ("dim", 1.25)])
+def test_scene_1_drawn_by_the_ray_caster_is_recognised(shipped, light, gamma):
+    params, model = shipped
+    direction, colour, ambient = render_check.LIGHTS[light]
+    camera = RayCamera(**render_check.CAMERAS["kinect"], gamma=gamma)
+    result, _ = render_check.check_frame(load_scene("test1"), load_catalogue(), camera,
+                                         RayLight(direction, colour, ambient), model, params, seed=0)
+    assert sorted((truth, label) for truth, label, _, _ in result.detections) == [
+        ("biscuits", "biscuits"), ("soap", "soap"), ("soap2", "soap2")]
