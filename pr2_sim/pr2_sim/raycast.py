@@ -16,6 +16,7 @@ The result carries each camera point's object, as the simulator's frames do.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -104,7 +105,8 @@ def _read_mesh(path: Path, texture: Path | None) -> tuple[np.ndarray, np.ndarray
 
 def object_mesh(model: ObjectModel) -> _Mesh:
     """The object's drawn mesh in its object frame: the visual mesh (scaled, turned and
-    offset as object.yaml says), or its collision box when it has none."""
+    offset as object.yaml says), or its collision box when it has none. A mesh without
+    texture coordinates is drawn in the object's colour."""
     colour = np.asarray(model.rgba[:3], np.float64)
     if model.visual_mesh is None:
         import open3d as o3d
@@ -116,7 +118,9 @@ def object_mesh(model: ObjectModel) -> _Mesh:
     vertices, triangles, uvs, texture = _read_mesh(model.visual_mesh, model.texture)
     vertices = (model.visual_scale * vertices) @ yaw_rotation(model.visual_yaw).T
     vertices = vertices + np.asarray(model.visual_offset)
-    return _Mesh(vertices, triangles, uvs if texture is not None else None, texture, colour)
+    if uvs is None or texture is None:
+        return _Mesh(vertices, triangles, None, None, colour)
+    return _Mesh(vertices, triangles, uvs, texture, colour)
 
 
 def _box_mesh(box) -> _Mesh:
@@ -135,48 +139,28 @@ def _floor_mesh() -> _Mesh:
                  np.asarray(furniture.FLOOR_GREY[:3], np.float64))
 
 
-def render(scene: Scene, catalogue: dict[str, ObjectModel], camera: RayCamera = RayCamera(),
-           light: RayLight = RayLight(), *, haze: bool = True, seed: int = 0) -> RayFrame:
-    """``scene`` (its furniture and objects) seen by ``camera`` under ``light``."""
-    import open3d as o3d
-
+def _scene_meshes(scene: Scene, catalogue: dict[str, ObjectModel]) -> tuple[list[_Mesh], np.ndarray]:
+    """Every drawn mesh in the world frame, and each one's object (its index in the scene,
+    NOT_AN_OBJECT for furniture, bins and floor)."""
     meshes, owners = [], []
     for index, placed in enumerate(scene.objects):
-        model = catalogue[placed.name]
-        mesh = object_mesh(model)
+        mesh = object_mesh(catalogue[placed.name])
         pose = Rotation.from_quat(placed.quaternion, scalar_first=True).as_matrix()
-        meshes.append(_Mesh(mesh.vertices @ pose.T + placed.position, mesh.triangles, mesh.uvs,
-                            mesh.texture, mesh.colour))
+        meshes.append(dataclasses.replace(mesh, vertices=mesh.vertices @ pose.T + placed.position))
         owners.append(index)
     for box in furniture_boxes(scene.furniture):
         meshes.append(_box_mesh(box))
         owners.append(NOT_AN_OBJECT)
     meshes.append(_floor_mesh())
     owners.append(NOT_AN_OBJECT)
+    return meshes, np.asarray(owners)
 
-    raycaster = o3d.t.geometry.RaycastingScene()
-    for mesh in meshes:
-        raycaster.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)),
-                                o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
-    origin = np.asarray(camera.position, np.float64)
-    rays = camera_rays(camera.width, camera.height, origin, camera.pitch, camera.hfov)
-    hits = raycaster.cast_rays(o3d.core.Tensor(
-        np.hstack([np.broadcast_to(origin, rays.shape), rays]).astype(np.float32)))
-    distance = hits["t_hit"].numpy().astype(np.float64)
-    geometry = hits["geometry_ids"].numpy().astype(np.int64)
-    primitive = hits["primitive_ids"].numpy().astype(np.int64)
-    barycentric = hits["primitive_uvs"].numpy().astype(np.float64)
-    normals = hits["primitive_normals"].numpy().astype(np.float64)
 
-    rng = np.random.default_rng(seed)
-    seen = np.isfinite(distance) & (distance >= MIN_RANGE) & (distance <= MAX_RANGE)
-    pixels = np.flatnonzero(seen)
-    geometry, primitive, barycentric = geometry[pixels], primitive[pixels], barycentric[pixels]
-    normals, rays, distance = normals[pixels], rays[pixels], distance[pixels]
-    normals = np.where((np.einsum("ij,ij->i", normals, rays) > 0)[:, None], -normals, normals)
-    surface = origin + rays * distance[:, None]
-
-    albedo = np.empty((len(pixels), 3))
+def _albedo(meshes: list[_Mesh], geometry: np.ndarray, primitive: np.ndarray,
+            barycentric: np.ndarray) -> np.ndarray:
+    """(n, 3) surface colour in 0..1 of each hit (its mesh, triangle and barycentric
+    coordinates): the texel at the interpolated texture coordinates, or the mesh's colour."""
+    albedo = np.empty((len(geometry), 3))
     for g, mesh in enumerate(meshes):
         on = np.flatnonzero(geometry == g)
         if not len(on):
@@ -192,31 +176,65 @@ def render(scene: Scene, catalogue: dict[str, ObjectModel], camera: RayCamera = 
         column = np.clip((np.mod(uv[:, 0], 1.0) * width).astype(np.int64), 0, width - 1)
         row = np.clip(((1.0 - np.mod(uv[:, 1], 1.0)) * height).astype(np.int64), 0, height - 1)
         albedo[on] = mesh.texture[row, column]
+    return albedo
+
+
+def _shade(raycaster, surface: np.ndarray, normals: np.ndarray, rays: np.ndarray,
+           albedo: np.ndarray, light: RayLight) -> np.ndarray:
+    """(n, 3) light leaving each surface point towards the camera, in 0..1: ambient, Lambert
+    diffuse and a Blinn-Phong highlight, the last two only where a ray towards the light
+    meets nothing."""
+    import open3d as o3d
 
     to_light = -np.asarray(light.direction, np.float64)
     to_light /= np.linalg.norm(to_light)
-    # A shadow ray from just above each hit towards the light.
-    starts = surface + normals * 1e-3
+    starts = surface + normals * 1e-3  # just off the surface, or it would shadow itself
     shadow_rays = np.hstack([starts, np.broadcast_to(to_light, starts.shape)]).astype(np.float32)
     lit = ~raycaster.test_occlusions(o3d.core.Tensor(shadow_rays)).numpy()
     diffuse = np.clip(normals @ to_light, 0.0, None) * lit
     halfway = to_light - rays
     halfway /= np.linalg.norm(halfway, axis=1, keepdims=True)
     highlight = light.specular * np.clip(np.einsum("ij,ij->i", normals, halfway), 0.0, None) ** light.shininess
-    colour = (albedo * (np.asarray(light.ambient) + diffuse[:, None] * np.asarray(light.colour))
-              + (highlight * lit)[:, None] * np.asarray(light.colour))
-    colour = np.clip(colour, 0.0, 1.0) ** (1.0 / camera.gamma) * 255.0
+    colour = np.asarray(light.colour)
+    return (albedo * (np.asarray(light.ambient) + diffuse[:, None] * colour)
+            + (highlight * lit)[:, None] * colour)
+
+
+def render(scene: Scene, catalogue: dict[str, ObjectModel], camera: RayCamera = RayCamera(),
+           light: RayLight = RayLight(), *, haze: bool = True, seed: int = 0) -> RayFrame:
+    """``scene`` (its furniture and objects) seen by ``camera`` under ``light``."""
+    import open3d as o3d
+
+    meshes, owners = _scene_meshes(scene, catalogue)
+    raycaster = o3d.t.geometry.RaycastingScene()
+    for mesh in meshes:
+        raycaster.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)),
+                                o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
+    origin = np.asarray(camera.position, np.float64)
+    rays = camera_rays(camera.width, camera.height, origin, camera.pitch, camera.hfov)
+    hits = raycaster.cast_rays(o3d.core.Tensor(
+        np.hstack([np.broadcast_to(origin, rays.shape), rays]).astype(np.float32)))
+    distance = hits["t_hit"].numpy().astype(np.float64)
+    pixels = np.flatnonzero(np.isfinite(distance) & (distance >= MIN_RANGE) & (distance <= MAX_RANGE))
+    geometry = hits["geometry_ids"].numpy()[pixels].astype(np.int64)
+    normals = hits["primitive_normals"].numpy()[pixels].astype(np.float64)
+    rays, distance = rays[pixels], distance[pixels]
+    normals = np.where((np.einsum("ij,ij->i", normals, rays) > 0)[:, None], -normals, normals)
+    albedo = _albedo(meshes, geometry, hits["primitive_ids"].numpy()[pixels].astype(np.int64),
+                     hits["primitive_uvs"].numpy()[pixels].astype(np.float64))
+    light_out = _shade(raycaster, origin + rays * distance[:, None], normals, rays, albedo, light)
+
+    # The sensor: its tone response and colour noise; its range noisier with the square of
+    # the distance (a structured-light camera's), along each pixel's ray.
+    rng = np.random.default_rng(seed)
+    colour = np.clip(light_out, 0.0, 1.0) ** (1.0 / camera.gamma) * 255.0
     colour += rng.normal(0.0, camera.colour_noise, colour.shape)
     rgb = np.clip(np.rint(colour), 0, 255).astype(np.uint8)
-
-    # The sensor's range, noisier with the square of the distance (a structured-light
-    # camera's), along each pixel's ray; the picture is the surface's.
     noisy = distance + rng.normal(0.0, 1.0, distance.shape) * camera.depth_noise * distance ** 2
-    xyz = origin + rays * noisy[:, None]
+    cloud = Cloud((origin + rays * noisy[:, None]).astype(np.float32), rgb)
     image = np.zeros((camera.height * camera.width, 3), np.uint8)
     image[pixels] = rgb
-    owner = np.asarray(owners)[geometry]
-    cloud = Cloud(xyz.astype(np.float32), rgb)
+    owner = owners[geometry]
     if haze:
         noise = reference_noise(cloud, np.random.default_rng(seed + 1))
         cloud = Cloud.concatenate([cloud, noise])
