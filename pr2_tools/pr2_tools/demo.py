@@ -67,7 +67,10 @@ def score_output(output: dict, truth: dict[str, np.ndarray]) -> tuple[int, list[
 # the root namespace of the demo's domain (a `bringup` left running in another terminal)
 # would mix its topics with the demo's: two simulators' frames, two movers' picks.
 GRAPH_NODES = {executable for package, executable, _ in NODES if package != "pr2_tools"}
-DISCOVERY_WAIT_S = 1.5
+# Past one of Fast DDS's 3 s participant announcements: two processes usually find each
+# other in a fraction of a second, but one that missed the other's first announcements (a
+# busy machine) only hears it at the next.
+DISCOVERY_WAIT_S = 3.5
 
 
 def graph_already_running(node, executor, wait_s: float = DISCOVERY_WAIT_S) -> list[str]:
