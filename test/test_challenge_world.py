@@ -294,15 +294,15 @@ def test_scene_check_looks_at_each_wing_of_the_challenge():
     """scene_check takes the challenge's views from its pick list's turns (without the turn
     back) and checks it with its own perception file; a test scene straight ahead."""
     from pr2_perception.paths import config_dir
-    from pr2_tools.scene_check import _params_groups, scene_turns, scene_views
+    from pr2_tools.scene_check import params_groups, scene_turns, scene_views
 
     assert scene_turns("challenge") == [1.57, -1.57] and scene_turns("test1") == []
     views = scene_views(["test1", "challenge"])
     assert views == [("test1", None), ("challenge", 1.57), ("challenge", -1.57)]
     assert scene_views(["test1"], [0.5]) == [("test1", 0.5)]
-    groups = _params_groups(views, None)
+    groups = params_groups(views, None)
     assert groups[config_dir() / "perception_challenge.yaml"] == views[1:]
-    assert list(_params_groups(views, "mine.yaml")) == ["mine.yaml"]
+    assert list(params_groups(views, "mine.yaml")) == ["mine.yaml"]
 
 
 def test_scene_check_counts_the_objects_in_view():

@@ -5,7 +5,8 @@ import pytest
 import reference
 from pr2_perception.cloud import Cloud
 from pr2_perception.features import (SHAPE_LENGTH, SHAPE_TRIM, FeatureConfig, _quantiles,
-                                     compute_features, estimate_normals, rgb_to_hsv, shape_features)
+                                     compute_features, estimate_normals, facing_the_view, rgb_to_hsv,
+                                     shape_features)
 from pr2_perception.synthetic import box_surface, plane_grid
 
 VIEWPOINT = (0.0, 0.0, 1.4)
@@ -75,6 +76,37 @@ def test_colour_part_is_invariant_to_a_rotation_about_z():
     nz_change = _l1(upright[96 + 64:], rotated[96 + 64:])
     assert nz_change < 0.1
     assert _l1(upright[96:96 + 64], rotated[96:96 + 64]) > 10 * nz_change
+
+
+def _about_z(yaw):
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def test_normals_are_turned_so_that_the_view_comes_from_minus_x():
+    xyz = np.array([[1.0, 1.0, 0.5], [1.0, 1.2, 0.7]])  # centroid (1, 1.1)
+    viewpoint = (1.0, 3.1, 1.4)  # straight along +y from the centroid
+    normals = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.6, 0.8]])
+    turned = facing_the_view(normals, xyz, viewpoint)
+    # The face towards the viewpoint now faces -x; one across the view stays across it; nz stays.
+    assert np.allclose(turned, [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-0.6, 0.0, 0.8]], atol=1e-6)
+    assert turned.dtype == np.float32
+
+
+@pytest.mark.parametrize("yaw", [1.57, -1.57, 3.0])
+def test_the_normals_part_is_the_same_when_the_robot_turns_to_the_object(yaw):
+    # A robot turned to a side table sees a box as it sees the same box in front of it: the
+    # box and the viewpoint turned together about the vertical through the robot.
+    config = FeatureConfig()
+    ahead = compute_features(_box(), config, VIEWPOINT)
+    box, turn = _box(), _about_z(yaw)
+    side = compute_features(Cloud((box.xyz @ turn.T).astype(np.float32), box.rgb), config,
+                            turn @ np.asarray(VIEWPOINT))
+    assert np.array_equal(ahead[:96], side[:96])
+    # What differs is float rounding of normals on a bin's edge; the box turned alone (the
+    # test above) moves the same histograms by far more.
+    alone = compute_features(_box(yaw=1.1), config, VIEWPOINT)
+    assert _l1(ahead[96:192], side[96:192]) < 0.1 * _l1(ahead[96:192], alone[96:192])
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 49, 50, 51, 2832])

@@ -92,3 +92,19 @@ def test_scene_1_drawn_by_the_ray_caster_is_recognised(shipped, light, gamma):
                                          RayLight(direction, colour, ambient), model, params, seed=0)
     assert sorted((truth, label) for truth, label, _, _ in result.detections) == [
         ("biscuits", "biscuits"), ("soap", "soap"), ("soap2", "soap2")]
+
+
+def test_the_challenge_s_right_wing_drawn_by_the_ray_caster_is_recognised():
+    # The robot turned to the right wing (its pick list's turn): the snacks box leaning
+    # against the upper slab is seen from the robot's side, as no capture saw it.
+    from pr2_perception.paths import config_dir
+
+    params = load_params(config_dir() / defaults.SCENE_CONFIG["challenge"]["perception"])
+    model = load_model(defaults.model_path(params), params.classifier.feature_config)
+    direction, colour, ambient = render_check.LIGHTS["white"]
+    camera = RayCamera(**render_check.CAMERAS["course"], yaw=-1.57)
+    result, _ = render_check.check_frame(load_scene("challenge"), load_catalogue(), camera,
+                                         RayLight(direction, colour, ambient), model, params, seed=0)
+    assert result.scene == "challenge (yaw -1.57)"
+    assert sorted((truth, label) for truth, label, _, _ in result.detections) == [
+        ("snacks", "snacks"), ("soap", "soap"), ("soap2", "soap2"), ("sticky_notes", "sticky_notes")]

@@ -7,7 +7,10 @@ The feature vector of a cluster is the concatenation of
   (none by default, the course's features), and
 * one histogram per normal component (nx, ny, nz, ``normal_bins`` each,
   binned over [-1, 1]: a unit normal's components live there; the course
-  code's (0, 256) range put every normal into the first bin or two), and
+  code's (0, 256) range put every normal into the first bin or two), of the
+  normals turned about the vertical to the view's heading (:func:`facing_the_view`),
+  so that an object seen by a robot turned towards a side table has the histograms it
+  has in front of the robot, and
 * the cluster's size (:func:`shape_features`, :data:`SHAPE_LENGTH` values, metres): the
   extents of its points along their three principal axes. The SVC does not
   see them (a partly hidden object looks smaller, not different); the open-set test of
@@ -34,7 +37,8 @@ from .neighbours import radius_normals
 # describe; a model trained with another version is then refused.
 # Version 2: normals from every point within normal_radius (was: Open3D's up-to-30 nearest).
 # Version 3: the cluster's size appended (shape_features).
-FEATURE_VERSION = 3
+# Version 4: the normals turned to the view's heading before their histograms.
+FEATURE_VERSION = 4
 SHAPE_LENGTH = 3
 # The share of points left out at either end of each axis by shape_features: a cluster
 # that survived the filter still carries a few haze points beside it.
@@ -107,7 +111,8 @@ class FeatureConfig:
             raise ValueError(
                 f"features of version {values.get('version')!r}; this code computes version "
                 f"{FEATURE_VERSION} (surface normals from every point within normal_radius, "
-                "the cluster's size appended): retrain the model (capture_features --train)")
+                "turned to the view's heading; the cluster's size appended): retrain the "
+                "model (capture_features --train)")
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
@@ -153,6 +158,24 @@ def estimate_normals(cloud: Cloud, radius: float, viewpoint=None) -> np.ndarray:
         if viewpoint.shape != (3,) or not np.isfinite(viewpoint).all():
             raise ValueError(f"viewpoint must be a finite 3-vector, got {viewpoint!r}")
     return radius_normals(cloud.xyz, radius, viewpoint)
+
+
+def facing_the_view(normals: np.ndarray, xyz: np.ndarray, viewpoint) -> np.ndarray:
+    """(N, 3) float32 ``normals`` of the points ``xyz`` (a z-up frame) turned about the
+    vertical so that the horizontal direction from their centroid to ``viewpoint`` is -x:
+    the direction the captures' camera looks at an object from. The components of a
+    normal in the frame itself say which way the robot faced as much as what the object
+    is (a box's front face is -x in front of the robot and +y on a table to its right);
+    turned to the view they describe only what the sensor sees. A turn about the
+    vertical keeps nz, and the histograms of an object in front of the robot change by
+    the few degrees of its bearing."""
+    offset = np.asarray(viewpoint, np.float64)[:2] - np.asarray(xyz, np.float64).mean(axis=0)[:2]
+    turn = np.pi - np.arctan2(offset[1], offset[0])
+    c, s = np.cos(turn), np.sin(turn)
+    normals = np.asarray(normals, np.float64)
+    turned = np.column_stack([c * normals[:, 0] - s * normals[:, 1],
+                              s * normals[:, 0] + c * normals[:, 1], normals[:, 2]])
+    return turned.astype(np.float32)
 
 
 def _histograms(values: np.ndarray, bins: int, low: float, high: float) -> np.ndarray:
@@ -282,7 +305,8 @@ def compute_features(cloud: Cloud, config: FeatureConfig, viewpoint=None,
 
     ``normals`` may be passed when already known; otherwise they are
     estimated with the config's neighbourhood and oriented towards
-    ``viewpoint`` (see :func:`estimate_normals`).
+    ``viewpoint`` (see :func:`estimate_normals`). With a ``viewpoint`` their histograms
+    are of the normals turned to the view's heading (:func:`facing_the_view`).
     """
     check_cloud(cloud)
     if not isinstance(config, FeatureConfig):
@@ -291,10 +315,19 @@ def compute_features(cloud: Cloud, config: FeatureConfig, viewpoint=None,
         raise ValueError("cannot compute features of an empty cloud")
     parts = [colour_histograms(cloud.rgb, config)]
     if config.use_normals:
-        if normals is None:
-            normals = estimate_normals(cloud, config.normal_radius, viewpoint)
-        elif np.shape(normals) != cloud.xyz.shape:
-            raise ValueError(f"normals must have shape {cloud.xyz.shape}, got {np.shape(normals)}")
-        parts.append(normal_histograms(normals, config))
+        parts.append(normal_features(cloud, config, viewpoint, normals))
     parts.append(shape_features(cloud.xyz))
     return np.concatenate(parts)
+
+
+def normal_features(cloud: Cloud, config: FeatureConfig, viewpoint=None,
+                    normals: np.ndarray | None = None) -> np.ndarray:
+    """The normals' part of :func:`compute_features`: the histograms of the cloud's normals
+    (estimated when not given), turned to the view's heading when there is a viewpoint."""
+    if normals is None:
+        normals = estimate_normals(cloud, config.normal_radius, viewpoint)
+    elif np.shape(normals) != cloud.xyz.shape:
+        raise ValueError(f"normals must have shape {cloud.xyz.shape}, got {np.shape(normals)}")
+    if viewpoint is not None:
+        normals = facing_the_view(normals, cloud.xyz, viewpoint)
+    return normal_histograms(normals, config)

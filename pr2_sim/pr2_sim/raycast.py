@@ -9,8 +9,10 @@ hit takes its colour from the mesh's texture at the interpolated texture coordin
 is lit by one directional light (Lambert diffuse, a Blinn-Phong highlight, a shadow ray
 towards the light) plus ambient light, and the sensor adds depth noise that grows with
 the square of the range (a structured-light camera's), colour noise and a gamma. The
-furniture and the bins are the analytic renderer's boxes (:mod:`.analytic`) and the
-course's haze is added as the simulator adds it. No robot is drawn.
+furniture is drawn solid by solid as the layout describes it (a cylinder as a prism of its
+outline, as the simulator builds it; a table without solids as its tops down to the floor),
+the bins as their walls, and the course's haze is added as the simulator adds it. No robot
+is drawn; the camera turns with the robot's world joint (``RayCamera.yaw``).
 
 The result carries each camera point's object, as the simulator's frames do.
 """
@@ -43,6 +45,9 @@ class RayCamera:
     """Horizontal field of view (rad); 1.02 is a Kinect's 58 degrees."""
     position: tuple[float, float, float] = robot.CAMERA_MOUNT_POSITION
     pitch: float = robot.CAMERA_MOUNT_PITCH
+    yaw: float = 0.0
+    """The robot's world-joint yaw (rad): the mount and the view turned about the world's
+    vertical through the base, as the course's robot turns to see the side tables."""
     depth_noise: float = 0.0015
     """Standard deviation of the range (m) at 1 m; it grows with the range squared."""
     colour_noise: float = 3.0
@@ -132,6 +137,41 @@ def _box_mesh(box) -> _Mesh:
                  np.asarray(box.colour, np.float64) / 255.0)
 
 
+def _convex_mesh(points: np.ndarray, colour) -> _Mesh:
+    """The convex hull of (n, 3) corner points, in one colour (0..1)."""
+    from scipy.spatial import ConvexHull
+
+    return _Mesh(points, ConvexHull(points).simplices, None, None, np.asarray(colour[:3], np.float64))
+
+
+def _solid_mesh(table: furniture.Table, solid: furniture.Solid) -> _Mesh:
+    """One solid of a table in the world: a box, or a cylinder as the prism of its outline."""
+    if solid.shape == "cylinder":
+        outline = solid.outline()
+    else:
+        outline = np.array([[sx, sy] for sx in (-1, 1) for sy in (-1, 1)]) * np.asarray(solid.half)
+    outline = outline + np.asarray(solid.centre)
+    corners = np.concatenate([np.column_stack([outline, np.full(len(outline), z)])
+                              for z in (solid.z0, solid.z1)])
+    return _convex_mesh(corners @ yaw_rotation(table.yaw).T + (table.x, table.y, 0.0), table.rgba)
+
+
+def _clutter_mesh(item: furniture.FloorClutter) -> _Mesh:
+    angle = np.arange(64) * (2 * np.pi / 64)
+    ring = np.column_stack([item.x + item.radius * np.cos(angle), item.y + item.radius * np.sin(angle)])
+    return _convex_mesh(np.concatenate([np.column_stack([ring, np.full(64, z)]) for z in (0.0, item.height)]),
+                        item.rgba)
+
+
+def _furniture_meshes(layout: furniture.Layout) -> list[_Mesh]:
+    """The tables (solid by solid where the layout gives solids), the bins and the floor
+    clutter."""
+    meshes = [_solid_mesh(table, solid) for table in layout.tables for solid in table.solids]
+    plain = dataclasses.replace(layout, tables=tuple(t for t in layout.tables if not t.solids))
+    meshes += [_box_mesh(box) for box in furniture_boxes(plain)]
+    return meshes + [_clutter_mesh(item) for item in layout.clutter]
+
+
 def _floor_mesh() -> _Mesh:
     half = MAX_RANGE + 1.0
     vertices = np.array([[-half, -half, 0.0], [half, -half, 0.0], [half, half, 0.0], [-half, half, 0.0]])
@@ -148,12 +188,8 @@ def _scene_meshes(scene: Scene, catalogue: dict[str, ObjectModel]) -> tuple[list
         pose = Rotation.from_quat(placed.quaternion, scalar_first=True).as_matrix()
         meshes.append(dataclasses.replace(mesh, vertices=mesh.vertices @ pose.T + placed.position))
         owners.append(index)
-    for box in furniture_boxes(scene.furniture):
-        meshes.append(_box_mesh(box))
-        owners.append(NOT_AN_OBJECT)
-    meshes.append(_floor_mesh())
-    owners.append(NOT_AN_OBJECT)
-    return meshes, np.asarray(owners)
+    furniture_meshes = _furniture_meshes(scene.furniture) + [_floor_mesh()]
+    return meshes + furniture_meshes, np.asarray(owners + [NOT_AN_OBJECT] * len(furniture_meshes))
 
 
 def _albedo(meshes: list[_Mesh], geometry: np.ndarray, primitive: np.ndarray,
@@ -210,8 +246,9 @@ def render(scene: Scene, catalogue: dict[str, ObjectModel], camera: RayCamera = 
     for mesh in meshes:
         raycaster.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)),
                                 o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
-    origin = np.asarray(camera.position, np.float64)
-    rays = camera_rays(camera.width, camera.height, origin, camera.pitch, camera.hfov)
+    turn = yaw_rotation(camera.yaw)
+    origin = turn @ np.asarray(camera.position, np.float64)
+    rays = camera_rays(camera.width, camera.height, origin, camera.pitch, camera.hfov) @ turn.T
     hits = raycaster.cast_rays(o3d.core.Tensor(
         np.hstack([np.broadcast_to(origin, rays.shape), rays]).astype(np.float32)))
     distance = hits["t_hit"].numpy().astype(np.float64)

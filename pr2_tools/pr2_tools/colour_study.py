@@ -25,8 +25,8 @@ import sys
 import numpy as np
 
 from pr2_perception.cloud import Cloud
-from pr2_perception.features import (COLOUR_NORMALISATIONS, colour_histograms,
-                                     estimate_normals, normal_histograms, shape_features)
+from pr2_perception.features import (COLOUR_NORMALISATIONS, colour_histograms, normal_features,
+                                     shape_features)
 from pr2_perception.pipeline import load_params
 from . import defaults, train_svm
 from .dataset import Dataset, read_dataset, write_dataset
@@ -54,8 +54,7 @@ def features_of(clusters, config, viewpoint, normal_parts=None) -> np.ndarray:
 
 
 def normal_rows(clusters, config, viewpoint) -> np.ndarray:
-    return np.stack([normal_histograms(estimate_normals(c, config.normal_radius, viewpoint),
-                                       config) for c in clusters])
+    return np.stack([normal_features(c, config, viewpoint) for c in clusters])
 
 
 def main(argv=None) -> int:

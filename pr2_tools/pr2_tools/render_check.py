@@ -1,25 +1,30 @@
 """render_check: recognition on scenes drawn by a second renderer, not the one it learnt from.
 
-    python -m pr2_tools.render_check [--scenes test1,test2,test3] [--cameras kinect,course,hd]
-        [--lights white,warm,...] [--gammas 0.8,1,1.25,1.5] [--model M] [--pictures DIR]
+    python -m pr2_tools.render_check [--scenes test1,test2,test3,challenge]
+        [--cameras kinect,course,hd] [--lights white,warm,...] [--gammas 0.8,1,1.25,1.5]
+        [--model M] [--params P] [--pictures DIR] [--detail]
 
 The model is trained on MuJoCo's picture. Here each scene is drawn by pr2_sim.raycast
-instead (Open3D ray casting of the objects' textured meshes, its own shading, shadows and
-sensor noise), through each camera, under each light and with each tone response (gamma)
-of the sensor. Every frame then takes the runtime path (filter_scene -> cluster_objects
--> classify_clusters, the params file's settings) and each cluster's object is read off
-the renderer's per-point objects. One row per light and gamma: each scene's objects
-recognised of those with a cluster of their own, the total, and the known objects
-labelled unknown. Nothing is asserted; the numbers are in docs/performance.md.
+instead (Open3D ray casting of the objects' textured meshes and of the furniture's solids,
+its own shading, shadows and sensor noise), through each camera, under each light and with
+each tone response (gamma) of the sensor. A scene whose pick list turns the robot to look
+(the challenge's two wings) is drawn once per turn, as scene_check does. Every frame then
+takes the runtime path (filter_scene -> cluster_objects -> classify_clusters, with the
+scene's perception params as scene_check picks them) and each cluster's object is read off
+the renderer's per-point objects. One row per light and gamma: each view's objects
+recognised of those with a cluster of their own, the total, and the known objects labelled
+unknown. Nothing is asserted; the numbers are in docs/performance.md.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
 from . import defaults
-from .scene_check import SceneResult, light_table, report, scene_names, summary
+from .scene_check import (SceneResult, light_table, params_groups, report, scene_names,
+                          scene_views, summary)
 
 CAMERAS = {
     # A Kinect-type sensor: 640 x 480, 58 degrees across, the range noise of one.
@@ -43,7 +48,8 @@ GAMMAS = (0.8, 1.0, 1.25, 1.5)
 
 def check_frame(scene, catalogue, camera, light, model, params, seed: int):
     """``(SceneResult, RayFrame)``: one scene drawn by the ray caster, recognised, against
-    the renderer's ground truth."""
+    the renderer's ground truth; the result is named after the scene and, when the robot is
+    turned (``camera.yaw``), its yaw."""
     import numpy as np
     from pr2_perception.frames import IDENTITY
     from pr2_perception.pipeline import classify_clusters, cluster_objects, filter_scene
@@ -64,13 +70,14 @@ def check_frame(scene, catalogue, camera, light, model, params, seed: int):
     in_view = [name for name, n in zip(frame.names, seen) if n >= params.cluster.cluster_min_size]
     detections = [(t, p, float(c), len(cl)) for t, p, c, cl in
                   zip(truths, recognition.labels, recognition.confidences, clusters)]
-    return SceneResult(scene.name, in_view, detections,
+    name = f"{scene.name} (yaw {camera.yaw:g})" if camera.yaw else scene.name
+    return SceneResult(name, in_view, detections,
                        unknown_notes(clusters, recognition, model, params)), frame
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="render_check", description=__doc__.splitlines()[0])
-    parser.add_argument("--scenes", default=",".join(defaults.TEST_SCENES),
+    parser.add_argument("--scenes", default=",".join([*defaults.TEST_SCENES, "challenge"]),
                         help="comma-separated scene names or YAML paths")
     parser.add_argument("--cameras", default=",".join(CAMERAS),
                         help=f"comma-separated, of {', '.join(CAMERAS)}")
@@ -79,7 +86,8 @@ def main(argv=None) -> int:
     parser.add_argument("--gammas", default=",".join(f"{g:g}" for g in GAMMAS),
                         help="comma-separated tone responses of the sensor (1: linear)")
     parser.add_argument("--model", help="model file (default: the params file's model_path)")
-    parser.add_argument("--params", help="perception params file (default: config/perception.yaml)")
+    parser.add_argument("--params", help="perception params file for every scene (default: each "
+                                         "scene's own, as scene_check)")
     parser.add_argument("--seed", type=int, default=defaults.SEED, help="noise seed of the frames")
     parser.add_argument("--pictures", type=Path, metavar="DIR",
                         help="also write each scene's picture (first camera, light and gamma)")
@@ -109,18 +117,16 @@ def main(argv=None) -> int:
     from pr2_sim.scenes import load_scene
 
     try:
-        params = load_params(args.params or defaults.params_file())
-        model_path = resolve_data_path(args.model) if args.model else defaults.model_path(params)
-        model = load_model(model_path, params.classifier.feature_config)
+        views = []  # (scene, turn, params, model) of each view
+        for path, group in params_groups(scene_views(scene_names(args.scenes)), args.params).items():
+            params = load_params(path)
+            model_path = resolve_data_path(args.model) if args.model else defaults.model_path(params)
+            model = load_model(model_path, params.classifier.feature_config)
+            views += [(load_scene(scene), turn, params, model) for scene, turn in group]
     except (OSError, ValueError, ModelError, ModelNotFoundError) as error:
         print(f"render_check: {error}", file=sys.stderr)
         return 2
     catalogue = load_catalogue()
-    try:
-        scenes = [load_scene(name) for name in scene_names(args.scenes)]
-    except (OSError, ValueError) as error:
-        print(f"render_check: {error}", file=sys.stderr)
-        return 2
     everything = []  # every frame's result, for the summary
     for camera_name, settings in cameras.items():
         results_by_row = {}
@@ -130,12 +136,13 @@ def main(argv=None) -> int:
                 light = RayLight(direction, colour, ambient)
                 row = f"{light_name}, gamma {gamma:g}"
                 results = []
-                for scene in scenes:
-                    result, frame = check_frame(scene, catalogue, camera, light, model, params,
-                                                args.seed)
+                for scene, turn, params, model in views:
+                    result, frame = check_frame(scene, catalogue, dataclasses.replace(camera, yaw=turn or 0.0),
+                                                light, model, params, args.seed)
                     results.append(result)
                     if args.pictures and not results_by_row:
-                        _save_picture(args.pictures / f"raycast_{scene.name}.png", frame.image)
+                        suffix = f"_yaw_{turn:g}" if turn else ""
+                        _save_picture(args.pictures / f"raycast_{scene.name}{suffix}.png", frame.image)
                 results_by_row[row] = results
                 everything.extend(results)
                 if args.detail:

@@ -317,7 +317,7 @@ def main(argv=None) -> int:
             scenes += [random_scene(args.random_objects, seed, catalogue)
                        for seed in range(args.random)]
         views = scene_views(scenes, turns)
-        by_views = _params_groups(views, args.params)
+        by_views = params_groups(views, args.params)
         if args.leave_out:
             print(leave_out_table(args.leave_out, views, args.params, args.dataset, catalogue,
                                   args.seed))
@@ -389,7 +389,7 @@ def _yaws(text: str) -> list[float]:
         raise ValueError(f"--turn {text!r}: give comma-separated yaws in rad, e.g. 1.57,-1.57") from None
 
 
-def _params_groups(views, params: str | None) -> dict:
+def params_groups(views, params: str | None) -> dict:
     """The views by the perception params file they are checked with: ``params`` for all,
     else each scene's own (pr2_tools.defaults.SCENE_CONFIG) or config/perception.yaml."""
     from pr2_perception.paths import config_dir
