@@ -48,7 +48,9 @@ def test_a_view_keeping_every_point_is_the_whole_cluster_and_a_cut_one_is_smalle
 def test_thresholds_from_partial_views_accept_them_and_references_of_whole_ones_do_not():
     clusters, labels, groups = _captures()
     config = load_params(defaults.params_file()).classifier.feature_config
-    features = features_of(clusters, config, (0.0, 0.0, 2.0))
+    # Seen from behind and above, as the robot's head camera sees the table (straight above
+    # a cluster the view's heading, which the normals are turned to, is undefined).
+    features = features_of(clusters, config, (-0.6, 0.0, 0.8))
     results = size_study.compare(features, labels, groups, clusters, config, views=4,
                                  keep=(0.3, 0.6), seed=0)
     assert set(results) == set(size_study.VARIANTS)

@@ -168,7 +168,9 @@ def facing_the_view(normals: np.ndarray, xyz: np.ndarray, viewpoint) -> np.ndarr
     is (a box's front face is -x in front of the robot and +y on a table to its right);
     turned to the view they describe only what the sensor sees. A turn about the
     vertical keeps nz, and the histograms of an object in front of the robot change by
-    the few degrees of its bearing."""
+    the few degrees of its bearing. Straight above a cluster the heading is undefined and
+    the turn follows the centroid's small offsets: a turn about the vertical like an
+    object's own yaw, which the captures' random yaws cover."""
     offset = np.asarray(viewpoint, np.float64)[:2] - np.asarray(xyz, np.float64).mean(axis=0)[:2]
     turn = np.pi - np.arctan2(offset[1], offset[0])
     c, s = np.cos(turn), np.sin(turn)

@@ -11,6 +11,8 @@ from ._msgyaml import DEFAULT_TRUNCATE_LENGTH, dump_yaml, set_message_fields, to
 DESCRIPTION = 'Various topic related sub-commands'
 DEFAULT_WINDOW_SIZE = 10000
 DEFAULT_BW_WINDOW_SIZE = 100
+#: Longest wait of `pub` for its subscribers to acknowledge the last reliable message.
+ACK_WAIT_S = 5.0
 
 
 def _non_negative_int(text):
@@ -396,6 +398,7 @@ def bw_main(args):
 # -- pub --------------------------------------------------------------------------
 def pub_main(args):
     import yaml
+    from rclpy.duration import Duration
     from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 
     msg_class = import_interface(args.message_type)
@@ -437,6 +440,12 @@ def pub_main(args):
             if args.print and count % args.print == 0:
                 print(f'publishing #{count}: {msg!r}\n', flush=True)
             publisher.publish(msg)
+        if qos.reliability == QoSReliabilityPolicy.RELIABLE:
+            # A subscriber this publisher has matched may not have matched the publisher
+            # yet (on a busy machine, for longer than the keep-alive): it would drop the
+            # message as from an unknown writer. A reliable writer repeats it until every
+            # matched reader has acknowledged it; wait for that, within a bound.
+            publisher.wait_for_all_acked(Duration(seconds=ACK_WAIT_S))
         # Give the last message time to reach the wire before the node goes.
         graph.pause(args.keep_alive)
     return 0
