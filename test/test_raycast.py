@@ -108,3 +108,14 @@ def test_the_challenge_s_right_wing_drawn_by_the_ray_caster_is_recognised():
     assert result.scene == "challenge (yaw -1.57)"
     assert sorted((truth, label) for truth, label, _, _ in result.detections) == [
         ("snacks", "snacks"), ("soap", "soap"), ("soap2", "soap2"), ("sticky_notes", "sticky_notes")]
+
+
+def test_render_check_refuses_unknown_cameras_lights_and_gammas_in_one_line(capsys):
+    assert render_check.main(["--cameras", "kinect,pinhole"]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "render_check: no camera or light 'pinhole': choose from cameras kinect, course, hd and "
+        "lights white, warm, cold, bright, dim, low side"]
+    assert render_check.main(["--gammas", "1,bright"]) == 2
+    assert "--gammas '1,bright': give numbers" in capsys.readouterr().err
+    assert render_check.main(["--gammas", "0"]) == 2
+    assert capsys.readouterr().err.strip() == "render_check: every gamma must be > 0"
