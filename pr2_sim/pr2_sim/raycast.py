@@ -114,12 +114,7 @@ def object_mesh(model: ObjectModel) -> _Mesh:
     texture coordinates is drawn in the object's colour."""
     colour = np.asarray(model.rgba[:3], np.float64)
     if model.visual_mesh is None:
-        import open3d as o3d
-
-        box = o3d.geometry.TriangleMesh.create_box(*model.size)
-        vertices = np.asarray(box.vertices) - np.asarray(model.size) / 2
-        vertices = vertices @ yaw_rotation(model.yaw).T + model.box_centre
-        return _Mesh(vertices, np.asarray(box.triangles), None, None, colour)
+        return _convex_mesh(model.box_corners(), colour)
     vertices, triangles, uvs, texture = _read_mesh(model.visual_mesh, model.texture)
     vertices = (model.visual_scale * vertices) @ yaw_rotation(model.visual_yaw).T
     vertices = vertices + np.asarray(model.visual_offset)
@@ -129,12 +124,10 @@ def object_mesh(model: ObjectModel) -> _Mesh:
 
 
 def _box_mesh(box) -> _Mesh:
-    import open3d as o3d
-
-    solid = o3d.geometry.TriangleMesh.create_box(*box.size)
-    vertices = (np.asarray(solid.vertices) - np.asarray(box.size) / 2) @ np.asarray(box.rotation).T
-    return _Mesh(vertices + np.asarray(box.centre), np.asarray(solid.triangles), None, None,
-                 np.asarray(box.colour, np.float64) / 255.0)
+    """An analytic renderer's box (its colour in 0..255)."""
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    corners = (signs * np.asarray(box.size) / 2) @ np.asarray(box.rotation).T + np.asarray(box.centre)
+    return _convex_mesh(corners, np.asarray(box.colour, np.float64) / 255.0)
 
 
 def _convex_mesh(points: np.ndarray, colour) -> _Mesh:

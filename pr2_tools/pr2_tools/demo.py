@@ -24,7 +24,6 @@ the bar is all eight recognised.
 from __future__ import annotations
 
 import argparse
-import io
 import os
 import shutil
 import subprocess
@@ -36,7 +35,6 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from pr2_perception.atomic import write_bytes_atomic
 from pr2_perception.machine import describe as describe_machine
 from pr2_perception.ros.process import isolate_graph
 from pr2_pick_place.nodes.mover_node import WORLD_JOINT
@@ -299,13 +297,6 @@ def picture_paths(number, output_dir: Path) -> tuple[Path, Path]:
     return output_dir / f"scene_{number}_labels.png", output_dir / f"scene_{number}_clusters.png"
 
 
-def save_png_atomic(picture, path: Path) -> None:
-    # Whole or not at all: a viewer may open the picture while the demo writes it.
-    buffer = io.BytesIO()
-    picture.save(buffer, format="PNG")
-    write_bytes_atomic(path, buffer.getvalue())
-
-
 def save_pictures(number, output_dir: Path, detections, image, clusters, info, pose) -> None:
     """The scene's pictures (see picture_paths) of the frame the output was written from."""
     missing = [name for name, msg in (("camera image", image), ("camera_info", info), ("camera pose", pose),
@@ -315,7 +306,7 @@ def save_pictures(number, output_dir: Path, detections, image, clusters, info, p
     if image is None or info is None or pose is None:
         return
     from pr2_perception.ros.pointcloud2 import msg_to_cloud
-    from .pictures import draw_clusters, draw_labels, image_array
+    from .pictures import draw_clusters, draw_labels, image_array, save_png_atomic
 
     rgb = image_array(image)
     labels, clusters_png = picture_paths(number, output_dir)

@@ -1,9 +1,14 @@
 """Pictures of what the robot saw: labels on the camera view, and the clusters."""
 from __future__ import annotations
 
+import io
+from pathlib import Path
+
 import numpy as np
 from PIL import Image, ImageDraw
 from scipy.spatial.transform import Rotation
+
+from pr2_perception.atomic import write_bytes_atomic
 
 
 def image_array(msg) -> np.ndarray:
@@ -55,3 +60,11 @@ def draw_clusters(rgb: np.ndarray, clusters, info, pose) -> Image.Image:
         for dv in (0, 1):
             canvas[v[inside] + dv, u[inside] + du] = clusters.rgb[inside]
     return Image.fromarray(canvas)
+
+
+def save_png_atomic(picture: Image.Image, path: Path) -> None:
+    """``picture`` as a PNG at ``path``, whole or not at all: a viewer may open the picture
+    while it is written."""
+    buffer = io.BytesIO()
+    picture.save(buffer, format="PNG")
+    write_bytes_atomic(path, buffer.getvalue())

@@ -23,8 +23,8 @@ import sys
 from pathlib import Path
 
 from . import defaults
-from .scene_check import (SceneResult, light_table, params_groups, report, scene_names,
-                          scene_views, summary)
+from .scene_check import (light_table, objects_in_view, params_groups, recognise_view, report,
+                          scene_names, scene_views, summary)
 
 CAMERAS = {
     # A Kinect-type sensor: 640 x 480, 58 degrees across, the range noise of one.
@@ -48,31 +48,16 @@ GAMMAS = (0.8, 1.0, 1.25, 1.5)
 
 def check_frame(scene, catalogue, camera, light, model, params, seed: int):
     """``(SceneResult, RayFrame)``: one scene drawn by the ray caster, recognised, against
-    the renderer's ground truth; the result is named after the scene and, when the robot is
-    turned (``camera.yaw``), its yaw."""
-    import numpy as np
-    from pr2_perception.frames import IDENTITY
-    from pr2_perception.pipeline import classify_clusters, cluster_objects, filter_scene
+    the renderer's ground truth (the view's objects: those with a cluster's worth of points
+    in it); the result is named after the scene and, when the robot is turned
+    (``camera.yaw``), its yaw."""
     from pr2_sim.raycast import render
 
-    from .ground_truth import NO_OWNER, match_clusters
-    from .scene_check import NO_OBJECT, unknown_notes
-
     frame = render(scene, catalogue, camera, light, seed=seed)
-    objects, _, _ = filter_scene(frame.cloud, params, to_working=IDENTITY)  # world, z up
-    clusters, _ = cluster_objects(objects, params)
-    recognition = classify_clusters(clusters, model, params)
-    on_object = frame.object_index >= 0
-    owner, _ = match_clusters(clusters, frame.cloud.xyz[on_object], frame.object_index[on_object],
-                              len(frame.names))
-    truths = [NO_OBJECT if o == NO_OWNER else frame.names[o] for o in owner]
-    seen = np.bincount(frame.object_index[on_object], minlength=len(frame.names))
-    in_view = [name for name, n in zip(frame.names, seen) if n >= params.cluster.cluster_min_size]
-    detections = [(t, p, float(c), len(cl)) for t, p, c, cl in
-                  zip(truths, recognition.labels, recognition.confidences, clusters)]
     name = f"{scene.name} (yaw {camera.yaw:g})" if camera.yaw else scene.name
-    return SceneResult(name, in_view, detections,
-                       unknown_notes(clusters, recognition, model, params)), frame
+    in_view = objects_in_view(frame.object_index, frame.names, params.cluster.cluster_min_size)
+    return recognise_view(name, frame.cloud, frame.cloud.xyz, frame.object_index, frame.names,
+                          in_view, model, params), frame
 
 
 def main(argv=None) -> int:
@@ -156,13 +141,12 @@ def main(argv=None) -> int:
 
 
 def _save_picture(path: Path, image) -> None:
-    import matplotlib
+    from PIL import Image
 
-    matplotlib.use("Agg")
-    from matplotlib import pyplot
+    from .pictures import save_png_atomic
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    pyplot.imsave(path, image)
+    save_png_atomic(Image.fromarray(image), path)
 
 
 if __name__ == "__main__":

@@ -79,16 +79,44 @@ class SceneResult:
         return sum(1 for t, p, _, _ in self.detections if t in self.objects and p == UNKNOWN_LABEL)
 
 
-def cluster_truth(clusters, frame, cloud=None) -> list[str]:
+def owners(clusters, xyz, ids, names) -> list[str]:
     """The object owning most points of each cluster (NO_OBJECT when under half are any's),
-    read off the frame's per-point object ids (furniture and haze points are nobody's);
-    ``cloud``: the frame's cloud as the sensor gave it, when not ``frame.cloud``."""
-    ids = frame.object_ids[:frame.n_camera_points]
+    read off true points ``xyz`` and their object ``ids`` (indices into ``names``;
+    negative for furniture and haze, which are nobody's)."""
     on_object = ids >= 0
+    owner, _ = match_clusters(clusters, xyz[on_object], ids[on_object], len(names))
+    return [NO_OBJECT if o == NO_OWNER else names[o] for o in owner]
+
+
+def cluster_truth(clusters, frame, cloud=None) -> list[str]:
+    """``owners`` of the clusters by a simulator frame's camera points; ``cloud``: the
+    frame's cloud as the sensor gave it, when not ``frame.cloud``."""
+    n = frame.n_camera_points
     xyz = (frame.cloud if cloud is None else cloud).xyz
-    owner, _ = match_clusters(clusters, xyz[:frame.n_camera_points][on_object],
-                              ids[on_object], len(frame.object_names))
-    return [NO_OBJECT if o == NO_OWNER else frame.object_names[o] for o in owner]
+    return owners(clusters, xyz[:n], frame.object_ids[:n], frame.object_names)
+
+
+def objects_in_view(ids, names, min_points: int) -> list[str]:
+    """The ``names`` with at least ``min_points`` of the true points' ``ids``."""
+    import numpy as np
+
+    seen = np.bincount(ids[ids >= 0], minlength=len(names))
+    return [name for name, count in zip(names, seen) if count >= min_points]
+
+
+def recognise_view(name: str, cloud, truth_xyz, truth_ids, names, objects, model,
+                   params) -> SceneResult:
+    """A world-frame (z up) cloud through the runtime path (filter_scene -> cluster_objects
+    -> classify_clusters), each cluster's object read off the true points (``owners``):
+    the SceneResult of a view whose objects are ``objects``."""
+    objects_cloud, _, _ = filter_scene(cloud, params, to_working=IDENTITY)
+    clusters, _ = cluster_objects(objects_cloud, params)
+    recognition = classify_clusters(clusters, model, params)
+    detections = [(t, p, float(c), len(cl)) for t, p, c, cl in
+                  zip(owners(clusters, truth_xyz, truth_ids, names), recognition.labels,
+                      recognition.confidences, clusters)]
+    return SceneResult(name, objects, detections,
+                       unknown_notes(clusters, recognition, model, params))
 
 
 def scene_names(text: str) -> list[str]:
@@ -148,18 +176,13 @@ def check_scene_lights(scene, model, params, lights, catalogue=None,
                 cloud = apply_sensor(frame.cloud, frame.n_camera_points, frame.pose.position,
                                      conditions, rng)
             scene_cloud = frame.cloud if cloud is None else cloud
-            objects, _, _ = filter_scene(scene_cloud, params, to_working=IDENTITY)  # world, z up
-            clusters, _ = cluster_objects(objects, params)
-            recognition = classify_clusters(clusters, model, params)
-            labels, confidences = recognition.labels, recognition.confidences
-            truths = cluster_truth(clusters, frame, cloud)
-            detections = [(t, p, float(c), len(cl))
-                          for t, p, c, cl in zip(truths, labels, confidences, clusters)]
-            notes = unknown_notes(clusters, recognition, model, params)
+            n = frame.n_camera_points
             if turn is not None:  # the objects in view
-                seen = np.bincount(frame.object_ids[frame.object_ids >= 0], minlength=len(sim.object_names))
-                in_view = [o for o, n in zip(sim.object_names, seen) if n >= params.cluster.cluster_min_size]
-            results.append(SceneResult(name, in_view, detections, notes))
+                in_view = objects_in_view(frame.object_ids[:n], sim.object_names,
+                                          params.cluster.cluster_min_size)
+            results.append(recognise_view(name, scene_cloud, scene_cloud.xyz[:n],
+                                          frame.object_ids[:n], frame.object_names, in_view,
+                                          model, params))
     finally:
         sim.close()
     return results
