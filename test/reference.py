@@ -98,7 +98,7 @@ def cell_grid(xyz, radius):
     key = (cells[:, 0] * dims[1] + cells[:, 1]) * dims[2] + cells[:, 2]
     order = np.argsort(key, kind="stable")
     starts = np.concatenate([[0], np.cumsum(np.bincount(key, minlength=int(np.prod(dims))))])
-    return xyz[order], cells[order], dims, order, starts
+    return xyz[order], cells[order], dims, order, starts, low, edge
 
 
 def smallest_eigenvector(a00, a01, a02, a11, a12, a22):
@@ -270,6 +270,37 @@ def patch_cells(xyz, cell):
     return index[0] * columns + index[1], rows, columns
 
 
+# occlusion: which clusters another one may hide.
+
+def occluded(directions, ranges, starts, tested, gap):
+    """Of ``occlusion._occluded_kernel``'s arguments, per tested cluster: each candidate
+    occluder (another cluster's point more than ``gap`` nearer than the cluster's farthest,
+    inside its directions' box widened by ``reach``) and its nearest ray of the cluster
+    (scipy's cKDTree, within ``reach``); hidden if that ray's point is within ``gap`` of the
+    candidate's ray and more than ``gap`` behind it."""
+    n = len(starts) - 1
+    owner = np.repeat(np.arange(n), np.diff(starts))
+    result = np.zeros(n, bool)
+    for c in range(n):
+        mine = slice(starts[c], starts[c + 1])
+        if not tested[c] or starts[c] == starts[c + 1]:
+            continue
+        reach = gap / ranges[mine].min()
+        low = directions[mine].min(axis=0) - reach
+        high = directions[mine].max(axis=0) + reach
+        candidate = ((owner != c) & (ranges < ranges[mine].max() - gap)
+                     & (directions >= low).all(axis=1) & (directions <= high).all(axis=1))
+        if not candidate.any():
+            continue
+        across, nearest = cKDTree(directions[mine]).query(directions[candidate],
+                                                          distance_upper_bound=reach)
+        hit = np.isfinite(across)
+        behind = ranges[mine][nearest[hit]]
+        result[c] = bool(((across[hit] * behind < gap)
+                          & (behind - ranges[candidate][hit] > gap)).any())
+    return result
+
+
 # Each kernel (module.function) and the reference it is tested against.
 KERNELS = {
     "pr2_perception.filters._cell_range": cell_range,
@@ -285,6 +316,7 @@ KERNELS = {
     "pr2_perception.neighbours._normals_kernel": radius_normals,
     "pr2_perception.neighbours._root": roots,
     "pr2_perception.neighbours._components_kernel": radius_components,
+    "pr2_perception.occlusion._occluded_kernel": occluded,
     "pr2_perception.ros.pointcloud2._inside_box": inside_box,
     "pr2_perception.ros.pointcloud2._crop_decode": crop_decode,
     "pr2_perception.support._xy_covariance": xy_covariance,

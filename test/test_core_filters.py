@@ -4,7 +4,7 @@ import pytest
 
 import reference
 from pr2_perception.cloud import Cloud
-from pr2_perception.filters import (BLOCK_SHIFT, MAX_BITMAP_CELLS, SUMS_IN_CACHE, TABLE_CROP_LIMITS,
+from pr2_perception.filters import (BLOCK_SHIFT, MAX_BITMAP_CELLS, TABLE_CROP_LIMITS,
                                     _block_inverse, _block_occupancy, _cell_keys, _cell_range,
                                     _runs, crop_box, crop_pass_through,
                                     remove_statistical_outliers, remove_voxel_outliers,
@@ -278,13 +278,19 @@ def test_voxel_bitmap_inverse_and_runs_are_numpys():
             assert np.array_equal(got, want)
 
 
-def _voxel_means_case(seed, m, n, weighted, dropped):
+def _voxel_means_case(seed, m, n, weighted, dropped, in_runs):
     """Points, their voxels (0..m-1, each used), and each voxel's place: its own, or -1 for
     a ``dropped`` share of them, the first and last among them, the others numbered in
-    order."""
+    order. ``in_runs``: the points come in runs of one voxel (1 to 9 long), as a camera's
+    neighbouring pixels do, each voxel met in several runs; otherwise in random order."""
     rng = np.random.default_rng(seed)
+    voxels = n // 5 if in_runs else n  # runs of 1 to 9 points: 5 on average
+    inverse = rng.permutation(np.concatenate([np.arange(m), rng.integers(0, m, voxels - m)]))
+    if in_runs:
+        inverse = np.repeat(inverse, rng.integers(1, 10, voxels))
+    inverse = inverse.astype(np.int32)
+    n = len(inverse)
     xyz = _table_points(seed, n)
-    inverse = rng.permutation(np.concatenate([np.arange(m), rng.integers(0, m, n - m)])).astype(np.int32)
     rgb = rng.integers(0, 256, (n, 3)).astype(np.uint8)
     weight = rng.uniform(1, 9, n).astype(np.float32).astype(np.float64) if weighted else np.empty(0)
     keep = rng.random(m) >= dropped
@@ -297,10 +303,13 @@ def _voxel_means_case(seed, m, n, weighted, dropped):
 
 @pytest.mark.parametrize("weighted", [False, True])
 @pytest.mark.parametrize("dropped", [0.0, 0.3])
-@pytest.mark.parametrize("m", [3000, SUMS_IN_CACHE + 1, 3 * SUMS_IN_CACHE + 7])  # one table of sums, or voxel order
-def test_voxel_means_are_numpys_bit_for_bit(weighted, dropped, m):
-    case = _voxel_means_case(3, m, max(60000, 2 * m), weighted, dropped)
-    assert case[2] < m if dropped else case[2] == m
+@pytest.mark.parametrize("in_runs", [False, True])
+def test_voxel_means_are_numpys_bit_for_bit(weighted, dropped, in_runs):
+    case = _voxel_means_case(3, 3000, 60000, weighted, dropped, in_runs)
+    assert case[2] < 3000 if dropped else case[2] == 3000
+    if in_runs:  # runs of one voxel, and each voxel's points spread over several runs
+        runs = np.count_nonzero(np.diff(case[0])) + 1
+        assert len(case[0]) > 2 * runs and runs > 3 * 3000
     for got, want in zip(voxel_means(*case), reference.voxel_means(*case)):
         assert got.dtype == want.dtype and np.array_equal(got, want)
 

@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from pr2_perception.occlusion import occluded
+import reference
+from pr2_perception.occlusion import _occluded_kernel, occluded
 
 CAMERA = (0.0, 0.0, 1.4)  # above and in front of the table, as the PR2's head camera
 
@@ -38,3 +39,29 @@ def test_a_lone_cluster_is_never_occluded_and_a_bad_viewpoint_is_refused():
     assert occluded([], CAMERA).shape == (0,)
     with pytest.raises(ValueError, match="viewpoint must be a finite 3-vector"):
         occluded([box, box + 0.3], (0.0, np.nan, 1.0))
+
+
+def test_the_kernel_flags_what_the_kd_tree_reference_does_on_random_tables():
+    # Random tables of 2-8 boxes seen from random heads: each cluster's flag as the
+    # reference's nearest-ray query gives it, for the clusters tested.
+    rng = np.random.default_rng(7)
+    flags = []
+    for _ in range(40):
+        boxes = []
+        for _ in range(rng.integers(2, 9)):
+            size = rng.uniform(0.03, 0.2, 3)
+            centre = (rng.uniform(0.35, 0.85), rng.uniform(-0.4, 0.4), 0.61 + size[2] / 2)
+            points = _box(centre, size)
+            boxes.append(points + rng.normal(0.0, 0.002, points.shape))
+        camera = np.array([rng.uniform(-0.3, 0.2), rng.uniform(-0.3, 0.3), rng.uniform(1.0, 1.6)])
+        rays = np.concatenate(boxes) - camera
+        ranges = np.linalg.norm(rays, axis=1)
+        starts = np.concatenate([[0], np.cumsum([len(b) for b in boxes])])
+        tested = rng.random(len(boxes)) < 0.7
+        args = (rays / ranges[:, None], ranges, starts, tested, 0.02)
+        found = _occluded_kernel(*args)
+        assert found.tolist() == reference.occluded(*args).tolist()
+        assert found.tolist() == occluded(boxes, camera, only=tested).tolist()
+        flags.extend(found[tested])
+    # Both outcomes are common in these scenes, so the comparison means something.
+    assert 0.2 < np.mean(flags) < 0.8

@@ -309,10 +309,6 @@ def _block_inverse(key, table, words):
     return inverse, voxel_keys
 
 
-# The most voxels whose running sums (56 bytes each, 2 MB) voxel_means keeps in one table.
-SUMS_IN_CACHE = 1 << 15
-
-
 @njit(cache=True, nogil=True)
 def voxel_means(inverse, place, m, xyz, rgb, weight):
     """Per output voxel (``place[inverse[i]]``: point i's voxel's place, 0..m-1, or -1 for a
@@ -321,75 +317,48 @@ def voxel_means(inverse, place, m, xyz, rgb, weight):
     weight (float64). The sums run in point order in float64, as np.bincount's do, so the
     result is the NumPy formulation's (np.bincount sums) bit for bit.
 
-    A table of running sums (56 bytes a voxel) that fits in a core's cache (the table crop's
-    26k voxels) takes every point in turn. A larger one (the whole view's 180k kept voxels:
-    10 MB) would miss the cache at almost every point: the points are then put in voxel
-    order (a stable counting sort, whose per-voxel counts do fit) and each voxel is summed
-    in registers."""
+    A camera cloud in pixel order comes in runs of points of one voxel (neighbouring pixels
+    share it: about 8 points a run in the whole view at 2 cm). A run is summed in registers,
+    starting from its voxel's sums so far, and its voxel's row of the table of sums is read
+    and written once a run, not once a point: the same additions in the same order. On the
+    simulator's whole view this is 2.5 times faster at 2 cm than summing every point into
+    the table, and no slower at 5 mm or in any order of the points."""
     n = inverse.shape[0]
     weighted = weight.shape[0] > 0
-    if m <= SUMS_IN_CACHE:
-        sums = np.zeros((m, 7))
-        for i in range(n):
-            v = place[inverse[i]]
+    sums = np.zeros((m, 7))
+    current = -1
+    x = y = z = r = g = b = w_sum = 0.0
+    for i in range(n):
+        v = place[inverse[i]]
+        if v != current:
+            if current >= 0:
+                row = sums[current]
+                row[0], row[1], row[2], row[3], row[4], row[5], row[6] = x, y, z, r, g, b, w_sum
+            current = v
             if v < 0:
                 continue
-            w = weight[i] if weighted else 1.0
-            for axis in range(3):
-                sums[v, axis] += np.float64(xyz[i, axis]) * w
-                sums[v, 3 + axis] += np.float64(rgb[i, axis]) * w
-            sums[v, 6] += w
-        means = np.empty((m, 3), np.float32)
-        colours = np.empty((m, 3), np.uint8)
-        for v in range(m):
-            for axis in range(3):
-                means[v, axis] = sums[v, axis] / sums[v, 6]
-                colours[v, axis] = np.uint8(np.rint(sums[v, 3 + axis] / sums[v, 6]))
-        return means, colours, sums[:, 6].copy()
-    voxel = np.empty(n, np.int32)
-    start = np.zeros(m + 1, np.int32)
-    for i in range(n):
-        voxel[i] = v = place[inverse[i]]
-        if v >= 0:
-            start[v + 1] += 1
-    for v in range(m):
-        start[v + 1] += start[v]
-    # The kept points' values copied out in voxel order (random writes, which do not wait
-    # for memory as random reads do), then summed voxel by voxel in one sequential pass.
-    fill = start[:-1].copy()
-    ordered_xyz = np.empty((start[m], 3), np.float32)
-    ordered_rgb = np.empty((start[m], 3), np.uint8)
-    ordered_weight = np.empty(start[m] if weighted else 0)
-    for i in range(n):
-        v = voxel[i]
-        if v >= 0:
-            slot = fill[v]
-            for axis in range(3):
-                ordered_xyz[slot, axis] = xyz[i, axis]
-                ordered_rgb[slot, axis] = rgb[i, axis]
-            if weighted:
-                ordered_weight[slot] = weight[i]
-            fill[v] = slot + 1
+            row = sums[v]
+            x, y, z, r, g, b, w_sum = row[0], row[1], row[2], row[3], row[4], row[5], row[6]
+        elif v < 0:
+            continue
+        w = weight[i] if weighted else 1.0
+        x += np.float64(xyz[i, 0]) * w
+        y += np.float64(xyz[i, 1]) * w
+        z += np.float64(xyz[i, 2]) * w
+        r += np.float64(rgb[i, 0]) * w
+        g += np.float64(rgb[i, 1]) * w
+        b += np.float64(rgb[i, 2]) * w
+        w_sum += w
+    if current >= 0:
+        row = sums[current]
+        row[0], row[1], row[2], row[3], row[4], row[5], row[6] = x, y, z, r, g, b, w_sum
     means = np.empty((m, 3), np.float32)
     colours = np.empty((m, 3), np.uint8)
-    total = np.empty(m)
     for v in range(m):
-        x = y = z = r = g = b = w_sum = 0.0
-        for j in range(start[v], start[v + 1]):
-            w = ordered_weight[j] if weighted else 1.0
-            x += np.float64(ordered_xyz[j, 0]) * w
-            y += np.float64(ordered_xyz[j, 1]) * w
-            z += np.float64(ordered_xyz[j, 2]) * w
-            r += np.float64(ordered_rgb[j, 0]) * w
-            g += np.float64(ordered_rgb[j, 1]) * w
-            b += np.float64(ordered_rgb[j, 2]) * w
-            w_sum += w
-        means[v, 0], means[v, 1], means[v, 2] = x / w_sum, y / w_sum, z / w_sum
-        colours[v, 0] = np.uint8(np.rint(r / w_sum))
-        colours[v, 1] = np.uint8(np.rint(g / w_sum))
-        colours[v, 2] = np.uint8(np.rint(b / w_sum))
-        total[v] = w_sum
-    return means, colours, total
+        for axis in range(3):
+            means[v, axis] = sums[v, axis] / sums[v, 6]
+            colours[v, axis] = np.uint8(np.rint(sums[v, 3 + axis] / sums[v, 6]))
+    return means, colours, sums[:, 6].copy()
 
 
 def _sparse_inverse(key: np.ndarray, key_range: int) -> tuple[np.ndarray, np.ndarray]:

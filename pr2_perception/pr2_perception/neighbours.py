@@ -29,11 +29,12 @@ MAX_CELLS = 1 << 22
 def _cell_grid(xyz, radius):
     """Bucket (N, 3) float64 points into cells of edge >= ``radius`` (a counting sort).
 
-    Returns ``(ordered, cells, dims, order, starts)``: the points in cell order
+    Returns ``(ordered, cells, dims, order, starts, low, edge)``: the points in cell order
     (``xyz[order]``), their (N, 3) int64 cells, the grid's (3,) dims and the (n_cells + 1,)
     starts: the points of cell ``k`` (a linear index, z fastest) are
     ``ordered[starts[k]:starts[k + 1]]``, so the three cells along z around a point are
-    one contiguous run.
+    one contiguous run. A point p lies in cell ``floor((p - low) / edge)`` on each axis
+    (the grid's corner ``low``, (3,), and its cells' ``edge``).
     """
     n = xyz.shape[0]
     low = np.empty(3)
@@ -69,7 +70,7 @@ def _cell_grid(xyz, radius):
     for slot in range(n):
         ordered[slot] = xyz[order[slot]]
         sorted_cells[slot] = cells[order[slot]]
-    return ordered, sorted_cells, dims, order, starts
+    return ordered, sorted_cells, dims, order, starts, low, edge
 
 
 @njit(cache=True, nogil=True)
@@ -181,7 +182,8 @@ def radius_normals(xyz: np.ndarray, radius: float, viewpoint=None) -> np.ndarray
         return np.zeros((0, 3), np.float32)
     orient = viewpoint is not None
     viewpoint = np.asarray(viewpoint if orient else (0.0, 0.0, 0.0), np.float64)
-    return _normals_kernel(*_cell_grid(xyz, float(radius)), float(radius), viewpoint, orient)
+    ordered, cells, dims, order, starts, _, _ = _cell_grid(xyz, float(radius))
+    return _normals_kernel(ordered, cells, dims, order, starts, float(radius), viewpoint, orient)
 
 
 @njit(cache=True, nogil=True)
@@ -228,7 +230,8 @@ def radius_components(xyz: np.ndarray, tolerance: float) -> np.ndarray:
     xyz = _points(xyz)
     if len(xyz) == 0:
         return np.zeros(0, np.int64)
-    return _components_kernel(*_cell_grid(xyz, float(tolerance)), float(tolerance))
+    ordered, cells, dims, order, starts, _, _ = _cell_grid(xyz, float(tolerance))
+    return _components_kernel(ordered, cells, dims, order, starts, float(tolerance))
 
 
 def compile_kernels() -> None:

@@ -17,7 +17,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.spatial import cKDTree
+from numba import njit
+
+from .neighbours import _cell_grid
 
 # Across the rays, m: the voxel grid (5 mm) and the outlier filter each wear a voxel or two
 # off every cluster's edge, so the points either side of an occluding edge are up to about
@@ -38,44 +40,77 @@ def occluded(clusters_xyz: Sequence[np.ndarray], viewpoint, gap: float = OCCLUSI
     if not gap > 0:
         raise ValueError(f"gap must be > 0, got {gap!r}")
     n = len(clusters_xyz)
-    result = np.zeros(n, bool)
     tested = np.ones(n, bool) if only is None else np.asarray(only)
     if tested.shape != (n,) or tested.dtype != bool:
         raise ValueError(f"only must be an ({n},) bool array, one flag per cluster, got "
                          f"{tested.dtype} {tested.shape}")
-    if n < 2:
-        return result
-    sizes = np.array([len(xyz) for xyz in clusters_xyz])
-    if not sizes.any():
-        return result
-    owner = np.repeat(np.arange(n), sizes)
+    sizes = np.array([len(xyz) for xyz in clusters_xyz], np.int64)
+    if n < 2 or not sizes.any():
+        return np.zeros(n, bool)
     rays = np.concatenate([np.asarray(xyz, np.float64).reshape(-1, 3)
                            for xyz in clusters_xyz]) - viewpoint
     ranges = np.linalg.norm(rays, axis=1)
     if not (ranges > 0).all():
         raise ValueError("a cluster point lies at the viewpoint: the viewpoint must be the "
                          "camera's position, away from every cluster")
-    directions = rays / ranges[:, None]
     starts = np.concatenate([[0], np.cumsum(sizes)])
-    for c in range(n):  # per cluster, every point at once
-        mine = slice(starts[c], starts[c + 1])
-        if not tested[c] or starts[c] == starts[c + 1]:
+    return _occluded_kernel(rays / ranges[:, None], ranges, starts, tested, float(gap))
+
+
+@njit(cache=True, nogil=True)
+def _occluded_kernel(directions, ranges, starts, tested, gap):
+    """:func:`occluded` of the clusters' points (cluster c: ``starts[c]:starts[c + 1]``) as
+    unit ``directions`` from the viewpoint and ``ranges``. Per tested cluster: every point
+    of another cluster at least ``gap`` nearer than the cluster's farthest, within the
+    cluster's directions' box widened by the widest angle a gap subtends there (``reach``),
+    takes its nearest ray of the cluster within ``reach`` (from a cell grid of the
+    cluster's directions); the cluster is hidden if that ray's point lies within ``gap`` of
+    the candidate's ray, across it, and more than ``gap`` behind the candidate."""
+    n = starts.shape[0] - 1
+    result = np.zeros(n, np.bool_)
+    low, high = np.empty(3), np.empty(3)
+    for c in range(n):
+        first, last = starts[c], starts[c + 1]
+        if not tested[c] or first == last:
             continue
-        mine_ranges = ranges[mine]
+        mine = directions[first:last]
+        nearest, farthest = ranges[first:last].min(), ranges[first:last].max()
         # The widest angle (chord between unit directions ~ angle) a gap subtends here.
-        reach = gap / mine_ranges.min()
-        low = directions[mine].min(axis=0) - reach
-        high = directions[mine].max(axis=0) + reach
-        # Candidate occluders: other clusters' points in front, within the angular box.
-        candidate = ((owner != c) & (ranges < mine_ranges.max() - gap)
-                     & (directions >= low).all(axis=1) & (directions <= high).all(axis=1))
-        if not candidate.any():
-            continue
-        # Each candidate's nearest ray of this cluster: the point it would hide.
-        across, nearest = cKDTree(directions[mine]).query(directions[candidate],
-                                                          distance_upper_bound=reach)
-        hit = np.isfinite(across)
-        behind = mine_ranges[nearest[hit]]
-        result[c] = bool(((across[hit] * behind < gap)
-                          & (behind - ranges[candidate][hit] > gap)).any())
+        reach = gap / nearest
+        for axis in range(3):
+            low[axis] = mine[:, axis].min() - reach
+            high[axis] = mine[:, axis].max() + reach
+        ordered, _, dims, order, cell_starts, corner, edge = _cell_grid(mine, reach)
+        for q in range(directions.shape[0]):
+            if (first <= q < last) or ranges[q] >= farthest - gap:
+                continue
+            inside = True
+            for axis in range(3):
+                if not (low[axis] <= directions[q, axis] <= high[axis]):
+                    inside = False
+            if not inside:
+                continue
+            cell = np.empty(3, np.int64)
+            for axis in range(3):
+                # Clamped one cell beyond the grid: the scan below then still reaches it.
+                cell[axis] = min(max(np.int64(np.floor((directions[q, axis] - corner[axis]) / edge)),
+                                     -1), dims[axis])
+            best, best_point = reach * reach, -1
+            for cx in range(max(cell[0] - 1, 0), min(cell[0] + 2, dims[0])):
+                for cy in range(max(cell[1] - 1, 0), min(cell[1] + 2, dims[1])):
+                    row = (cx * dims[1] + cy) * dims[2]
+                    for slot in range(cell_starts[row + max(cell[2] - 1, 0)],
+                                      cell_starts[row + min(cell[2] + 1, dims[2] - 1) + 1]):
+                        dx = ordered[slot, 0] - directions[q, 0]
+                        dy = ordered[slot, 1] - directions[q, 1]
+                        dz = ordered[slot, 2] - directions[q, 2]
+                        chord = dx * dx + dy * dy + dz * dz
+                        if chord < best:
+                            best, best_point = chord, first + order[slot]
+            if best_point < 0:
+                continue
+            behind = ranges[best_point]
+            if np.sqrt(best) * behind < gap and behind - ranges[q] > gap:
+                result[c] = True
+                break
     return result

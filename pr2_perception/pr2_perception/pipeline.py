@@ -319,6 +319,7 @@ def warm_up() -> None:
     import open3d  # noqa: F401
 
     from .neighbours import compile_kernels
+    from .occlusion import occluded
     compile_kernels()
     # A 20 x 20 plate of 1 cm voxels and a point standing on it: the surface search finds
     # the plate (its hull, polygon and standing-point tests run) and every filter stage
@@ -340,6 +341,8 @@ def warm_up() -> None:
                   for s in surfaces]
         points_above(clean, surfaces + raised, min_height=0.005, max_height=0.1, edge_margin=0.01)
     compute_features(plate, FeatureConfig())
+    # The plate's point seen past a second plate's edge from above: the occlusion test.
+    occluded([xyz, xyz + (0.25, 0.0, 0.05)], (0.5, 0.0, 1.0))
 
 
 @dataclass(frozen=True)
