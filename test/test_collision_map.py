@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 import yaml
 
-from pr2_pick_place.collision_map import OBJECTS, SURFACES, CollisionMap, clear_grasp
+from pr2_pick_place.collision_map import OBJECTS, SURFACES, CollisionMap
+from pr2_pick_place.grasp_space import clear_grasp
 from pr2_pick_place.results import PickReason
 from pr2_perception.pipeline import cluster_objects, filter_scene
 from pr2_sim.simulator import Simulator

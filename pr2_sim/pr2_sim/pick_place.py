@@ -29,7 +29,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation, Slerp
 
-from pr2_pick_place.collision_map import clear_grasp, connected_object, over_footprint, without_voxels
+from pr2_pick_place.grasp_space import clear_grasp, connected_object, over_footprint, without_voxels
 from pr2_pick_place.results import Grasp, GraspKind, PickReason, PickResult, PlanningFailure, Segment
 
 from . import furniture, robot
