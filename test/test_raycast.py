@@ -110,11 +110,33 @@ def test_the_challenge_s_right_wing_drawn_by_the_ray_caster_is_recognised():
         ("snacks", "snacks"), ("soap", "soap"), ("soap2", "soap2"), ("sticky_notes", "sticky_notes")]
 
 
+def test_seen_from_straight_above_scene_1_s_objects_are_unknown_never_another_object(shipped):
+    # The overhead mount, 1 m over the table looking down, with its position as the
+    # classifier's viewpoint. The normals' histograms describe an object as the captures
+    # saw it, from the PR2's head: from above, the SVC takes each of the three for another
+    # object and the open set's size test refuses its guess.
+    params, model = shipped
+    position, pitch = render_check.MOUNTS["overhead"]
+    camera = RayCamera(**render_check.CAMERAS["kinect"], position=position, pitch=pitch)
+    assert camera.origin.tolist() == [0.6, 0.0, 1.6]
+    turned = RayCamera(position=(0.6, 0.0, 1.6), yaw=np.pi / 2)
+    assert np.allclose(turned.origin, (0.0, 0.6, 1.6))
+    result, _ = render_check.check_frame(load_scene("test1"), load_catalogue(), camera,
+                                         RayLight(), model,
+                                         render_check.with_viewpoint(params, camera.origin), seed=0)
+    assert [(truth, label) for truth, label, _, _ in result.detections] == [
+        ("biscuits", "unknown"), ("soap", "unknown"), ("soap2", "unknown")]
+    assert [note.split(",")[0] for note in result.notes] == [
+        "guess eraser", "guess glue", "guess soda_can"]
+
+
 def test_render_check_refuses_unknown_cameras_lights_and_gammas_in_one_line(capsys):
     assert render_check.main(["--cameras", "kinect,pinhole"]) == 2
     assert capsys.readouterr().err.strip().splitlines() == [
-        "render_check: no camera or light 'pinhole': choose from cameras kinect, course, hd and "
-        "lights white, warm, cold, bright, dim, low side"]
+        "render_check: no camera, light or mount 'pinhole': choose from cameras kinect, course, "
+        "hd, lights white, warm, cold, bright, dim, low side and mounts pr2, low, high, overhead"]
+    assert render_check.main(["--mounts", "pr2,ceiling"]) == 2
+    assert "no camera, light or mount 'ceiling'" in capsys.readouterr().err
     assert render_check.main(["--gammas", "1,bright"]) == 2
     assert "--gammas '1,bright': give numbers" in capsys.readouterr().err
     assert render_check.main(["--gammas", "0"]) == 2

@@ -55,6 +55,11 @@ class RayCamera:
     gamma: float = 1.0
     """The sensor's response: a channel c in 0..1 comes out as c ** (1 / gamma)."""
 
+    @property
+    def origin(self) -> np.ndarray:
+        """The camera's position in the world: the mount turned by ``yaw``."""
+        return yaw_rotation(self.yaw) @ np.asarray(self.position, np.float64)
+
 
 @dataclass(frozen=True)
 class RayLight:
@@ -240,7 +245,7 @@ def render(scene: Scene, catalogue: dict[str, ObjectModel], camera: RayCamera = 
         raycaster.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)),
                                 o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
     turn = yaw_rotation(camera.yaw)
-    origin = turn @ np.asarray(camera.position, np.float64)
+    origin = camera.origin
     rays = camera_rays(camera.width, camera.height, origin, camera.pitch, camera.hfov) @ turn.T
     hits = raycaster.cast_rays(o3d.core.Tensor(
         np.hstack([np.broadcast_to(origin, rays.shape), rays]).astype(np.float32)))

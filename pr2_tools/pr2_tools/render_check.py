@@ -2,7 +2,7 @@
 
     python -m pr2_tools.render_check [--scenes test1,test2,test3,challenge]
         [--cameras kinect,course,hd] [--lights white,warm,...] [--gammas 0.8,1,1.25,1.5]
-        [--model M] [--params P] [--pictures DIR] [--detail]
+        [--mounts pr2,low,high,overhead] [--model M] [--params P] [--pictures DIR] [--detail]
 
 The model is trained on MuJoCo's picture. Here each scene is drawn by pr2_sim.raycast
 instead (Open3D ray casting of the objects' textured meshes and of the furniture's solids,
@@ -13,14 +13,21 @@ takes the runtime path (filter_scene -> cluster_objects -> classify_clusters, wi
 scene's perception params as scene_check picks them) and each cluster's object is read off
 the renderer's per-point objects. One row per light and gamma: each view's objects
 recognised of those with a cluster of their own, the total, and the known objects labelled
-unknown. Nothing is asserted; the numbers are in docs/performance.md.
+unknown. ``--mounts`` puts the camera elsewhere than the PR2's head (the captures' view):
+lower, higher and steeper, or straight above the table; the classifier's viewpoint is
+then that camera's position, as a user sets it for their own camera. Nothing is
+asserted; the numbers are in docs/performance.md.
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import sys
 from pathlib import Path
+
+import numpy as np
+from pr2_sim import robot
 
 from . import defaults
 from .scene_check import (light_table, objects_in_view, params_groups, recognise_view, report,
@@ -44,6 +51,14 @@ LIGHTS = {
     "low side": ((0.0, 0.9, -0.45), (0.9, 0.85, 0.8), (0.3, 0.3, 0.3)),
 }
 GAMMAS = (0.8, 1.0, 1.25, 1.5)
+# Where the camera is (m, in the robot's frame at yaw 0) and how far it looks down (rad),
+# each aimed near the front table's middle (x 0.6, 0.1 m above its top at 0.61).
+MOUNTS = {
+    "pr2": (robot.CAMERA_MOUNT_POSITION, robot.CAMERA_MOUNT_PITCH),  # the captures' view
+    "low": ((0.0, 0.0, 1.05), 0.5),  # a shorter robot's, nearly level with the objects
+    "high": ((-0.1, 0.0, 1.8), 1.0),  # a tall mast's, looking steeply down
+    "overhead": ((0.6, 0.0, 1.6), np.pi / 2),  # 1 m above the table, straight down
+}
 
 
 def check_frame(scene, catalogue, camera, light, model, params, seed: int):
@@ -70,6 +85,8 @@ def main(argv=None) -> int:
                         help=f"comma-separated, of {', '.join(LIGHTS)}")
     parser.add_argument("--gammas", default=",".join(f"{g:g}" for g in GAMMAS),
                         help="comma-separated tone responses of the sensor (1: linear)")
+    parser.add_argument("--mounts", default="pr2",
+                        help=f"comma-separated camera mounts, of {', '.join(MOUNTS)} (default: pr2)")
     parser.add_argument("--model", help="model file (default: the params file's model_path)")
     parser.add_argument("--params", help="perception params file for every scene (default: each "
                                          "scene's own, as scene_check)")
@@ -81,9 +98,11 @@ def main(argv=None) -> int:
     try:
         cameras = {name: CAMERAS[name] for name in scene_names(args.cameras)}
         lights = {name: LIGHTS[name] for name in scene_names(args.lights)}
+        mounts = {name: MOUNTS[name] for name in scene_names(args.mounts)}
     except KeyError as error:
-        print(f"render_check: no camera or light {error}: choose from cameras "
-              f"{', '.join(CAMERAS)} and lights {', '.join(LIGHTS)}", file=sys.stderr)
+        print(f"render_check: no camera, light or mount {error}: choose from cameras "
+              f"{', '.join(CAMERAS)}, lights {', '.join(LIGHTS)} and mounts {', '.join(MOUNTS)}",
+              file=sys.stderr)
         return 2
     try:
         gammas = [float(g) for g in scene_names(args.gammas)]
@@ -113,31 +132,43 @@ def main(argv=None) -> int:
         return 2
     catalogue = load_catalogue()
     everything = []  # every frame's result, for the summary
-    for camera_name, settings in cameras.items():
+    for (camera_name, settings), (mount_name, (position, pitch)) in itertools.product(
+            cameras.items(), mounts.items()):
         results_by_row = {}
         for gamma in gammas:
-            camera = RayCamera(**settings, gamma=gamma)
+            camera = RayCamera(**settings, gamma=gamma, position=position, pitch=pitch)
             for light_name, (direction, colour, ambient) in lights.items():
                 light = RayLight(direction, colour, ambient)
                 row = f"{light_name}, gamma {gamma:g}"
                 results = []
                 for scene, turn, params, model in views:
-                    result, frame = check_frame(scene, catalogue, dataclasses.replace(camera, yaw=turn or 0.0),
-                                                light, model, params, args.seed)
+                    view_camera = dataclasses.replace(camera, yaw=turn or 0.0)
+                    if mount_name != "pr2":  # the classifier's viewpoint: this camera
+                        params = with_viewpoint(params, view_camera.origin)
+                    result, frame = check_frame(scene, catalogue, view_camera, light, model,
+                                                params, args.seed)
                     results.append(result)
                     if args.pictures and not results_by_row:
                         suffix = f"_yaw_{turn:g}" if turn else ""
+                        suffix += "" if mount_name == "pr2" else f"_{mount_name}"
                         _save_picture(args.pictures / f"raycast_{scene.name}{suffix}.png", frame.image)
                 results_by_row[row] = results
                 everything.extend(results)
                 if args.detail:
-                    print(f"-- {camera_name}, {row}\n{report(results)}")
+                    print(f"-- {camera_name}, {mount_name} mount, {row}\n{report(results)}")
         print(f"\ncamera {camera_name}: {settings['width']} x {settings['height']}, "
               f"{settings['hfov']:g} rad across, depth noise k {settings['depth_noise']:g}, "
-              f"colour noise {settings['colour_noise']:g}")
+              f"colour noise {settings['colour_noise']:g}; {mount_name} mount at "
+              f"{', '.join(f'{v:g}' for v in position)} m, looking {pitch:.2f} rad down")
         print(light_table(list(results_by_row), results_by_row))
     print("\n" + summary(everything))
     return 0
+
+
+def with_viewpoint(params, viewpoint):
+    """``params`` whose classifier's viewpoint (normals face it) is ``viewpoint``."""
+    classifier = dataclasses.replace(params.classifier, viewpoint=[float(v) for v in viewpoint])
+    return dataclasses.replace(params, classifier=classifier)
 
 
 def _save_picture(path: Path, image) -> None:
