@@ -123,7 +123,7 @@ def test_seen_from_straight_above_scene_1_s_objects_are_unknown_never_another_ob
     assert np.allclose(turned.origin, (0.0, 0.6, 1.6))
     result, _ = render_check.check_frame(load_scene("test1"), load_catalogue(), camera,
                                          RayLight(), model,
-                                         render_check.with_viewpoint(params, camera.origin), seed=0)
+                                         params.with_viewpoint(camera.origin), seed=0)
     assert [(truth, label) for truth, label, _, _ in result.detections] == [
         ("biscuits", "unknown"), ("soap", "unknown"), ("soap2", "unknown")]
     assert [note.split(",")[0] for note in result.notes] == [

@@ -238,6 +238,42 @@ def test_table_captures_rest_on_the_front_table_inside_the_crop():
         station.close()
 
 
+def test_a_camera_mount_captures_from_there_and_the_dataset_says_where(own_models, tmp_path,
+                                                                      capsys):
+    # Straight down from 1 m over the table: the camera is where the mount says, and the
+    # standing book's points are mostly its top, where from the PR2's head (the same pose)
+    # they are mostly its front face. The dataset's params carry the mount's position as
+    # the classifier's viewpoint.
+    from pr2_sim.capture import TableCaptureStation
+    from pr2_sim.objects import load_catalogue
+
+    catalogue = {n: m for n, m in load_catalogue().items() if n == "book"}
+    at_top = {}
+    for mount in ((0.6, 0.0, 1.6, np.pi / 2), None):
+        station = TableCaptureStation(catalogue, WIDTH, HEIGHT, camera_mount=mount)
+        try:
+            capture = station.capture("book", rng=7, pose="upright")
+        finally:
+            station.close()
+        z = capture.object_cloud.xyz[:, 2]
+        at_top[mount is None] = np.mean(z > z.max() - 0.01)
+        if mount is not None:
+            assert np.allclose(capture.frame.pose.position, (0.6, 0.0, 1.6))
+            assert np.allclose(capture.frame.pose.rotation[:, 2], (0.0, 0.0, -1.0))  # down
+    assert at_top[False] > 0.5 and at_top[True] < 0.2
+
+    output = tmp_path / "overhead.npz"
+    args = _capture_args(own_models, output, per_object=2, objects="soap")
+    assert capture_features.main(args + ["--camera-mount", "0.6,0,1.6,1.5708"]) == 0
+    assert "set the classifier's viewpoint to [0.6, 0, 1.6]" in capsys.readouterr().err
+    dataset = read_dataset(output)
+    assert dataset.capture["camera_mount"] == [0.6, 0.0, 1.6, 1.5708]
+    assert dataset.params["classifier_node"]["ros__parameters"]["viewpoint"] == [0.6, 0.0, 1.6]
+    for bad in ("0.6,0,1.6", "0.6,0,1.6,2.0", "up,0,1.6,1"):
+        assert capture_features.main(args + ["--camera-mount", bad]) == 2
+        assert f"--camera-mount '{bad}': give X,Y,Z (m) and a PITCH" in capsys.readouterr().err
+
+
 # --------------------------------------------------------------------------- the shipped model
 
 def test_each_shipped_object_left_out_of_training_comes_out_unknown():

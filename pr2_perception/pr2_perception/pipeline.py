@@ -244,6 +244,12 @@ class PerceptionParams:
         """The ROS 2 params-file structure ``{node: {ros__parameters: {...}}}``."""
         return {node: {"ros__parameters": self.group(node).to_dict()} for node in NODE_NAMES}
 
+    def with_viewpoint(self, viewpoint) -> "PerceptionParams":
+        """These params with the classifier's viewpoint (the camera's position, which the
+        normals face and the occlusion test looks from) at ``viewpoint``."""
+        classifier = dataclasses.replace(self.classifier, viewpoint=[float(v) for v in viewpoint])
+        return dataclasses.replace(self, classifier=classifier)
+
 
 def parameter_group(node: str) -> type:
     """The settings class whose fields are ``node``'s parameters (``FilterParams``, ...)."""
@@ -447,8 +453,7 @@ def in_working_frame(params: PerceptionParams, result: FilterResult) -> Percepti
         viewpoint = levelling.sensor_in_working
     else:
         viewpoint = transform_points(params.classifier.viewpoint, result.transform)
-    classifier = dataclasses.replace(params.classifier, viewpoint=[float(v) for v in viewpoint])
-    return dataclasses.replace(params, classifier=classifier)
+    return params.with_viewpoint(viewpoint)
 
 
 def _valid_points(cloud: Cloud) -> Cloud:

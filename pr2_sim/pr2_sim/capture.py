@@ -146,11 +146,15 @@ class TableCaptureStation:
         edge_margin: the object's footprint stays this far inside the table edge.
         tilt: standard deviation (rad) of a small random roll and pitch, as of an object
             that does not sit quite flat (test scene 3's snacks box: ~0.03 rad).
+        camera_mount: ``(x, y, z, pitch)``: the camera fixed at (x, y, z) (m, the world at
+            the robot's home) looking along +x, ``pitch`` rad below the horizontal, instead
+            of the PR2's head: the view of a camera mounted elsewhere (None: the head's).
     """
 
     def __init__(self, catalogue: dict[str, ObjectModel] | None = None, width: int = 1024,
                  height: int = 576, shadows: bool = True, region: dict | None = None,
-                 edge_margin: float = 0.03, tilt: float = 0.02):
+                 edge_margin: float = 0.03, tilt: float = 0.02,
+                 camera_mount: tuple[float, float, float, float] | None = None):
         from .scenes import RANDOM_REGION, PlacedObject, Scene
         from .simulator import Simulator
 
@@ -163,6 +167,8 @@ class TableCaptureStation:
         self.table = self.simulator.layout.table(self.simulator.layout.work_table)
         self.region = dict(RANDOM_REGION if region is None else region)
         self.edge_margin, self.tilt = float(edge_margin), float(tilt)
+        if camera_mount is not None:
+            mount_camera(self.simulator, camera_mount[:3], camera_mount[3])
         # The world's own light, put back for a capture without conditions after one with.
         self._built_light = light_state(self.simulator.model)
         self._lit = False
@@ -237,6 +243,28 @@ class TableCaptureStation:
 
     def close(self) -> None:
         self.simulator.close()
+
+
+def mount_camera(sim, position, pitch: float) -> None:
+    """Fix ``sim``'s camera at ``position`` (m, world) looking along +x, ``pitch`` rad below
+    the horizontal, while the robot stays as it is (a capture station's robot stays at
+    home): the camera's pose on the head it hangs from is rewritten in the model."""
+    position = np.asarray(position, np.float64)
+    if position.shape != (3,) or not np.isfinite(position).all() or not np.isfinite(pitch):
+        raise ValueError(f"a camera mount is x, y, z (m) and a pitch (rad), got {position!r}, "
+                         f"{pitch!r}")
+    model, data = sim.model, sim.data
+    camera = sim.camera.camera_id
+    # MuJoCo's camera frame: x right, y up, looking along -z.
+    forward = np.array([np.cos(pitch), 0.0, -np.sin(pitch)])
+    up = np.array([np.sin(pitch), 0.0, np.cos(pitch)])
+    world_from_camera = np.column_stack([np.cross(forward, up), up, -forward])
+    body = int(model.cam_bodyid[camera])
+    world_from_body = data.xmat[body].reshape(3, 3)
+    model.cam_pos[camera] = world_from_body.T @ (position - data.xpos[body])
+    qx, qy, qz, qw = Rotation.from_matrix(world_from_body.T @ world_from_camera).as_quat()
+    model.cam_quat[camera] = (qw, qx, qy, qz)
+    mujoco.mj_forward(model, data)
 
 
 def light_state(model: mujoco.MjModel) -> tuple[np.ndarray, ...]:

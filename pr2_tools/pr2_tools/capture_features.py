@@ -22,6 +22,11 @@ with the square of the distance). The dataset records every row's light number a
 be cross-validated on lights it was not trained under. ``--lights 0`` is the course's world
 as built, with a perfect sensor.
 
+``--camera-mount X,Y,Z,PITCH`` captures through a camera fixed there instead of the PR2's
+head (e.g. straight above the table), for a camera mounted so: the normals' histograms
+describe an object as its camera sees it. The classifier's viewpoint becomes X, Y, Z, in
+the dataset's params and in the features; the model runs with it.
+
 Every capture draws its pose, sensor and noise from generators seeded by (seed, object
 name, capture index), so a dataset does not depend on the number of worker processes, and
 the same arguments always write a byte-identical file. Workers (``--jobs``, default: one per
@@ -101,6 +106,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="also write every capture's object cluster (points, colours) to "
                              "this .npz, to compare feature variants without capturing again "
                              "(python -m pr2_tools.colour_study FILE)")
+    parser.add_argument("--camera-mount", metavar="X,Y,Z,PITCH",
+                        help="capture through a camera fixed at X, Y, Z (m, the robot's frame) "
+                             "looking ahead PITCH rad down, not the PR2's head: a model for "
+                             "a camera mounted there (the classifier's viewpoint becomes X, Y, Z)")
     parser.add_argument("--no-shadows", action="store_true",
                         help="render without shadows (faster; the runtime has them)")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
@@ -201,12 +210,12 @@ def capture_sample(station, name: str, index: int, seed: int, params, lying_shar
 _WORKER: dict = {}
 
 
-def _start_worker(catalogue, width, height, shadows, tilt, params, seed, lying_share, lights,
-                  keep_clusters):
+def _start_worker(catalogue, width, height, shadows, tilt, mount, params, seed, lying_share,
+                  lights, keep_clusters):
     from pr2_sim.capture import TableCaptureStation
 
     _WORKER.update(station=TableCaptureStation(catalogue, width, height, shadows=shadows,
-                                               tilt=tilt),
+                                               tilt=tilt, camera_mount=mount),
                    params=params, seed=seed, lying_share=lying_share, lights=lights,
                    keep_clusters=keep_clusters)
 
@@ -234,7 +243,8 @@ def _stop_worker():
 
 def _run(tasks, catalogue, args, params, progress) -> dict:
     results = {}
-    init = (catalogue, args.width, args.height, not args.no_shadows, args.tilt, params,
+    init = (catalogue, args.width, args.height, not args.no_shadows, args.tilt, args.camera_mount,
+            params,
             args.seed, args.lying_share, capture_lights(args.seed, args.lights),
             args.clusters is not None)
     jobs = max(1, min(args.jobs, len(tasks)))
@@ -263,7 +273,7 @@ def _run(tasks, catalogue, args, params, progress) -> dict:
 
 # Options that shape simulated captures: with --from-clouds the clouds are given.
 SIMULATOR_ONLY = ("per_object", "seed", "width", "height", "lying_share", "tilt", "no_shadows",
-                  "jobs", "lights", "clusters")
+                  "jobs", "lights", "clusters", "camera_mount")
 
 
 def _check_args(args, parser) -> None:
@@ -288,6 +298,23 @@ def _check_args(args, parser) -> None:
         raise ValueError(f"--lights must be >= 0, got {args.lights}")
     if not (16 <= args.width <= 4096 and 9 <= args.height <= 4096):
         raise ValueError(f"camera size {args.width}x{args.height} is out of range")
+    if args.camera_mount is not None:
+        args.camera_mount = camera_mount(args.camera_mount)
+        if args.check_scenes is not None:
+            raise ValueError("--check-scenes sees the test scenes from the PR2's head, not from "
+                             "--camera-mount; check the model from its mount with render_check")
+
+
+def camera_mount(text: str) -> tuple[float, float, float, float]:
+    """``(x, y, z, pitch)`` of a --camera-mount value; ValueError naming the problem."""
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 4 or not all(np.isfinite(values)) or not 0.0 <= values[3] <= 1.5708:
+        raise ValueError(f"--camera-mount {text!r}: give X,Y,Z (m) and a PITCH from 0 (level) "
+                         f"to 1.5708 (straight down), e.g. 0.6,0,1.6,1.5708")
+    return values
 
 
 def _progress(total: int, unit: str, quiet: bool):
@@ -333,6 +360,7 @@ def _simulated_dataset(args, catalogue, params, params_file):
         "noise": "reference", "per_object": args.per_object, "objects": names,
         "models_dirs": list(dict.fromkeys(str(m.folder.parent) for m in catalogue.values())),
         "lying_share": args.lying_share, "tilt": args.tilt,
+        "camera_mount": None if args.camera_mount is None else list(args.camera_mount),
         "params_file": str(params_file) if params_file else None,
         "retried": retried, "failed": failed,
         "cluster_points": {n: point_summary(v) for n, v in points.items()},
@@ -432,6 +460,12 @@ def main(argv=None) -> int:
             print(f"capture_features: error: {error}", file=sys.stderr)
             return 2
     else:
+        if args.camera_mount is not None:  # normals face that camera, in training and at run time
+            params = params.with_viewpoint(args.camera_mount[:3])
+            print(f"capture_features: camera at {', '.join(f'{v:g}' for v in args.camera_mount[:3])} "
+                  f"m, {args.camera_mount[3]:g} rad down: set the classifier's viewpoint to "
+                  f"[{', '.join(f'{v:g}' for v in args.camera_mount[:3])}] where the model runs",
+                  file=sys.stderr)
         dataset, lines = _simulated_dataset(args, catalogue, params, params_file)
         if dataset is None:
             return 1

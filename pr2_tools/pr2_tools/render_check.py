@@ -144,7 +144,7 @@ def main(argv=None) -> int:
                 for scene, turn, params, model in views:
                     view_camera = dataclasses.replace(camera, yaw=turn or 0.0)
                     if mount_name != "pr2":  # the classifier's viewpoint: this camera
-                        params = with_viewpoint(params, view_camera.origin)
+                        params = params.with_viewpoint(view_camera.origin)
                     result, frame = check_frame(scene, catalogue, view_camera, light, model,
                                                 params, args.seed)
                     results.append(result)
@@ -163,12 +163,6 @@ def main(argv=None) -> int:
         print(light_table(list(results_by_row), results_by_row))
     print("\n" + summary(everything))
     return 0
-
-
-def with_viewpoint(params, viewpoint):
-    """``params`` whose classifier's viewpoint (normals face it) is ``viewpoint``."""
-    classifier = dataclasses.replace(params.classifier, viewpoint=[float(v) for v in viewpoint])
-    return dataclasses.replace(params, classifier=classifier)
 
 
 def _save_picture(path: Path, image) -> None:
