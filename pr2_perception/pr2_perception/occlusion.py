@@ -68,7 +68,7 @@ def _occluded_kernel(directions, ranges, starts, tested, gap):
     the candidate's ray, across it, and more than ``gap`` behind the candidate."""
     n = starts.shape[0] - 1
     result = np.zeros(n, np.bool_)
-    low, high = np.empty(3), np.empty(3)
+    low, high, cell = np.empty(3), np.empty(3), np.empty(3, np.int64)
     for c in range(n):
         first, last = starts[c], starts[c + 1]
         if not tested[c] or first == last:
@@ -90,7 +90,6 @@ def _occluded_kernel(directions, ranges, starts, tested, gap):
                     inside = False
             if not inside:
                 continue
-            cell = np.empty(3, np.int64)
             for axis in range(3):
                 # Clamped one cell beyond the grid: the scan below then still reaches it.
                 cell[axis] = min(max(np.int64(np.floor((directions[q, axis] - corner[axis]) / edge)),
