@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from pr2_pick_place.collision_map import over_footprint
+from pr2_pick_place.grasp_space import over_footprint
 from pr2_pick_place.results import GraspKind, PickReason
 from pr2_sim import robot
 from pr2_sim.pick_place import PickPhase
