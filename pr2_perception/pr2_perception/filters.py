@@ -318,11 +318,11 @@ def voxel_means(inverse, place, m, xyz, rgb, weight):
     result is the NumPy formulation's (np.bincount sums) bit for bit.
 
     A camera cloud in pixel order comes in runs of points of one voxel (neighbouring pixels
-    share it: about 8 points a run in the whole view at 2 cm). A run is summed in registers,
-    starting from its voxel's sums so far, and its voxel's row of the table of sums is read
-    and written once a run, not once a point: the same additions in the same order. On the
-    simulator's whole view this is 2.5 times faster at 2 cm than summing every point into
-    the table, and no slower at 5 mm or in any order of the points."""
+    share it: the simulator's whole view at 2 cm has 140k runs of its 577k points). A run is
+    summed in registers, starting from its voxel's sums so far, and its voxel's row of the
+    table of sums is read and written once a run, not once a point: the same additions in
+    the same order. On that view this is 2.5 times faster at 2 cm than summing every point
+    into the table, and within 5 % of it at 5 mm or with the points shuffled."""
     n = inverse.shape[0]
     weighted = weight.shape[0] > 0
     sums = np.zeros((m, 7))
