@@ -119,9 +119,7 @@ def camera_rays(width: int, height: int, position=robot.CAMERA_MOUNT_POSITION,
                 pitch=robot.CAMERA_MOUNT_PITCH, hfov=HORIZONTAL_FOV) -> np.ndarray:
     """Unit ray directions (height * width, 3) in the world, row-major from the top-left pixel."""
     focal = (width / 2) / np.tan(hfov / 2)
-    forward = np.array([np.cos(pitch), 0.0, -np.sin(pitch)])
-    up = np.array([np.sin(pitch), 0.0, np.cos(pitch)])
-    right = np.array([0.0, -1.0, 0.0])
+    right, up, forward = robot.camera_axes(pitch)
     u = (np.arange(width) + 0.5 - width / 2) / focal
     v = (np.arange(height) + 0.5 - height / 2) / focal
     rays = (forward[None, None] + u[None, :, None] * right[None, None]

@@ -15,7 +15,7 @@ from scipy.spatial.transform import Rotation
 
 from pr2_perception.cloud import Cloud
 
-from . import world
+from . import robot, world
 from .camera import RGBDCamera, Frame, reference_noise
 from .lighting import Conditions, apply_light, apply_sensor
 from .objects import ObjectModel, load_catalogue
@@ -256,9 +256,8 @@ def mount_camera(sim, position, pitch: float) -> None:
     model, data = sim.model, sim.data
     camera = sim.camera.camera_id
     # MuJoCo's camera frame: x right, y up, looking along -z.
-    forward = np.array([np.cos(pitch), 0.0, -np.sin(pitch)])
-    up = np.array([np.sin(pitch), 0.0, np.cos(pitch)])
-    world_from_camera = np.column_stack([np.cross(forward, up), up, -forward])
+    right, up, forward = robot.camera_axes(pitch)
+    world_from_camera = np.column_stack([right, up, -forward])
     body = int(model.cam_bodyid[camera])
     world_from_body = data.xmat[body].reshape(3, 3)
     model.cam_pos[camera] = world_from_body.T @ (position - data.xpos[body])

@@ -34,6 +34,14 @@ WORLD_JOINT_SPEED = 0.8  # rad/s
 CAMERA_MOUNT_POSITION = (0.015, 0.022, 1.39)
 CAMERA_MOUNT_PITCH = 0.75
 
+
+def camera_axes(pitch: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(right, up, forward)``, unit world vectors of a camera looking along +x and
+    ``pitch`` rad below the horizontal (the head's view at yaw 0): right is -y."""
+    forward = np.array([np.cos(pitch), 0.0, -np.sin(pitch)])
+    up = np.array([np.sin(pitch), 0.0, np.cos(pitch)])
+    return np.array([0.0, -1.0, 0.0]), up, forward
+
 # Torso up 0.2 m and the head tilted down by the mount's pitch: the camera at the mount.
 # Arms folded up beside the shoulders, out of the camera's view and above the tables.
 HOME = {

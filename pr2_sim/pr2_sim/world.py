@@ -5,7 +5,6 @@ written from their descriptions (pr2_sim.furniture, the catalogue's object.yaml 
 """
 from __future__ import annotations
 
-import math
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -230,11 +229,9 @@ def scene_xml(scene: Scene, catalogue: dict[str, ObjectModel], width: int, heigh
 
 def mount_camera_xml() -> str:
     """The head camera at the reference mount, for worlds without the robot."""
-    pitch = robot.CAMERA_MOUNT_PITCH
-    x_axis = (0.0, -1.0, 0.0)
-    y_axis = (math.sin(pitch), 0.0, math.cos(pitch))
+    right, up, _ = robot.camera_axes(robot.CAMERA_MOUNT_PITCH)
     return (f'    <camera name="{CAMERA_NAME}" pos="{_f(robot.CAMERA_MOUNT_POSITION)}" '
-            f'xyaxes="{_f(x_axis + y_axis)}" fovy="{CAMERA_FOVY_DEG}"/>')
+            f'xyaxes="{_f(np.concatenate([right, up]))}" fovy="{CAMERA_FOVY_DEG}"/>')
 
 
 STAND_POSITION = (0.6, 0.0)
