@@ -200,7 +200,8 @@ def test_the_simulated_scene_s_command_lines():
         [exe("perception_container"), "--nodes", "filter,cluster,classifier,collision_map", "--ros-args",
          "--params-file", str(CONFIG / "perception.yaml"),
          "-p", "filter_node:working_frame:=world", "-p", "collision_map_node:frame_id:=world",
-         "-p", "classifier_node:camera_frame:=camera_rgb_optical_frame"],
+         "-p", "classifier_node:camera_frame:=camera_rgb_optical_frame",
+         "-p", "classifier_node:camera_info_topic:=camera/rgb/camera_info"],
         [exe("mover_node"), "--ros-args", "--params-file", str(TASK_CONFIG / "pick_list_1.yaml"),
          "--params-file", str(TASK_CONFIG / "dropbox.yaml"),
          "-p", "output_dir:=outputs", "-p", "execute_picks:=true", "-p", "frame_id:=world"]]
@@ -282,23 +283,28 @@ def test_every_node_with_a_frame_parameter_gets_the_working_frame():
         assert f"{prefix}{parameter}:=odom" in by_node[node], by_node[node]
 
 
-def test_the_classifier_faces_the_simulator_s_camera_on_tf_or_the_one_named():
-    from pr2_sim.sim_node import OPTICAL_FRAME
-    from pr2_tools.bringup import DEFAULTS, SIMULATOR_CAMERA_FRAME, graph_commands
+def test_the_classifier_knows_the_simulator_s_camera_or_the_one_named():
+    from pr2_sim.sim_node import CAMERA_INFO_TOPIC, OPTICAL_FRAME
+    from pr2_tools.bringup import DEFAULTS, SIMULATOR_CAMERA_FRAME, SIMULATOR_CAMERA_INFO, graph_commands
 
-    assert SIMULATOR_CAMERA_FRAME == OPTICAL_FRAME
+    assert (SIMULATOR_CAMERA_FRAME, SIMULATOR_CAMERA_INFO) == (OPTICAL_FRAME, CAMERA_INFO_TOPIC)
 
     def classifier_args(**settings):
         commands = graph_commands(dict(DEFAULTS, composed="false", **settings))
         return [arg for command in commands if Path(command[0]).name == "classifier_node"
-                for arg in command if "camera_frame" in arg]
+                for arg in command if "camera_" in arg]
 
-    assert classifier_args(scene="test1") == ["classifier_node:camera_frame:=camera_rgb_optical_frame"]
-    assert classifier_args(sim="false", scene="test3") == \
-        ["classifier_node:camera_frame:=camera_rgb_optical_frame"]
+    simulator = ["classifier_node:camera_frame:=camera_rgb_optical_frame",
+                 "classifier_node:camera_info_topic:=camera/rgb/camera_info"]
+    assert classifier_args(scene="test1") == simulator
+    assert classifier_args(sim="false", scene="test3") == simulator
     assert classifier_args(sim="false") == []  # a robot's camera is unknown: the fixed viewpoint
     assert classifier_args(sim="false", camera_frame="kinect_rgb_optical_frame") == \
         ["classifier_node:camera_frame:=kinect_rgb_optical_frame"]
+    assert classifier_args(sim="false", camera_frame="kinect_rgb_optical_frame",
+                           camera_info_topic="/kinect/rgb/camera_info") == \
+        ["classifier_node:camera_frame:=kinect_rgb_optical_frame",
+         "classifier_node:camera_info_topic:=/kinect/rgb/camera_info"]
 
 
 def test_the_simulator_on_another_host_takes_the_scene_s_files():
@@ -341,7 +347,8 @@ def test_the_camera_side_and_the_perception_side_split_the_graph_at_the_filter()
     assert perception == [
         [exe("perception_container"), "--nodes", "cluster,classifier,collision_map", "--ros-args",
          "--params-file", str(CONFIG / "perception.yaml"), "-p", "collision_map_node:frame_id:=world",
-         "-p", "classifier_node:camera_frame:=camera_rgb_optical_frame"],
+         "-p", "classifier_node:camera_frame:=camera_rgb_optical_frame",
+         "-p", "classifier_node:camera_info_topic:=camera/rgb/camera_info"],
         everything[2]]
     separate = [Path(c[0]).name for side in ("camera", "perception")
                 for c in graph_commands(dict(DEFAULTS, side=side, composed="false"))]

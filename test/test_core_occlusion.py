@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import reference
-from pr2_perception.occlusion import _occluded_kernel, occluded
+from pr2_perception.occlusion import CameraImage, _occluded_kernel, cut_by_image_edge, occluded
 
 CAMERA = (0.0, 0.0, 1.4)  # above and in front of the table, as the PR2's head camera
 
@@ -65,3 +65,51 @@ def test_the_kernel_flags_what_the_kd_tree_reference_does_on_random_tables():
         flags.extend(found[tested])
     # Both outcomes are common in these scenes, so the comparison means something.
     assert 0.2 < np.mean(flags) < 0.8
+
+
+def _head_image(width=640, height=480, hfov=1.02, pitch=0.75):
+    """A Kinect-type image from CAMERA, looking along +x and ``pitch`` rad down."""
+    focal = (width / 2) / np.tan(hfov / 2)
+    right = np.array([0.0, -1.0, 0.0])
+    down = np.array([-np.sin(pitch), 0.0, -np.cos(pitch)])
+    forward = np.array([np.cos(pitch), 0.0, -np.sin(pitch)])
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = np.column_stack([right, down, forward]), CAMERA
+    return CameraImage(width, height, focal, focal, (width - 1) / 2, (height - 1) / 2, pose)
+
+
+def test_a_box_the_image_s_edge_cuts_is_flagged_and_one_inside_the_view_is_not():
+    image = _head_image()
+    # Where the view's right side (-y) crosses the table top, 0.7 m ahead.
+    centre = np.array([0.7, 0.0, 0.66])
+    depth = (centre - CAMERA) @ image.pose[:3, 2]
+    edge_y = -(image.width / 2) / image.fx * depth  # the right border (optical x is -y) there
+    assert image.border_distances(centre[None])[0] > 0.2  # the table's middle is well inside
+    across = _box((0.7, edge_y, 0.66), (0.06, 0.10, 0.10))
+    seen = across[image.border_distances(across) >= 0]  # the part in the image, as a camera gets it
+    assert 0 < len(seen) < len(across)
+    inside = _box((0.7, edge_y + 0.12, 0.66), (0.06, 0.10, 0.10))  # 7 cm in from the border
+    near = _box((0.7, edge_y + 0.06, 0.66), (0.06, 0.10, 0.10))  # its side 1 cm from the border
+    middle = _box(centre, (0.06, 0.10, 0.10))
+    behind = _box((-0.5, 0.0, 0.66), (0.06, 0.06, 0.10))  # behind the camera: not in its image
+    views = [seen, inside, near, middle, behind]
+    assert cut_by_image_edge(views, image).tolist() == [True, False, True, False, True]
+    assert cut_by_image_edge(views, image, only=np.array([False, True, True, True, False])).tolist() \
+        == [False, False, True, False, False]
+    assert cut_by_image_edge([], image).shape == (0,)
+
+
+def test_a_camera_image_that_cannot_be_one_is_refused_in_one_line():
+    pose = np.eye(4)
+    with pytest.raises(ValueError, match="fx must be a finite number > 0, got 0.0"):
+        CameraImage.from_k(640, 480, [0, 0, 320, 0, 525, 240, 0, 0, 1], pose)
+    with pytest.raises(ValueError, match="width must be a whole number of pixels >= 1, got 0"):
+        CameraImage(0, 480, 525.0, 525.0, 320.0, 240.0, pose)
+    with pytest.raises(ValueError, match="K must have 9 numbers"):
+        CameraImage.from_k(640, 480, [525, 525, 320, 240], pose)
+    skewed = np.eye(4)
+    skewed[0, 1] = 0.5
+    with pytest.raises(ValueError, match="pose must be a rigid transform"):
+        CameraImage(640, 480, 525.0, 525.0, 320.0, 240.0, skewed)
+    image = CameraImage.from_k(640, 480, [525, 0, 319.5, 0, 525, 239.5, 0, 0, 1], pose)
+    assert (image.fx, image.fy, image.cx, image.cy) == (525.0, 525.0, 319.5, 239.5)

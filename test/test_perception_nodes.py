@@ -458,3 +458,78 @@ def test_the_viewpoint_is_the_camera_frame_s_origin_on_tf_at_each_frame_s_stamp(
     # Set to '' at run time (ros2 param set): the fixed viewpoint, whatever tf says.
     assert classifier.set_parameters([Parameter("camera_frame", value="")])[0].successful
     assert viewpoint(header) == [0.0, 0.0, 2.0]
+
+
+@pytest.fixture(scope="module")
+def cut_view():
+    """Scene 3 from a low Kinect-type camera (the ray caster): its clusters, their objects, and
+    the camera. The view's side runs through the snacks box."""
+    from pr2_sim.objects import load_catalogue
+    from pr2_sim.raycast import RayCamera, RayLight, render
+    from pr2_sim.scenes import load_scene
+    from pr2_tools import render_check
+    from pr2_tools.scene_check import owners
+
+    position, pitch = render_check.MOUNTS["low"]
+    camera = RayCamera(**render_check.CAMERAS["kinect"], position=position, pitch=pitch)
+    frame = render(load_scene("test3"), load_catalogue(), camera, RayLight(), seed=0)
+    params = PerceptionParams().with_viewpoint(camera.origin)
+    objects, _, _ = filter_scene(frame.cloud, params, to_working=np.eye(4))
+    clusters, _ = cluster_objects(objects, params)
+    return clusters, owners(clusters, frame.cloud.xyz, frame.object_index, frame.names), camera
+
+
+def test_with_the_camera_s_info_a_cluster_the_image_s_edge_cuts_is_a_partial_view(ros, cut_view):
+    """camera_info_topic set: a camera driver's CameraInfo (best effort) and its optical frame on
+    a real /tf tell the node where the image's edges lie. The snacks box the edge cuts is
+    recognised then, and 'unknown' once the topic is set to '' at run time."""
+    from geometry_msgs.msg import TransformStamped
+    from rclpy.qos import ReliabilityPolicy
+    from sensor_msgs.msg import CameraInfo
+    from std_msgs.msg import Header
+    from tf2_msgs.msg import TFMessage
+
+    from pr2_perception.paths import resolve_data_path
+    from pr2_perception.transforms import quaternion_from_matrix
+
+    clusters, truth, camera = cut_view
+    image = camera.image
+    classifier = ros.add(ClassifierNode(context=ros.context, parameter_overrides=overrides(
+        model_path=str(resolve_data_path(PerceptionParams().classifier.model_path)),
+        viewpoint=[float(v) for v in camera.origin], camera_info_topic="/kinect/rgb/camera_info")))
+    node = ros.add(Node("kinect_driver", context=ros.context))
+    tf_pub = node.create_publisher(TFMessage, "/tf_static", qos.TF_STATIC_BROADCASTER)
+    info_pub = node.create_publisher(CameraInfo, "/kinect/rgb/camera_info",
+                                     qos.keep_last(1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    probe = Probe(ros)
+    probe.wait_for_subscribers(probe.clusters_pub, classifier.objects_pub, tf_pub, info_pub)
+    optical = TransformStamped(header=Header(frame_id="world"), child_frame_id="kinect_optical")
+    translation, quaternion = quaternion_from_matrix(image.pose)
+    t, q = optical.transform.translation, optical.transform.rotation
+    t.x, t.y, t.z = (float(v) for v in translation)
+    q.x, q.y, q.z, q.w = (float(v) for v in quaternion)
+    tf_pub.publish(TFMessage(transforms=[optical]))
+    info = CameraInfo(header=Header(frame_id="kinect_optical"), width=image.width, height=image.height,
+                      k=[image.fx, 0.0, image.cx, 0.0, image.fy, image.cy, 0.0, 0.0, 1.0])
+    header = Header(frame_id="world")
+
+    def known():
+        info_pub.publish(info)
+        return classifier.camera_image(header) is not None
+
+    assert ros.spin_until(known, 10)
+    assert np.allclose(classifier.camera_image(header).pose, image.pose)
+    array = DetectedObjectArray()
+    for cluster in clusters:
+        array.objects.append(DetectedObject(cloud=cloud_to_msg(cluster, frame_id="world")))
+
+    def labels(second):
+        assert probe.send(probe.clusters_pub, array, second,
+                          lambda: probe.frames("/pr2/detected_objects", second))
+        return [obj.label for obj in probe.frames("/pr2/detected_objects", second)[0].objects]
+
+    assert truth == ["biscuits", "book", "soap", "eraser", "snacks", "sticky_notes", "soap2", "glue"]
+    assert labels(1) == truth
+    assert classifier.set_parameters([Parameter("camera_info_topic", value="")])[0].successful
+    assert classifier.camera_image(header) is None
+    assert labels(2) == [name if name != "snacks" else "unknown" for name in truth]

@@ -11,7 +11,7 @@ from pr2_sim.camera import HAZE, NOT_AN_OBJECT
 from pr2_sim.objects import load_catalogue
 from pr2_sim.raycast import RayCamera, RayLight, render
 from pr2_sim.scenes import PlacedObject, Scene, load_scene
-from pr2_tools import defaults, render_check
+from pr2_tools import defaults, render_check, scene_check
 
 
 def _textured_card(tmp_path, catalogue):
@@ -128,6 +128,54 @@ def test_seen_from_straight_above_scene_1_s_objects_are_unknown_never_another_ob
         ("biscuits", "unknown"), ("soap", "unknown"), ("soap2", "unknown")]
     assert [note.split(",")[0] for note in result.notes] == [
         "guess eraser", "guess glue", "guess soda_can"]
+
+
+def test_the_ray_caster_s_camera_image_is_the_one_its_rays_go_through():
+    from pr2_sim.analytic import camera_rays, yaw_rotation
+
+    camera = RayCamera(width=64, height=48, position=(0.1, 0.2, 1.2), pitch=0.6, yaw=0.4)
+    image = camera.image
+    rays = camera_rays(64, 48, camera.origin, camera.pitch, camera.hfov) @ yaw_rotation(0.4).T
+    points = camera.origin + 2.0 * rays
+    depth = (points - image.origin) @ image.pose[:3, 2]
+    in_pixels = image.border_distances(points) * image.fx / depth
+    # Every ray's point half a pixel or more in, the border pixels' exactly half a pixel.
+    assert abs(in_pixels.min() - 0.5) < 1e-9
+    grid = in_pixels.reshape(48, 64)
+    assert np.allclose(grid[[0, -1]], 0.5) and np.allclose(grid[:, [0, -1]], 0.5)
+
+
+def test_an_object_the_image_s_edge_cuts_is_recognised_once_the_image_is_known(shipped):
+    # The low mount's Kinect-type camera sees scene 3's snacks box only in part: the view's
+    # side runs through it. Too small for a whole box, the SVC's right guess fails the size
+    # test; with the camera's image (as the classifier node gets it from a CameraInfo and
+    # tf) the box is a partial view, and its size only a lower bound.
+    from pr2_perception.occlusion import cut_by_image_edge
+    from pr2_perception.pipeline import cluster_objects, filter_scene
+
+    params, model = shipped
+    position, pitch = render_check.MOUNTS["low"]
+    camera = RayCamera(**render_check.CAMERAS["kinect"], position=position, pitch=pitch)
+    params = params.with_viewpoint(camera.origin)
+    frame = render(load_scene("test3"), load_catalogue(), camera, RayLight(), seed=0)
+    in_view = scene_check.objects_in_view(frame.object_index, frame.names,
+                                          params.cluster.cluster_min_size)
+    truth = ["biscuits", "book", "soap", "eraser", "snacks", "sticky_notes", "soap2", "glue"]
+    objects, _, _ = filter_scene(frame.cloud, params, to_working=np.eye(4))
+    clusters, _ = cluster_objects(objects, params)
+    assert scene_check.owners(clusters, frame.cloud.xyz, frame.object_index, frame.names) == truth
+    cut = cut_by_image_edge([c.xyz for c in clusters], camera.image)
+    assert [name for name, flag in zip(truth, cut) if flag] == ["snacks"]
+    unknown_image = scene_check.recognise_view("test3", frame.cloud, frame.cloud.xyz,
+                                               frame.object_index, frame.names, in_view, model,
+                                               params)
+    assert [label for _, label, _, _ in unknown_image.detections] == \
+        [name if name != "snacks" else "unknown" for name in truth]
+    assert unknown_image.notes[4].startswith("guess snacks")
+    known_image = scene_check.recognise_view("test3", frame.cloud, frame.cloud.xyz,
+                                             frame.object_index, frame.names, in_view, model,
+                                             params, camera.image)
+    assert [label for _, label, _, _ in known_image.detections] == truth
 
 
 def test_render_check_refuses_unknown_cameras_lights_and_gammas_in_one_line(capsys):

@@ -342,6 +342,19 @@ def test_back_projection_is_the_pinhole_model(small_scene):
     assert (view.object_ids >= 0).any() and (view.object_ids == NOT_AN_OBJECT).any()
 
 
+def test_a_frame_s_camera_image_holds_its_points_half_a_pixel_in_from_its_edges(small_scene):
+    # Where the classifier is told the image lies (CameraInfo and tf): every camera point
+    # inside, and the outermost ones at the border pixels' centres, half a pixel in.
+    frame = small_scene.capture(noise=False)
+    image = frame.camera_image
+    xyz = frame.camera_cloud.xyz
+    depth = (xyz - image.origin) @ image.pose[:3, 2]
+    in_pixels = image.border_distances(xyz) * image.fx / depth
+    assert abs(in_pixels.min() - 0.5) < 1e-3
+    assert np.allclose(image.pose[:3, :3], frame.pose.rotation)
+    assert (image.width, image.height) == (256, 144)
+
+
 def test_the_compiled_back_projection_is_numpys_bit_for_bit():
     rng = np.random.default_rng(16)
     k = Intrinsics.from_fovy(96, 54, 58.0)

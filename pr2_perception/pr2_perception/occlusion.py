@@ -9,16 +9,22 @@ the camera than the cluster and, along the rays, next to it: its ray passes with
 of a point of the cluster, measured across the ray at that point's range.
 
 This sees only occluders that are clusters of the same view: an object hidden by something
-that is no cluster (a robot arm, an object below the filter's min_height) or cut by the
-image's edge is not flagged.
+that is no cluster (a robot arm, an object below the filter's min_height) is not flagged.
+
+The image's own edge hides the rest of an object that stands across it. Where the camera's
+image is known (:class:`CameraImage`: a CameraInfo's size and intrinsics, and the optical
+frame's pose from tf), :func:`cut_by_image_edge` flags the clusters with a point within the
+same ``gap`` of the image's border.
 """
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
+from .frames import check_transform
 from .neighbours import _cell_grid
 
 # Across the rays, m: the voxel grid (5 mm) and the outlier filter each wear a voxel or two
@@ -26,6 +32,82 @@ from .neighbours import _cell_grid
 # four voxels apart; the same distance is the least depth step that counts (clusters are at
 # least the clustering tolerance, 1.5 cm, apart anyway).
 OCCLUSION_GAP = 0.02
+
+
+@dataclass(frozen=True)
+class CameraImage:
+    """Where a pinhole camera's image lies: ``width`` x ``height`` pixels, the intrinsics of a
+    CameraInfo's K (``fx``, ``fy``, ``cx``, ``cy``; pixel centres at whole numbers, pixel
+    (0, 0) the top left one) and ``pose``, the 4x4 transform from the optical frame (x
+    right, y down, z forward) into the clusters' frame."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    pose: np.ndarray
+
+    def __post_init__(self):
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise ValueError(f"the camera image's {name} must be a whole number of pixels >= 1, "
+                                 f"got {value!r}")
+        for name in ("fx", "fy", "cx", "cy"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or (name in ("fx", "fy") and not value > 0):
+                raise ValueError(f"the camera image's {name} must be a finite number"
+                                 f"{' > 0' if name in ('fx', 'fy') else ''}, got {value!r}: "
+                                 f"check the camera's CameraInfo (K)")
+        object.__setattr__(self, "pose", check_transform(self.pose, "the camera image's pose"))
+
+    @classmethod
+    def from_k(cls, width: int, height: int, k, pose) -> "CameraImage":
+        """From a CameraInfo's row-major 3x3 K (9 numbers)."""
+        k = np.asarray(k, np.float64).reshape(-1)
+        if k.shape != (9,):
+            raise ValueError(f"K must have 9 numbers (a row-major 3x3 matrix), got {k.shape[0]}")
+        return cls(int(width), int(height), float(k[0]), float(k[4]), float(k[2]), float(k[5]), pose)
+
+    @property
+    def origin(self) -> np.ndarray:
+        """The camera's position in the clusters' frame (where the occlusion test looks from)."""
+        return self.pose[:3, 3].copy()
+
+    def border_distances(self, xyz: np.ndarray) -> np.ndarray:
+        """(n,) the distance (m) of each point inside the image's view from its border, across
+        the optical axis at the point's depth; negative outside the view or behind the camera."""
+        optical = (np.asarray(xyz, np.float64).reshape(-1, 3) - self.pose[:3, 3]) @ self.pose[:3, :3]
+        x, y, z = optical[:, 0], optical[:, 1], optical[:, 2]
+        # The view's four sides, at depth z: the outer edges of the border pixels.
+        left, right = (-0.5 - self.cx) / self.fx * z, (self.width - 0.5 - self.cx) / self.fx * z
+        top, bottom = (-0.5 - self.cy) / self.fy * z, (self.height - 0.5 - self.cy) / self.fy * z
+        inside = np.minimum(np.minimum(x - left, right - x), np.minimum(y - top, bottom - y))
+        return np.where(z > 0, inside, -np.inf)
+
+
+def cut_by_image_edge(clusters_xyz: Sequence[np.ndarray], image: CameraImage,
+                      gap: float = OCCLUSION_GAP, only: np.ndarray | None = None) -> np.ndarray:
+    """(len(clusters_xyz),) bool: whether each cluster ((m, 3) points in the frame of
+    ``image.pose``) has a point within ``gap`` of the border of ``image``'s view, or outside
+    it: its object may go on beyond the image's edge. ``only`` as in :func:`occluded`."""
+    if not isinstance(image, CameraImage):
+        raise TypeError(f"image must be a pr2_perception.occlusion.CameraImage, got "
+                        f"{type(image).__name__}")
+    tested = _tested(only, len(clusters_xyz))
+    return np.array([bool(test and len(xyz) and image.border_distances(xyz).min() < gap)
+                     for xyz, test in zip(clusters_xyz, tested)], bool)
+
+
+def _tested(only, n: int) -> np.ndarray:
+    """``only`` as (n,) bool: the clusters to test (all when None)."""
+    tested = np.ones(n, bool) if only is None else np.asarray(only)
+    if tested.shape != (n,) or tested.dtype != bool:
+        raise ValueError(f"only must be an ({n},) bool array, one flag per cluster, got "
+                         f"{tested.dtype} {tested.shape}")
+    return tested
 
 
 def occluded(clusters_xyz: Sequence[np.ndarray], viewpoint, gap: float = OCCLUSION_GAP,
@@ -40,10 +122,7 @@ def occluded(clusters_xyz: Sequence[np.ndarray], viewpoint, gap: float = OCCLUSI
     if not gap > 0:
         raise ValueError(f"gap must be > 0, got {gap!r}")
     n = len(clusters_xyz)
-    tested = np.ones(n, bool) if only is None else np.asarray(only)
-    if tested.shape != (n,) or tested.dtype != bool:
-        raise ValueError(f"only must be an ({n},) bool array, one flag per cluster, got "
-                         f"{tested.dtype} {tested.shape}")
+    tested = _tested(only, n)
     sizes = np.array([len(xyz) for xyz in clusters_xyz], np.int64)
     if n < 2 or not sizes.any():
         return np.zeros(n, bool)

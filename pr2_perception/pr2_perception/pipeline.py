@@ -527,18 +527,20 @@ class Recognition:
     times: dict
 
 
-def classify_clusters(clusters, model, params=None) -> Recognition:
+def classify_clusters(clusters, model, params=None, image=None) -> Recognition:
     """Labels of ``clusters`` with a loaded model (see ``classifier.py``), with the open-set
     test's scores.
 
     Without a model (``None``) every cluster is ``'unknown'`` with confidence 0. A cluster
     whose colours or size are far from every training capture of the class the SVC gives
-    it (the model's open set; the size of a cluster another one may hide from the camera at
-    ``viewpoint`` only as a lower bound), or whose confidence is below ``min_confidence``,
-    is ``'unknown'``.
+    it (the model's open set), or whose confidence is below ``min_confidence``, is
+    ``'unknown'``. The size of a partial view is only a lower bound: of a cluster another
+    one may hide from the camera at ``viewpoint``, and, when the camera's ``image`` is
+    known (an :class:`~.occlusion.CameraImage` in the clusters' frame), of a cluster at the
+    image's edge.
     """
     from .classifier import UNKNOWN_LABEL, novelty, open_set_labels, predict_open_set
-    from .occlusion import occluded
+    from .occlusion import cut_by_image_edge, occluded
 
     if params is None:
         params = PerceptionParams()
@@ -558,7 +560,10 @@ def classify_clusters(clusters, model, params=None) -> Recognition:
     if novel.any():
         # A cluster another one may partly hide is only a lower bound on its object's size;
         # only the novel ones need the test (it can only lower a novelty).
-        hidden = occluded([c.xyz for c in clusters], p.viewpoint, only=novel)
+        views = [c.xyz for c in clusters]
+        hidden = occluded(views, p.viewpoint, only=novel)
+        if image is not None:
+            hidden |= cut_by_image_edge(views, image, only=novel)
         if hidden.any():  # the SVC's guesses stand; only the novelties change
             novelties = novelty(model, features, guesses, hidden)
             labels = open_set_labels(guesses, novelties)
@@ -568,9 +573,10 @@ def classify_clusters(clusters, model, params=None) -> Recognition:
     return Recognition(labels, confidences, guesses, novelties, times)
 
 
-def recognise(clusters, model, params=None) -> tuple[list[str], np.ndarray, dict[str, float]]:
+def recognise(clusters, model, params=None, image=None
+              ) -> tuple[list[str], np.ndarray, dict[str, float]]:
     """``(labels, confidences, times)`` of ``classify_clusters``."""
-    result = classify_clusters(clusters, model, params)
+    result = classify_clusters(clusters, model, params, image)
     return result.labels, result.confidences, result.times
 
 

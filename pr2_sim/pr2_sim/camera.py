@@ -22,6 +22,7 @@ from numba import njit
 
 from pr2_perception.cloud import Cloud
 from pr2_perception.filters import voxel_downsample
+from pr2_perception.occlusion import CameraImage
 
 WIDTH, HEIGHT = 1024, 576
 HORIZONTAL_FOV = 1.5
@@ -277,6 +278,14 @@ class Frame:
     def camera_cloud(self) -> Cloud:
         """The camera points without the haze (the view's read-only arrays)."""
         return self.view.cloud
+
+    @property
+    def camera_image(self) -> CameraImage:
+        """Where the image lies in the world, as the camera's CameraInfo and tf give it."""
+        intrinsics, pose = self.intrinsics, np.eye(4)
+        pose[:3, :3], pose[:3, 3] = self.pose.rotation, self.pose.position
+        return CameraImage(intrinsics.width, intrinsics.height, intrinsics.fx, intrinsics.fy,
+                           intrinsics.cx, intrinsics.cy, pose)
 
 
 def _no_gl_context(error: Exception) -> RuntimeError:

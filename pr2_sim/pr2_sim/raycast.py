@@ -27,6 +27,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from pr2_perception.cloud import Cloud
+from pr2_perception.occlusion import CameraImage
 
 from . import furniture, robot
 from .analytic import camera_rays, furniture_boxes, yaw_rotation
@@ -59,6 +60,18 @@ class RayCamera:
     def origin(self) -> np.ndarray:
         """The camera's position in the world: the mount turned by ``yaw``."""
         return yaw_rotation(self.yaw) @ np.asarray(self.position, np.float64)
+
+    @property
+    def image(self) -> CameraImage:
+        """The camera's image in the world, as a CameraInfo and tf would give it: the pinhole
+        model of ``camera_rays`` (pixel centres half a pixel in from the image's edges)."""
+        focal = (self.width / 2) / np.tan(self.hfov / 2)
+        right, up, forward = robot.camera_axes(self.pitch)
+        pose = np.eye(4)
+        pose[:3, :3] = yaw_rotation(self.yaw) @ np.column_stack([right, -up, forward])
+        pose[:3, 3] = self.origin
+        return CameraImage(self.width, self.height, focal, focal, (self.width - 1) / 2,
+                           (self.height - 1) / 2, pose)
 
 
 @dataclass(frozen=True)

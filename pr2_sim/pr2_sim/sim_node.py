@@ -77,6 +77,7 @@ from pr2_sim import robot
 
 FRAME_ID = "world"
 OPTICAL_FRAME = "camera_rgb_optical_frame"
+CAMERA_INFO_TOPIC = "camera/rgb/camera_info"
 CLOUD_FRAMES = {"world": FRAME_ID, "camera": OPTICAL_FRAME}
 HEAD_PAN_LIMIT = (-3.007, 3.007)  # head_pan_joint's range in models/pr2/pr2.xml
 # Read-only ones shape the simulated world and are fixed at start.
@@ -162,7 +163,7 @@ class TabletopSimNode(Node):
         self.cloud_pub = self.create_publisher(PointCloud2, "pr2/world/points", qos.CLOUD)
         self.image_pub = self.create_publisher(Image, "camera/rgb/image_raw", qos.CLOUD)
         self.truth_pub = self.create_publisher(DetectedObjectArray, "pr2/sim/ground_truth", qos.LATCHED)
-        self.info_pub = self.create_publisher(CameraInfo, "camera/rgb/camera_info", qos.LATCHED)
+        self.info_pub = self.create_publisher(CameraInfo, CAMERA_INFO_TOPIC, qos.LATCHED)
         self.pose_pub = self.create_publisher(PoseStamped, "camera/pose", qos.LATCHED)
         self.tf_pub = self.create_publisher(TFMessage, "tf", qos.TF)
         self.tf_static_pub = self.create_publisher(TFMessage, "tf_static", qos.TF_STATIC_BROADCASTER)

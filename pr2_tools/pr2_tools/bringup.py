@@ -4,7 +4,8 @@
             [width:=1024] [height:=576] [output_dir:=outputs] [composed:=true] [ns:=robot1]
             [side:=all|camera|perception] [foxglove:=true]
     bringup sim:=false cloud_topic:=/camera/depth/points [working_frame:=base_link]
-            [camera_frame:=camera_rgb_optical_frame] [pick_list:=my_pick_list.yaml]
+            [camera_frame:=camera_rgb_optical_frame] [camera_info_topic:=/camera/rgb/camera_info]
+            [pick_list:=my_pick_list.yaml]
             [dropboxes:=my_dropboxes.yaml] [perception_params:=my_perception.yaml]
             [execute_picks:=false]
 
@@ -15,7 +16,9 @@ working_frame goes to every node that has a frame parameter (the filter's workin
 the collision map's and the mover's frame_id), after any params file, so they agree.
 camera_frame goes to the classifier: the camera's tf frame, whose origin surface normals
 face (the simulator's camera when a scene is given; on a real robot, without it, the
-classifier's fixed viewpoint parameter).
+classifier's fixed viewpoint parameter). So does camera_info_topic, the camera's CameraInfo,
+which tells the classifier where the image's edges are (the simulator's when a scene is
+given; on a real robot, without it, none).
 
 On a real robot (sim:=false) there is no simulator: the filter reads the robot's own
 cloud topic (cloud_topic) and brings it into working_frame with the robot's tf, with the
@@ -68,7 +71,7 @@ challenge (scene 4)."""
 DEFAULTS = {"scene": "", "seed": str(SEED), "rate": "15.0", "noise": "true",
             "execute_picks": "true", "width": "1024", "height": "576", "output_dir": OUTPUT_DIR,
             "composed": "true", "sim": "true", "cloud_topic": "pr2/world/points",
-            "working_frame": "world", "camera_frame": "", "pick_list": "", "dropboxes": "", "perception_params": "",
+            "working_frame": "world", "camera_frame": "", "camera_info_topic": "", "pick_list": "", "dropboxes": "", "perception_params": "",
             "ns": "", "side": "all", "foxglove": "false"}
 """Every argument and its value when not given. An empty scene is test1 with the simulator, and
 with sim:=false a real robot, which uses none of the simulator's files (see scene_of)."""
@@ -84,6 +87,8 @@ FILTER_INPUT = "pr2/world/points"
 SIMULATOR_CAMERA_FRAME = "camera_rgb_optical_frame"
 """The simulator's camera frame on tf (pr2_sim.sim_node.OPTICAL_FRAME; not imported: it would
 load the node)."""
+SIMULATOR_CAMERA_INFO = "camera/rgb/camera_info"
+"""The simulator's CameraInfo topic, relative (pr2_sim.sim_node's)."""
 FRAME_PARAMETERS = {"filter_node": "working_frame", "collision_map_node": "frame_id", "mover_node": "frame_id"}
 """The graph's nodes that take a frame, and the parameter naming it: working_frame goes to each,
 since the collision map and the mover drop anything not in the frame the filter publishes in."""
@@ -277,9 +282,11 @@ def graph_commands(settings: dict, params_dir: Path | None = None) -> list[list[
     perception_params = ["--ros-args", *(arg for path in perception_files for arg in files.file(path)),
                          *(arg for node in framed
                            for arg in files.node_values(node, {FRAME_PARAMETERS[node]: frame}))]
-    camera_frame = settings["camera_frame"] or (SIMULATOR_CAMERA_FRAME if scene else "")
-    if camera_frame and "classifier" in nodes:
-        perception_params += files.node_values("classifier_node", {"camera_frame": camera_frame})
+    camera = {"camera_frame": settings["camera_frame"] or (SIMULATOR_CAMERA_FRAME if scene else ""),
+              "camera_info_topic": settings["camera_info_topic"] or (SIMULATOR_CAMERA_INFO if scene else "")}
+    camera = {name: value for name, value in camera.items() if value}
+    if camera and "classifier" in nodes:
+        perception_params += files.node_values("classifier_node", camera)
     filter_input = f"/{ns}/{FILTER_INPUT}" if ns else f"/{FILTER_INPUT}"
     if "filter" in nodes and settings["cloud_topic"] not in (FILTER_INPUT, filter_input):
         # The rule names the input as it resolves (remap rules match fully qualified names).

@@ -72,7 +72,7 @@ def check_frame(scene, catalogue, camera, light, model, params, seed: int):
     name = f"{scene.name} (yaw {camera.yaw:g})" if camera.yaw else scene.name
     in_view = objects_in_view(frame.object_index, frame.names, params.cluster.cluster_min_size)
     return recognise_view(name, frame.cloud, frame.cloud.xyz, frame.object_index, frame.names,
-                          in_view, model, params), frame
+                          in_view, model, params, camera.image), frame
 
 
 def main(argv=None) -> int:

@@ -105,13 +105,14 @@ def objects_in_view(ids, names, min_points: int) -> list[str]:
 
 
 def recognise_view(name: str, cloud, truth_xyz, truth_ids, names, objects, model,
-                   params) -> SceneResult:
+                   params, image=None) -> SceneResult:
     """A world-frame (z up) cloud through the runtime path (filter_scene -> cluster_objects
-    -> classify_clusters), each cluster's object read off the true points (``owners``):
-    the SceneResult of a view whose objects are ``objects``."""
+    -> classify_clusters, with the camera's ``image`` in the world when known), each
+    cluster's object read off the true points (``owners``): the SceneResult of a view whose
+    objects are ``objects``."""
     objects_cloud, _, _ = filter_scene(cloud, params, to_working=IDENTITY)
     clusters, _ = cluster_objects(objects_cloud, params)
-    recognition = classify_clusters(clusters, model, params)
+    recognition = classify_clusters(clusters, model, params, image)
     detections = [(t, p, float(c), len(cl)) for t, p, c, cl in
                   zip(owners(clusters, truth_xyz, truth_ids, names), recognition.labels,
                       recognition.confidences, clusters)]
@@ -182,7 +183,7 @@ def check_scene_lights(scene, model, params, lights, catalogue=None,
                                           params.cluster.cluster_min_size)
             results.append(recognise_view(name, scene_cloud, scene_cloud.xyz[:n],
                                           frame.object_ids[:n], frame.object_names, in_view,
-                                          model, params))
+                                          model, params, frame.camera_image))
     finally:
         sim.close()
     return results

@@ -14,6 +14,12 @@ viewpoint) is the origin of `camera_frame` in the clusters' frame, looked up on 
 frame's stamp, so it follows a robot that turns or drives; with `camera_frame` empty, or
 while tf has no such transform (a throttled warning says why), it is the fixed `viewpoint`.
 
+With `camera_info_topic` set, the camera's CameraInfo and the pose of its optical frame
+(the CameraInfo's frame_id, on tf at the clusters' stamp) say where the image's edges lie:
+a cluster at an edge may be only part of its object, and its size counts only as a lower
+bound (`occlusion.cut_by_image_edge`). Until both are known, or with the topic empty, no
+cluster is taken as cut.
+
 Without a usable model (none trained yet, a damaged file, features that do
 not match) every object is published as 'unknown' with confidence 0, with a
 warning repeated every few seconds. A malformed or colourless cluster cloud
@@ -25,12 +31,14 @@ import dataclasses
 from dataclasses import dataclass
 
 from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo
 from vision_msgs.msg import Detection3DArray
 from visualization_msgs.msg import MarkerArray
 
 from pr2_perception.ros import intra_process, qos
 from pr2_perception.boxes import oriented_box
 from pr2_perception.classifier import UNKNOWN_LABEL, ModelError, ModelNotFoundError, load_model
+from pr2_perception.occlusion import CameraImage
 from pr2_perception.ros.detections import box_quaternion, detections_3d
 from pr2_perception.ros.markers import object_markers
 from pr2_perception.ros.diagnostics import ERROR, NodeDiagnostics, StageClock, ThrottledWarning, guarded
@@ -49,19 +57,24 @@ INPUT_TOPIC = "pr2/clusters"
 CAMERA_FRAME = Param("camera_frame", "", "the camera's tf frame: its origin, looked up at each "
                                          "frame's stamp, is the viewpoint; '' = the fixed viewpoint")
 
+CAMERA_INFO_TOPIC = Param("camera_info_topic", "", "the camera's CameraInfo topic: clusters at the "
+                                                   "image's edge are partial views; '' = not known")
+
 
 @dataclass(frozen=True)
 class ClassifierSettings:
     core: ClassifierParams
     camera_frame: str  # '' for the fixed viewpoint
+    camera_info_topic: str  # '' when the image's edges are not known
 
 
 class ClassifierNode(Node):
     def __init__(self, **kwargs):
         super().__init__("classifier_node", **kwargs)
         settings = declare_pipeline_parameters(
-            self, "classifier_node", self.set_params, own=[CAMERA_FRAME],
-            settings=lambda core, values: ClassifierSettings(core, frame_name(values[CAMERA_FRAME.name])))
+            self, "classifier_node", self.set_params, own=[CAMERA_FRAME, CAMERA_INFO_TOPIC],
+            settings=lambda core, values: ClassifierSettings(
+                core, frame_name(values[CAMERA_FRAME.name]), values[CAMERA_INFO_TOPIC.name].strip()))
         warm_up()
         # Without a model the node runs but recognises nothing: that is an ERROR, not bad input.
         self.diagnostics = NodeDiagnostics(
@@ -71,7 +84,9 @@ class ClassifierNode(Node):
         self.model = None
         self.model_problem = ""
         self.transforms = TransformBuffer()
-        self.tf_listener: TransformListener | None = None  # started with the first camera_frame
+        self.tf_listener: TransformListener | None = None  # started when a camera needs tf
+        self.camera_info: CameraInfo | None = None  # the newest, while camera_info_topic is set
+        self.camera_info_subscription: qos.AnyReliabilitySubscription | None = None
         self.set_params(settings)
         self.objects_pub = self.create_publisher(DetectedObjectArray, "pr2/detected_objects", qos.CLOUD)
         self.markers_pub = self.create_publisher(MarkerArray, "pr2/object_markers", qos.DETECTIONS)
@@ -106,13 +121,46 @@ class ClassifierNode(Node):
             return params
         return dataclasses.replace(params, viewpoint=[float(v) for v in pose[:3, 3]])
 
+    def camera_image(self, header) -> CameraImage | None:
+        """Where the newest CameraInfo's image lies in the clusters' frame at ``header``'s
+        stamp; None without one, or while tf has no pose for its frame (a throttled warning)."""
+        info = self.camera_info
+        if info is None:
+            return None
+        try:
+            pose = self.transforms.lookup(frame_name(header.frame_id), frame_name(info.header.frame_id),
+                                          stamp_seconds(header.stamp))
+            return CameraImage.from_k(info.width, info.height, info.k, pose)
+        except (TransformError, ValueError) as error:
+            self.warn("camera image", f"no image edges for the clusters on {self.input_topic} "
+                                      f"({error}): no cluster is taken as cut by the image's edge; "
+                                      f"publish the camera's optical frame on /tf and a valid "
+                                      f"CameraInfo, or set camera_info_topic to ''")
+            return None
+
+    def set_camera_info_topic(self, topic: str) -> None:
+        if self.camera_info_subscription is not None:
+            if self.camera_info_subscription.topic == topic:
+                return
+            self.destroy_subscription(self.camera_info_subscription.subscription)
+            self.camera_info_subscription, self.camera_info = None, None
+        if topic:
+            # A camera driver publishes it best effort (sensor QoS), a simulator maybe reliable.
+            self.camera_info_subscription = qos.AnyReliabilitySubscription(
+                self, CameraInfo, topic, self.on_camera_info)
+
+    def on_camera_info(self, msg: CameraInfo) -> None:
+        self.camera_info = msg
+
     def set_params(self, settings: ClassifierSettings) -> None:
         """Install new settings; (re)load the model when its path or the features changed."""
         old = getattr(self, "params", None)
         self.params, self.camera_frame = settings.core, settings.camera_frame
         params = settings.core
-        if self.camera_frame and self.tf_listener is None:  # a fixed viewpoint needs no tf
+        # A fixed viewpoint without image edges needs no tf.
+        if (self.camera_frame or settings.camera_info_topic) and self.tf_listener is None:
             self.tf_listener = TransformListener(self, self.transforms, self.warn)
+        self.set_camera_info_topic(settings.camera_info_topic)
         if old is None or old.model_path != params.model_path or old.feature_config != params.feature_config:
             self.load(params)
 
@@ -160,7 +208,8 @@ class ClassifierNode(Node):
         params, model = self.with_viewpoint(self.params, msg.header), self.model
         if model is None and clusters:
             self.warn("model", self.model_problem)
-        labels, confidences, core_times = recognise(clusters, model, params)
+        image = self.camera_image(msg.header) if model is not None and clusters else None
+        labels, confidences, core_times = recognise(clusters, model, params, image)
         clock.add({name: seconds * 1000.0 for name, seconds in core_times.items()})
         out = DetectedObjectArray(header=msg.header)
         for obj, label, confidence in zip(kept, labels, confidences):
