@@ -232,9 +232,20 @@ def _table_points(seed, n=20000):
     return rng.uniform([0.33, -0.46, 0.6], [0.87, 0.46, 0.9], (n, 3)).astype(np.float32)
 
 
+def _points_about_the_origin(seed, n=20_000):
+    """(N, 3) float32 points either side of the origin, with coordinates on cell boundaries
+    (whole multiples of 5 mm, -0.0) where a floor and a truncation part."""
+    rng = np.random.default_rng(seed)
+    xyz = rng.uniform(-0.5, 0.5, (n, 3)).astype(np.float32)
+    xyz[:9] = np.array([-1.0, -0.5, -0.005, -0.0, 0.0, 0.005, 0.5, -0.0025, -1e-7],
+                       np.float32)[:, None]
+    return xyz
+
+
+@pytest.mark.parametrize("points", [_table_points, _points_about_the_origin])
 @pytest.mark.parametrize("seed", [0, 1])
-def test_voxel_cell_range_and_keys_are_numpys(seed):
-    xyz, scale = _table_points(seed), np.float32(1 / 0.005)
+def test_voxel_cell_range_and_keys_are_numpys(seed, points):
+    xyz, scale = points(seed), np.float32(1 / 0.005)
     low, high, finite = _cell_range(xyz, scale)
     want_low, want_high, want_finite = reference.cell_range(xyz, scale)
     assert np.array_equal(low, want_low) and np.array_equal(high, want_high) and finite is want_finite

@@ -106,6 +106,7 @@ def voxel_keys(xyz: np.ndarray, leaf: float, pad: int = 0) -> tuple[np.ndarray, 
     floor(coordinate * (1 / leaf)) in float32, as NumPy computes it on a float32 array.
     ValueError when a coordinate is not finite or the cloud spans more cells than a key
     can hold, instead of integers that wrapped round."""
+    xyz = np.ascontiguousarray(xyz, np.float32)  # as the kernels read it (a no-op for a Cloud's)
     scale = np.float32(1.0 / leaf)
     low, high, finite = _cell_range(xyz, scale)
     if not finite:
@@ -126,27 +127,36 @@ def _cell_range(xyz, scale):
     whether every coordinate was finite: the extremes of the scaled coordinates, floored
     once (floor is monotonic), in one pass over the points as they lie, where NumPy's
     floor, min, max and conversion make four over whole arrays (and want the coordinates
-    as contiguous rows: a transposed copy of the cloud)."""
-    lowest = np.full(3, np.inf, np.float32)
-    highest = np.full(3, -np.inf, np.float32)
+    as contiguous rows: a transposed copy of the cloud). The extremes are kept in scalars,
+    not an array that every point would load and store."""
+    low_x = low_y = low_z = np.float32(np.inf)
+    high_x = high_y = high_z = np.float32(-np.inf)
     finite = True
     for i in range(xyz.shape[0]):
-        for axis in range(3):
-            scaled = xyz[i, axis] * scale
-            lowest[axis] = min(lowest[axis], scaled)
-            highest[axis] = max(highest[axis], scaled)
-            finite &= np.isfinite(scaled)
+        x, y, z = xyz[i, 0] * scale, xyz[i, 1] * scale, xyz[i, 2] * scale
+        low_x, high_x = min(low_x, x), max(high_x, x)
+        low_y, high_y = min(low_y, y), max(high_y, y)
+        low_z, high_z = min(low_z, z), max(high_z, z)
+        finite &= np.isfinite(x) & np.isfinite(y) & np.isfinite(z)
+    lowest = np.array([low_x, low_y, low_z], np.float32)
+    highest = np.array([high_x, high_y, high_z], np.float32)
     return np.floor(lowest).astype(np.float64), np.floor(highest).astype(np.float64), finite
 
 
 @njit(cache=True, nogil=True)
 def _cell_keys(xyz, scale, origin, dims):
+    """Each (N, 3) C-contiguous point's key ``x + dims[0] * (y + dims[1] * z)`` of its cell
+    counted from ``origin``. The coordinates are read from the flat array: indexing it as
+    (i, axis) took four times as long here (577k points: 4.9 -> 1.2 ms)."""
     key = np.empty(xyz.shape[0], np.int64)
+    origin_x, origin_y, origin_z = origin[0], origin[1], origin[2]
+    row, layer = dims[0], dims[0] * dims[1]
+    flat = xyz.reshape(-1)
     for i in range(xyz.shape[0]):
-        x = np.int64(np.floor(xyz[i, 0] * scale)) - origin[0]
-        y = np.int64(np.floor(xyz[i, 1] * scale)) - origin[1]
-        z = np.int64(np.floor(xyz[i, 2] * scale)) - origin[2]
-        key[i] = x + dims[0] * (y + dims[1] * z)
+        x = np.int64(np.floor(flat[3 * i] * scale)) - origin_x
+        y = np.int64(np.floor(flat[3 * i + 1] * scale)) - origin_y
+        z = np.int64(np.floor(flat[3 * i + 2] * scale)) - origin_z
+        key[i] = x + row * y + layer * z
     return key
 
 
@@ -283,29 +293,27 @@ def _block_occupancy(key, n_cells):
 def _block_inverse(key, table, words):
     """Each point's voxel (0..m-1, in key order) and the m voxels' keys, from the keys'
     occupancy bitmap (:func:`_block_occupancy`): the number of occupied cells below its
-    own, as the count of set bits of the blocks before its block (a running count per
-    block, in slot order, which is block order) plus those below its bit in its block."""
-    before = np.empty(words.shape[0] >> 3, np.int32)
+    own, as the count of set bits of the words before its word (a running count per word,
+    in slot order, which is block order) plus those below its bit in its word. One count
+    per word rather than per block: a point then takes one word's bits, not up to eight
+    (the whole view at 5 mm: 6-8 -> 3.5-4 ms)."""
+    below = np.empty(words.shape[0], np.int32)
     m = 0
-    for slot in range(before.shape[0]):
-        before[slot] = m
-        for w in range(8 * slot, 8 * slot + 8):
-            m += np.int32(_popcount(words[w]))
+    for w in range(words.shape[0]):
+        below[w] = m
+        m += np.int32(_popcount(words[w]))
     inverse = np.empty(key.shape[0], np.int32)
     voxel_keys = np.empty(m, np.int64)
+    last, voxel = -1, 0
     for i in range(key.shape[0]):
         k = key[i]
-        if i and k == key[i - 1]:
-            inverse[i] = inverse[i - 1]
-            continue
-        slot = table[k >> BLOCK_SHIFT]
-        first, word = 8 * slot, 8 * slot + ((k >> 6) & 7)
-        below = before[slot]
-        for w in range(first, word):
-            below += np.int32(_popcount(words[w]))
-        below += np.int32(_popcount(words[word] & ((np.uint64(1) << np.uint64(k & 63)) - np.uint64(1))))
-        inverse[i] = below
-        voxel_keys[below] = k
+        if k != last:  # neighbouring pixels in one voxel: a run of equal keys
+            word = 8 * table[k >> BLOCK_SHIFT] + ((k >> 6) & 7)
+            voxel = below[word] + np.int32(
+                _popcount(words[word] & ((np.uint64(1) << np.uint64(k & 63)) - np.uint64(1))))
+            voxel_keys[voxel] = k
+            last = k
+        inverse[i] = voxel
     return inverse, voxel_keys
 
 
