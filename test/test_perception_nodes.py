@@ -533,3 +533,10 @@ def test_with_the_camera_s_info_a_cluster_the_image_s_edge_cuts_is_a_partial_vie
     assert classifier.set_parameters([Parameter("camera_info_topic", value="")])[0].successful
     assert classifier.camera_image(header) is None
     assert labels(2) == [name if name != "snacks" else "unknown" for name in truth]
+    # A topic nobody publishes on: once the grace after subscribing is over, a warning says so.
+    assert classifier.set_parameters([Parameter("camera_info_topic", value="/kinect/camera_info")]
+                                     )[0].successful
+    assert classifier.camera_image(header) is None and not probe.warnings("classifier_node", "no CameraInfo")
+    classifier.camera_info_since -= 10.0
+    assert classifier.camera_image(header) is None
+    assert ros.spin_until(lambda: probe.warnings("classifier_node", "no CameraInfo on /kinect/camera_info"), 5)

@@ -28,6 +28,7 @@ is left out of the output with a warning; the rest of the frame goes on.
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass
 
 from rclpy.node import Node
@@ -57,6 +58,9 @@ INPUT_TOPIC = "pr2/clusters"
 CAMERA_FRAME = Param("camera_frame", "", "the camera's tf frame: its origin, looked up at each "
                                          "frame's stamp, is the viewpoint; '' = the fixed viewpoint")
 
+# A camera's CameraInfo comes with each of its frames; a clusters frame this long after the
+# subscription with none yet received gets a warning (the topic is likely misnamed).
+CAMERA_INFO_GRACE_S = 5.0
 CAMERA_INFO_TOPIC = Param("camera_info_topic", "", "the camera's CameraInfo topic: clusters at the "
                                                    "image's edge are partial views; '' = not known")
 
@@ -126,6 +130,10 @@ class ClassifierNode(Node):
         stamp; None without one, or while tf has no pose for its frame (a throttled warning)."""
         info = self.camera_info
         if info is None:
+            if time.monotonic() - self.camera_info_since > CAMERA_INFO_GRACE_S:
+                self.warn("camera image", f"no CameraInfo on {self.camera_info_subscription.topic} "
+                                          f"since it was subscribed: no cluster is taken as cut by "
+                                          f"the image's edge; check camera_info_topic, or set it to ''")
             return None
         try:
             pose = self.transforms.lookup(frame_name(header.frame_id), frame_name(info.header.frame_id),
@@ -148,6 +156,7 @@ class ClassifierNode(Node):
             # A camera driver publishes it best effort (sensor QoS), a simulator maybe reliable.
             self.camera_info_subscription = qos.AnyReliabilitySubscription(
                 self, CameraInfo, topic, self.on_camera_info)
+            self.camera_info_since = time.monotonic()
 
     def on_camera_info(self, msg: CameraInfo) -> None:
         self.camera_info = msg
