@@ -217,6 +217,26 @@ def hsv_bin_indices(rgb, bins):
     return np.clip(np.floor(rgb_to_hsv(rgb) * (bins / 1.0)).astype(np.int64), 0, bins - 1)
 
 
+def hsv_counts(rgb, gains, bins):
+    """The colours times ``gains``, rounded and clipped as normalise_colours does, binned in
+    H, S and V and counted."""
+    normalised = np.clip(np.rint(rgb.astype(np.float32) * gains), 0, 255).astype(np.uint8)
+    index = hsv_bin_indices(normalised, bins) + np.arange(3) * bins
+    return np.bincount(index.ravel(), minlength=3 * bins)
+
+
+def turned_normal_counts(normals, c, s, bins):
+    """The normals turned about the vertical (in float64, stored as float32), their
+    components' histograms over [-1, 1] counted as NumPy bins a float32 array."""
+    normals = np.asarray(normals, np.float64)
+    turned = np.column_stack([c * normals[:, 0] - s * normals[:, 1],
+                              s * normals[:, 0] + c * normals[:, 1], normals[:, 2]]).astype(np.float32)
+    index = np.floor((turned - -1.0) * (bins / 2.0)).astype(np.int64)
+    np.clip(index, 0, bins - 1, out=index)
+    index += np.arange(3) * bins
+    return np.bincount(index.ravel(), minlength=3 * bins)
+
+
 def _plane_residuals(x, y, z, a, b, c, d):
     return x * a + y * b + z * c + d
 
@@ -325,7 +345,8 @@ KERNELS = {
     "pr2_perception.support._patch_cells": patch_cells,
     "pr2_perception.support._mark_standing": mark_standing,
     "pr2_perception.support._mark_below": mark_below,
-    "pr2_perception.features.hsv_bin_indices": hsv_bin_indices,
+    "pr2_perception.features._turned_normal_counts": turned_normal_counts,
+    "pr2_perception.features._hsv_counts": hsv_counts,
     "pr2_perception.segmentation._inlier_counts": inlier_counts,
     "pr2_perception.segmentation._inlier_scatter": inlier_scatter,
     "pr2_perception.segmentation._plane_inliers": plane_inliers,

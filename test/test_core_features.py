@@ -5,7 +5,7 @@ import pytest
 import reference
 from pr2_perception.cloud import Cloud
 from pr2_perception.features import (SHAPE_LENGTH, SHAPE_TRIM, FeatureConfig, _quantiles,
-                                     compute_features, estimate_normals, facing_the_view, rgb_to_hsv,
+                                     compute_features, estimate_normals, normal_histograms, rgb_to_hsv,
                                      shape_features)
 from pr2_perception.synthetic import box_surface, plane_grid
 
@@ -84,13 +84,51 @@ def _about_z(yaw):
 
 
 def test_normals_are_turned_so_that_the_view_comes_from_minus_x():
+    from pr2_perception.features import view_turn
+
     xyz = np.array([[1.0, 1.0, 0.5], [1.0, 1.2, 0.7]])  # centroid (1, 1.1)
     viewpoint = (1.0, 3.1, 1.4)  # straight along +y from the centroid
-    normals = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.6, 0.8]])
-    turned = facing_the_view(normals, xyz, viewpoint)
-    # The face towards the viewpoint now faces -x; one across the view stays across it; nz stays.
-    assert np.allclose(turned, [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-0.6, 0.0, 0.8]], atol=1e-6)
-    assert turned.dtype == np.float32
+    turn = view_turn(xyz, viewpoint)
+    assert np.allclose(turn, (0.0, 1.0))  # a quarter turn anticlockwise
+    config = FeatureConfig(normal_bins=4)  # bins of width 0.5 over [-1, 1]
+    # The face towards the viewpoint now faces -x: nx in the first bin, ny and nz in the third.
+    assert normal_histograms(np.array([[0.0, 1.0, 0.0]], np.float32), config, turn).tolist() == \
+        [1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1, 0]
+    # One across the view stays across it (ny 1: the last bin); nz stays.
+    assert normal_histograms(np.array([[1.0, 0.0, 0.6]], np.float32), config, turn).tolist() == \
+        [0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 1]
+
+
+@pytest.mark.parametrize("normalisation", ["none", "grey_world", "grey_world_brightness"])
+def test_compiled_colour_histograms_are_numpys_bit_for_bit(normalisation):
+    # The NumPy formulation: the normalised colours (normalise_colours), converted to HSV and
+    # binned. A cluster with a dark channel gets a gain that rounds values past 255.
+    from pr2_perception.features import _histograms, _hsv_counts, colour_histograms, normalise_colours
+
+    rng = np.random.default_rng(7)
+    config = FeatureConfig(colour_normalisation=normalisation)
+    for rgb in (rng.integers(0, 256, (3000, 3)), rng.integers(0, 256, (500, 3)) * [1, 1, 0] // [1, 4, 1],
+                np.array([[0, 0, 0], [255, 255, 255]])):
+        rgb = rgb.astype(np.uint8)
+        expected = _histograms(rgb_to_hsv(normalise_colours(rgb, normalisation)), 32, 0.0, 1.0)
+        assert np.array_equal(colour_histograms(rgb, config), expected)
+        gains = rng.uniform(0.5, 3.0, 3).astype(np.float32)
+        assert np.array_equal(_hsv_counts(rgb, gains, 32), reference.hsv_counts(rgb, gains, 32))
+
+
+@pytest.mark.parametrize("bins", [32, 7])
+def test_compiled_turned_normal_histograms_are_numpys_bit_for_bit(bins):
+    from pr2_perception.features import _turned_normal_counts
+
+    rng = np.random.default_rng(bins)
+    normals = rng.normal(size=(20000, 3))
+    normals = (normals / np.linalg.norm(normals, axis=1, keepdims=True)).astype(np.float32)
+    # Components on the bins' edges, and at -1 and 1 exactly.
+    normals[:6] = np.array([[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]],
+                           np.float32)
+    for c, s in ((1.0, 0.0), (0.0, -1.0), (np.cos(2.3), np.sin(2.3)), (np.cos(-0.4), np.sin(-0.4))):
+        assert np.array_equal(_turned_normal_counts(normals, c, s, bins),
+                              reference.turned_normal_counts(normals, c, s, bins)), (c, s)
 
 
 @pytest.mark.parametrize("yaw", [1.57, -1.57, 3.0])
@@ -176,12 +214,18 @@ def test_feature_config_differences_and_validation():
 
 
 @pytest.mark.parametrize("bins", [32, 7])
-def test_compiled_hsv_bins_equal_the_numpy_formulation_for_every_colour(bins):
-    from pr2_perception.features import _histograms, colour_histograms, hsv_bin_indices
+def test_compiled_hsv_counts_equal_the_numpy_formulation_for_every_colour(bins):
+    from pr2_perception.features import _histograms, _hsv_counts, colour_histograms
     code = np.arange(1 << 24, dtype=np.uint32)
     every = np.stack([(code >> 16) & 255, (code >> 8) & 255, code & 255], axis=1).astype(np.uint8)
-    for part in np.array_split(every, 8):
-        assert np.array_equal(hsv_bin_indices(part, bins), reference.hsv_bin_indices(part, bins))
+    # Counted in chunks of 256 colours: a colour binned wrong moves a count, which another
+    # colour of its chunk would have to move back to hide it.
+    chunk, ones = 256, np.ones(3, np.float32)
+    index = reference.hsv_bin_indices(every, bins) + np.arange(3) * bins
+    index += (np.arange(len(every)) // chunk * 3 * bins)[:, None]
+    expected = np.bincount(index.ravel(), minlength=len(every) // chunk * 3 * bins)
+    found = np.concatenate([_hsv_counts(part, ones, bins) for part in every.reshape(-1, chunk, 3)])
+    assert np.array_equal(found, expected)
     # ... and the histograms built from them are the NumPy histograms.
     config = FeatureConfig(colour_bins=bins)
     sample = every[np.random.default_rng(0).integers(0, len(every), 5000)]

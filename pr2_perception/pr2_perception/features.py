@@ -8,7 +8,7 @@ The feature vector of a cluster is the concatenation of
 * one histogram per normal component (nx, ny, nz, ``normal_bins`` each,
   binned over [-1, 1]: a unit normal's components live there; the course
   code's (0, 256) range put every normal into the first bin or two), of the
-  normals turned about the vertical to the view's heading (:func:`facing_the_view`),
+  normals turned about the vertical to the view's heading (:func:`view_turn`),
   so that an object seen by a robot turned towards a side table has the histograms it
   has in front of the robot, and
 * the cluster's size (:func:`shape_features`, :data:`SHAPE_LENGTH` values, metres): the
@@ -160,24 +160,37 @@ def estimate_normals(cloud: Cloud, radius: float, viewpoint=None) -> np.ndarray:
     return radius_normals(cloud.xyz, radius, viewpoint)
 
 
-def facing_the_view(normals: np.ndarray, xyz: np.ndarray, viewpoint) -> np.ndarray:
-    """(N, 3) float32 ``normals`` of the points ``xyz`` (a z-up frame) turned about the
-    vertical so that the horizontal direction from their centroid to ``viewpoint`` is -x:
-    the direction the captures' camera looks at an object from. The components of a
-    normal in the frame itself say which way the robot faced as much as what the object
-    is (a box's front face is -x in front of the robot and +y on a table to its right);
-    turned to the view they describe only what the sensor sees. A turn about the
-    vertical keeps nz, and the histograms of an object in front of the robot change by
-    the few degrees of its bearing. Straight above a cluster the heading is undefined and
-    the turn follows the centroid's small offsets: a turn about the vertical like an
-    object's own yaw, which the captures' random yaws cover."""
+def view_turn(xyz: np.ndarray, viewpoint) -> tuple[float, float]:
+    """``(cos, sin)`` of the turn about the vertical that brings the horizontal direction
+    from the centroid of the points ``xyz`` (a z-up frame) to ``viewpoint`` onto -x: the
+    direction the captures' camera looks at an object from. The components of a normal in
+    the frame itself say which way the robot faced as much as what the object is (a box's
+    front face is -x in front of the robot and +y on a table to its right); turned to the
+    view they describe only what the sensor sees. A turn about the vertical keeps nz, and
+    the histograms of an object in front of the robot change by the few degrees of its
+    bearing. Straight above a cluster the heading is undefined and the turn follows the
+    centroid's small offsets: a turn about the vertical like an object's own yaw, which
+    the captures' random yaws cover."""
     offset = np.asarray(viewpoint, np.float64)[:2] - np.asarray(xyz, np.float64).mean(axis=0)[:2]
     turn = np.pi - np.arctan2(offset[1], offset[0])
-    c, s = np.cos(turn), np.sin(turn)
-    normals = np.asarray(normals, np.float64)
-    turned = np.column_stack([c * normals[:, 0] - s * normals[:, 1],
-                              s * normals[:, 0] + c * normals[:, 1], normals[:, 2]])
-    return turned.astype(np.float32)
+    return float(np.cos(turn)), float(np.sin(turn))
+
+
+@njit(cache=True, nogil=True)
+def _turned_normal_counts(normals, c, s, bins):
+    """(3 * bins,) int64 histograms of nx, ny and nz over [-1, 1] of (N, 3) float32
+    ``normals`` turned about the vertical by (``c``, ``s``) = (cos, sin): each normal turned
+    in float64 and stored as float32, then binned in float32 as :func:`_histograms` bins a
+    float32 array, in one compiled pass (test/reference.py holds the NumPy formulation)."""
+    counts = np.zeros(3 * bins, np.int64)
+    low, scale = np.float32(-1.0), np.float32(bins / 2.0)
+    for i in range(normals.shape[0]):
+        nx, ny = np.float64(normals[i, 0]), np.float64(normals[i, 1])
+        turned = (np.float32(c * nx - s * ny), np.float32(s * nx + c * ny), normals[i, 2])
+        for axis in range(3):
+            index = np.int64(np.floor((turned[axis] - low) * scale))
+            counts[axis * bins + min(max(index, 0), bins - 1)] += 1
+    return counts
 
 
 def _histograms(values: np.ndarray, bins: int, low: float, high: float) -> np.ndarray:
@@ -201,10 +214,17 @@ def normalise_colours(rgb: np.ndarray, method: str) -> np.ndarray:
         raise ValueError(f"colour normalisation must be one of {COLOUR_NORMALISATIONS}, "
                          f"got {method!r}")
     values = np.asarray(rgb, np.float32).reshape(-1, 3)
+    return np.clip(np.rint(values * colour_gains(values, method)), 0, 255).astype(np.uint8)
+
+
+def colour_gains(values: np.ndarray, method: str) -> np.ndarray:
+    """(3,) float32: the per-channel gains of ``method`` for (N, 3) float32 colours (see
+    :func:`normalise_colours`)."""
+    if method == "none":
+        return np.ones(3, np.float32)
     means = values.mean(axis=0)
     target = MID_GREY if method == "grey_world_brightness" else float(means.mean())
-    gains = np.where(means > 0, target / np.maximum(means, 1e-6), 0.0).astype(np.float32)
-    return np.clip(np.rint(values * gains), 0, 255).astype(np.uint8)
+    return np.where(means > 0, target / np.maximum(means, 1e-6), 0.0).astype(np.float32)
 
 
 def _chromaticity_histograms(rgb: np.ndarray, bins: int) -> np.ndarray:
@@ -224,26 +244,33 @@ def colour_histograms(rgb: np.ndarray, config: FeatureConfig) -> np.ndarray:
     bins = config.colour_bins
     if config.colour_normalisation == "chromaticity":
         return _chromaticity_histograms(rgb, bins)
-    rgb = normalise_colours(rgb, config.colour_normalisation)
     if config.colour_space != "hsv":
+        rgb = normalise_colours(rgb, config.colour_normalisation)
         return _histograms(np.asarray(rgb) / 255.0, bins, 0.0, 1.0)
+    if config.colour_normalisation not in COLOUR_NORMALISATIONS:
+        normalise_colours(rgb, config.colour_normalisation)  # raises the one-line error
     rgb = np.ascontiguousarray(rgb, np.uint8).reshape(-1, 3)
-    index = hsv_bin_indices(rgb, bins) + np.arange(3) * bins
-    return np.bincount(index.ravel(), minlength=3 * bins) / float(len(rgb))
+    # The gains come from NumPy's float32 means; the kernel applies them as
+    # normalise_colours does, in its pass over the colours.
+    gains = colour_gains(rgb.astype(np.float32), config.colour_normalisation)
+    return _hsv_counts(rgb, gains, bins) / float(len(rgb))
 
 
 @njit(cache=True, nogil=True)
-def hsv_bin_indices(rgb, bins):
-    """(N, 3) histogram bins (0..bins-1) of H, S and V of (N, 3) uint8 ``rgb``: what
-    :func:`rgb_to_hsv` and :func:`_histograms` give, in one compiled pass with the same
-    float32 arithmetic (tested equal on all 2^24 colours), without their whole-array
-    intermediates, which take fifteen times as long on scene 3's eight clusters."""
-    index = np.empty((rgb.shape[0], 3), np.int64)
-    scale = np.float32(bins)
+def _hsv_counts(rgb, gains, bins):
+    """(3 * bins,) int64 histograms of H, S and V (each over [0, 1]) of (N, 3) uint8 ``rgb``
+    with the channel ``gains`` (3,) float32 applied as :func:`normalise_colours` applies them
+    (rounded, then clipped to 0..255): what normalise_colours, :func:`rgb_to_hsv` and
+    :func:`_histograms` give, in one compiled pass with the same float32 arithmetic (tested
+    equal on all 2^24 colours), without their whole-array intermediates, which take fifteen
+    times as long on scene 3's eight clusters."""
+    counts = np.zeros(3 * bins, np.int64)
+    lowest, highest = np.float32(0.0), np.float32(255.0)
+    scale, full = np.float32(bins), np.float32(255.0)
     for i in range(rgb.shape[0]):
-        r = np.float32(rgb[i, 0]) / np.float32(255.0)
-        g = np.float32(rgb[i, 1]) / np.float32(255.0)
-        b = np.float32(rgb[i, 2]) / np.float32(255.0)
+        r = np.float32(np.uint8(min(max(np.rint(np.float32(rgb[i, 0]) * gains[0]), lowest), highest))) / full
+        g = np.float32(np.uint8(min(max(np.rint(np.float32(rgb[i, 1]) * gains[1]), lowest), highest))) / full
+        b = np.float32(np.uint8(min(max(np.rint(np.float32(rgb[i, 2]) * gains[2]), lowest), highest))) / full
         maximum = max(r, max(g, b))
         chroma = maximum - min(r, min(g, b))
         hue = np.float32(0.0)
@@ -256,14 +283,18 @@ def hsv_bin_indices(rgb, bins):
                 hue = (r - g) / chroma + np.float32(4.0)
             hue = hue / np.float32(6.0)
         saturation = chroma / maximum if maximum > 0 else np.float32(0.0)
-        index[i, 0] = min(max(np.int64(np.floor(hue * scale)), 0), bins - 1)
-        index[i, 1] = min(max(np.int64(np.floor(saturation * scale)), 0), bins - 1)
-        index[i, 2] = min(max(np.int64(np.floor(maximum * scale)), 0), bins - 1)
-    return index
+        counts[min(max(np.int64(np.floor(hue * scale)), 0), bins - 1)] += 1
+        counts[bins + min(max(np.int64(np.floor(saturation * scale)), 0), bins - 1)] += 1
+        counts[2 * bins + min(max(np.int64(np.floor(maximum * scale)), 0), bins - 1)] += 1
+    return counts
 
 
-def normal_histograms(normals: np.ndarray, config: FeatureConfig) -> np.ndarray:
-    return _histograms(np.asarray(normals), config.normal_bins, -1.0, 1.0)
+def normal_histograms(normals: np.ndarray, config: FeatureConfig, turn=(1.0, 0.0)) -> np.ndarray:
+    """The histograms of ``normals`` turned about the vertical by ``turn`` ((cos, sin):
+    :func:`view_turn`; none by default), each over [-1, 1] / N."""
+    normals = np.ascontiguousarray(normals, np.float32)
+    counts = _turned_normal_counts(normals, float(turn[0]), float(turn[1]), config.normal_bins)
+    return counts / float(len(normals))
 
 
 def shape_features(xyz: np.ndarray) -> np.ndarray:
@@ -308,7 +339,7 @@ def compute_features(cloud: Cloud, config: FeatureConfig, viewpoint=None,
     ``normals`` may be passed when already known; otherwise they are
     estimated with the config's neighbourhood and oriented towards
     ``viewpoint`` (see :func:`estimate_normals`). With a ``viewpoint`` their histograms
-    are of the normals turned to the view's heading (:func:`facing_the_view`).
+    are of the normals turned to the view's heading (:func:`view_turn`).
     """
     check_cloud(cloud)
     if not isinstance(config, FeatureConfig):
@@ -330,6 +361,5 @@ def normal_features(cloud: Cloud, config: FeatureConfig, viewpoint=None,
         normals = estimate_normals(cloud, config.normal_radius, viewpoint)
     elif np.shape(normals) != cloud.xyz.shape:
         raise ValueError(f"normals must have shape {cloud.xyz.shape}, got {np.shape(normals)}")
-    if viewpoint is not None:
-        normals = facing_the_view(normals, cloud.xyz, viewpoint)
-    return normal_histograms(normals, config)
+    turn = (1.0, 0.0) if viewpoint is None else view_turn(cloud.xyz, viewpoint)
+    return normal_histograms(normals, config, turn)
