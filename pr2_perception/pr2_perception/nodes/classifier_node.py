@@ -91,6 +91,7 @@ class ClassifierNode(Node):
         self.tf_listener: TransformListener | None = None  # started when a camera needs tf
         self.camera_info: CameraInfo | None = None  # the newest, while camera_info_topic is set
         self.camera_info_subscription: qos.AnyReliabilitySubscription | None = None
+        self.camera_info_since = 0.0  # when it was subscribed
         self.set_params(settings)
         self.objects_pub = self.create_publisher(DetectedObjectArray, "pr2/detected_objects", qos.CLOUD)
         self.markers_pub = self.create_publisher(MarkerArray, "pr2/object_markers", qos.DETECTIONS)
@@ -129,9 +130,11 @@ class ClassifierNode(Node):
         """Where the newest CameraInfo's image lies in the clusters' frame at ``header``'s
         stamp; None without one, or while tf has no pose for its frame (a throttled warning)."""
         info = self.camera_info
+        if self.camera_info_subscription is None:  # camera_info_topic ''
+            return None
         if info is None:
             if time.monotonic() - self.camera_info_since > CAMERA_INFO_GRACE_S:
-                self.warn("camera image", f"no CameraInfo on {self.camera_info_subscription.topic} "
+                self.warn("camera info", f"no CameraInfo on {self.camera_info_subscription.topic} "
                                           f"since it was subscribed: no cluster is taken as cut by "
                                           f"the image's edge; check camera_info_topic, or set it to ''")
             return None
