@@ -210,9 +210,6 @@ def normalise_colours(rgb: np.ndarray, method: str) -> np.ndarray:
     whatever the factors were. Channels at 0 in the whole cloud stay 0."""
     if method == "none":
         return rgb
-    if method not in COLOUR_NORMALISATIONS:
-        raise ValueError(f"colour normalisation must be one of {COLOUR_NORMALISATIONS}, "
-                         f"got {method!r}")
     values = np.asarray(rgb, np.float32).reshape(-1, 3)
     return np.clip(np.rint(values * colour_gains(values, method)), 0, 255).astype(np.uint8)
 
@@ -220,6 +217,9 @@ def normalise_colours(rgb: np.ndarray, method: str) -> np.ndarray:
 def colour_gains(values: np.ndarray, method: str) -> np.ndarray:
     """(3,) float32: the per-channel gains of ``method`` for (N, 3) float32 colours (see
     :func:`normalise_colours`)."""
+    if method not in COLOUR_NORMALISATIONS:
+        raise ValueError(f"colour normalisation must be one of {COLOUR_NORMALISATIONS}, "
+                         f"got {method!r}")
     if method == "none":
         return np.ones(3, np.float32)
     means = values.mean(axis=0)
@@ -247,8 +247,6 @@ def colour_histograms(rgb: np.ndarray, config: FeatureConfig) -> np.ndarray:
     if config.colour_space != "hsv":
         rgb = normalise_colours(rgb, config.colour_normalisation)
         return _histograms(np.asarray(rgb) / 255.0, bins, 0.0, 1.0)
-    if config.colour_normalisation not in COLOUR_NORMALISATIONS:
-        normalise_colours(rgb, config.colour_normalisation)  # raises the one-line error
     rgb = np.ascontiguousarray(rgb, np.uint8).reshape(-1, 3)
     # The gains come from NumPy's float32 means; the kernel applies them as
     # normalise_colours does, in its pass over the colours.
@@ -268,9 +266,13 @@ def _hsv_counts(rgb, gains, bins):
     lowest, highest = np.float32(0.0), np.float32(255.0)
     scale, full = np.float32(bins), np.float32(255.0)
     for i in range(rgb.shape[0]):
-        r = np.float32(np.uint8(min(max(np.rint(np.float32(rgb[i, 0]) * gains[0]), lowest), highest))) / full
-        g = np.float32(np.uint8(min(max(np.rint(np.float32(rgb[i, 1]) * gains[1]), lowest), highest))) / full
-        b = np.float32(np.uint8(min(max(np.rint(np.float32(rgb[i, 2]) * gains[2]), lowest), highest))) / full
+        # The normalised channels as normalise_colours stores them (uint8), then in 0..1.
+        red = min(max(np.rint(np.float32(rgb[i, 0]) * gains[0]), lowest), highest)
+        green = min(max(np.rint(np.float32(rgb[i, 1]) * gains[1]), lowest), highest)
+        blue = min(max(np.rint(np.float32(rgb[i, 2]) * gains[2]), lowest), highest)
+        r = np.float32(np.uint8(red)) / full
+        g = np.float32(np.uint8(green)) / full
+        b = np.float32(np.uint8(blue)) / full
         maximum = max(r, max(g, b))
         chroma = maximum - min(r, min(g, b))
         hue = np.float32(0.0)

@@ -73,7 +73,7 @@ class CameraImage:
 
     @property
     def origin(self) -> np.ndarray:
-        """The camera's position in the clusters' frame (where the occlusion test looks from)."""
+        """The camera's position in the clusters' frame."""
         return self.pose[:3, 3].copy()
 
     def border_distances(self, xyz: np.ndarray) -> np.ndarray:

@@ -129,9 +129,9 @@ class ClassifierNode(Node):
     def camera_image(self, header) -> CameraImage | None:
         """Where the newest CameraInfo's image lies in the clusters' frame at ``header``'s
         stamp; None without one, or while tf has no pose for its frame (a throttled warning)."""
-        info = self.camera_info
         if self.camera_info_subscription is None:  # camera_info_topic ''
             return None
+        info = self.camera_info
         if info is None:
             if time.monotonic() - self.camera_info_since > CAMERA_INFO_GRACE_S:
                 self.warn("camera info", f"no CameraInfo on {self.camera_info_subscription.topic} "
