@@ -151,7 +151,7 @@ def test_an_object_the_image_s_edge_cuts_is_recognised_once_the_image_is_known(s
     # test; with the camera's image (as the classifier node gets it from a CameraInfo and
     # tf) the box is a partial view, and its size only a lower bound.
     from pr2_perception.occlusion import cut_by_image_edge
-    from pr2_perception.pipeline import cluster_objects, filter_scene
+    from pr2_perception.pipeline import classify_clusters, cluster_objects, filter_scene
 
     params, model = shipped
     position, pitch = render_check.MOUNTS["low"]
@@ -172,6 +172,10 @@ def test_an_object_the_image_s_edge_cuts_is_recognised_once_the_image_is_known(s
     assert [label for _, label, _, _ in unknown_image.detections] == \
         [name if name != "snacks" else "unknown" for name in truth]
     assert unknown_image.notes[4].startswith("guess snacks")
+    # Told the image afterwards, the note says why the box was a partial view.
+    recognition = classify_clusters(clusters, model, params)
+    notes = scene_check.unknown_notes(clusters, recognition, model, params, camera.image)
+    assert notes[4].startswith("guess snacks") and notes[4].endswith(", cut by the image's edge")
     known_image = scene_check.recognise_view("test3", frame.cloud, frame.cloud.xyz,
                                              frame.object_index, frame.names, in_view, model,
                                              params, camera.image)

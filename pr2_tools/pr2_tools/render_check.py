@@ -10,7 +10,8 @@ its own shading, shadows and sensor noise), through each camera, under each ligh
 each tone response (gamma) of the sensor. A scene whose pick list turns the robot to look
 (the challenge's two wings) is drawn once per turn, as scene_check does. Every frame then
 takes the runtime path (filter_scene -> cluster_objects -> classify_clusters, with the
-scene's perception params as scene_check picks them) and each cluster's object is read off
+scene's perception params as scene_check picks them and the camera's image, as the
+classifier node knows it from CameraInfo and tf) and each cluster's object is read off
 the renderer's per-point objects. One row per light and gamma: each view's objects
 recognised of those with a cluster of their own, the total, and the known objects labelled
 unknown. ``--mounts`` puts the camera elsewhere than the PR2's head (the captures' view):

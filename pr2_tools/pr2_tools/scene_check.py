@@ -8,8 +8,10 @@ recognise (the runtime path), then each cluster's true object is read off the
 simulator's per-point object ids (the object owning most of its points). An object
 counts as recognised when a cluster of its own carries its label. A cluster labelled
 unknown is listed with why: the SVC's guess, each open-set test's distance over its
-threshold, and whether another cluster may hide part of it; the summary counts the known
-objects labelled unknown and those labelled as another object. ``--leave-out`` measures
+threshold, whether another cluster may hide part of it and whether the image's edge cuts
+it (from the frame's camera, as the classifier node knows it from CameraInfo and tf); the
+summary counts the known objects labelled unknown and those labelled as another object.
+``--leave-out`` measures
 the other side of the open set in the same scenes: how many clusters of an object the
 model never saw come out unknown.
 
@@ -117,7 +119,7 @@ def recognise_view(name: str, cloud, truth_xyz, truth_ids, names, objects, model
                   zip(owners(clusters, truth_xyz, truth_ids, names), recognition.labels,
                       recognition.confidences, clusters)]
     return SceneResult(name, objects, detections,
-                       unknown_notes(clusters, recognition, model, params))
+                       unknown_notes(clusters, recognition, model, params, image))
 
 
 def scene_names(text: str) -> list[str]:
@@ -189,23 +191,27 @@ def check_scene_lights(scene, model, params, lights, catalogue=None,
     return results
 
 
-def unknown_notes(clusters, recognition, model, params) -> tuple[str, ...]:
-    """Per cluster, why it is unknown (see SceneResult.notes), '' for the others."""
+def unknown_notes(clusters, recognition, model, params, image=None) -> tuple[str, ...]:
+    """Per cluster, why it is unknown (see SceneResult.notes), '' for the others; ``image``:
+    the camera's image, as classify_clusters had it."""
     import numpy as np
     from pr2_perception.classifier import novelties
-    from pr2_perception.occlusion import occluded
+    from pr2_perception.occlusion import cut_by_image_edge, occluded
 
     notes = [""] * len(clusters)
     rows = [i for i, label in enumerate(recognition.labels) if label == UNKNOWN_LABEL]
     if not rows or model is None:
         return tuple(notes)
-    hidden = occluded([c.xyz for c in clusters], params.classifier.viewpoint)
+    views = [c.xyz for c in clusters]
+    hidden = occluded(views, params.classifier.viewpoint)
+    cut = np.zeros(len(clusters), bool) if image is None else cut_by_image_edge(views, image)
     features = np.stack([featurise(clusters[i], model.feature_config,
                                    params.classifier.viewpoint) for i in rows])
-    terms = novelties(model, features, [recognition.guesses[i] for i in rows], hidden[rows])
+    terms = novelties(model, features, [recognition.guesses[i] for i in rows], (hidden | cut)[rows])
     for i, (colour, size) in zip(rows, terms):
         notes[i] = (f"guess {recognition.guesses[i]}, colour {colour:.2f}, size {size:.2f}"
-                    + (", may be partly hidden" if hidden[i] else ""))
+                    + (", may be partly hidden" if hidden[i] else "")
+                    + (", cut by the image's edge" if cut[i] else ""))
     return tuple(notes)
 
 
