@@ -27,3 +27,23 @@ def test_leave_out_checks_the_scenes_with_a_model_that_never_saw_the_object():
     assert table.splitlines()[2] == "| soap | 1 | 100.0 % |"
     with pytest.raises(ValueError, match=r"--leave-out \['mug'\]: not in the dataset"):
         leave_out_table("mug", [("test1", None)], None, None, None, 0)
+
+
+def test_scene_check_renders_at_the_resolution_asked_for_and_refuses_a_bad_one(capsys, monkeypatch):
+    from pr2_sim import simulator
+    from pr2_tools import scene_check
+
+    sizes, real = [], simulator.Simulator
+
+    def recording(*args, **kwargs):
+        sim = real(*args, **kwargs)
+        sizes.append((sim.camera.width, sim.camera.height))
+        return sim
+
+    monkeypatch.setattr(simulator, "Simulator", recording)
+    assert scene_check.main(["--scenes", "test1", "--resolution", "640x360"]) == 0
+    assert sizes == [(640, 360)]
+    assert capsys.readouterr().out.splitlines()[0] == "test1: 3/3 recognised"
+    assert scene_check.main(["--scenes", "test1", "--resolution", "640"]) == 2
+    assert capsys.readouterr().err.strip() == (
+        "scene_check: error: --resolution '640': give WIDTHxHEIGHT in pixels, e.g. 640x360")

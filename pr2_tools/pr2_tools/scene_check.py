@@ -1,7 +1,7 @@
 """scene_check: recognise the objects of simulator scenes with a model, against ground truth.
 
     python -m pr2_tools.scene_check [--model M] [--scenes test1,test2,test3]
-        [--random N] [--lights [N]] [--turn YAWS] [--leave-out OBJECTS]
+        [--random N] [--lights [N]] [--turn YAWS] [--leave-out OBJECTS] [--resolution WxH]
 
 For each scene: one full-resolution noisy frame -> filter_scene -> cluster_objects ->
 recognise (the runtime path), then each cluster's true object is read off the
@@ -128,8 +128,8 @@ def scene_names(text: str) -> list[str]:
 
 
 def check_scene(scene, model, params, catalogue=None, seed: int = defaults.SEED,
-                turn: float | None = None) -> SceneResult:
-    return check_scene_lights(scene, model, params, [None], catalogue, seed, turn)[0]
+                turn: float | None = None, resolution: tuple[int, int] | None = None) -> SceneResult:
+    return check_scene_lights(scene, model, params, [None], catalogue, seed, turn, resolution)[0]
 
 
 def scene_turns(scene) -> list[float]:
@@ -150,15 +150,18 @@ def scene_turns(scene) -> list[float]:
 
 
 def check_scene_lights(scene, model, params, lights, catalogue=None,
-                       seed: int = defaults.SEED, turn: float | None = None) -> list[SceneResult]:
+                       seed: int = defaults.SEED, turn: float | None = None,
+                       resolution: tuple[int, int] | None = None) -> list[SceneResult]:
     """``check_scene`` of one scene under each of ``lights`` (pr2_sim.lighting.Conditions;
     None: the world as built, the simulator's own frame), one simulator for all; ``turn``:
-    the robot's world-joint yaw (rad), the view's objects then those the camera sees."""
+    the robot's world-joint yaw (rad), the view's objects then those the camera sees;
+    ``resolution``: the camera's (width, height), the simulator's default when None."""
     import numpy as np
     from pr2_sim.lighting import apply_light, apply_sensor
     from pr2_sim.simulator import Simulator
 
-    sim = Simulator(scene, catalogue=catalogue, noise=True, seed=seed)
+    size = {} if resolution is None else dict(width=resolution[0], height=resolution[1])
+    sim = Simulator(scene, catalogue=catalogue, noise=True, seed=seed, **size)
     results = []
     try:
         name, in_view = sim.scene.name, list(sim.object_names)
@@ -257,12 +260,13 @@ def light_table(names, results_by_light) -> str:
     return "\n".join(lines)
 
 
-def check_scenes(scenes, model, params, catalogue=None,
-                 seed: int = defaults.SEED) -> list[SceneResult]:
+def check_scenes(scenes, model, params, catalogue=None, seed: int = defaults.SEED,
+                 resolution: tuple[int, int] | None = None) -> list[SceneResult]:
     """``check_scene`` of each scene (a name, a YAML path or a pr2_sim Scene), in order;
     ``scenes`` may hold (scene, turn) pairs (see ``scene_views``)."""
     views = [scene if isinstance(scene, tuple) else (scene, None) for scene in scenes]
-    return [check_scene(scene, model, params, catalogue, seed, turn) for scene, turn in views]
+    return [check_scene(scene, model, params, catalogue, seed, turn, resolution)
+            for scene, turn in views]
 
 
 def scene_views(scenes, turns: list[float] | None = None) -> list[tuple[object, float | None]]:
@@ -336,9 +340,13 @@ def main(argv=None) -> int:
                         help="comma-separated world-joint yaws (rad) to check every scene at, "
                              "one view each (default: the scene's pick list's turn_to_look, "
                              "e.g. 1.57,-1.57 for the challenge; straight ahead without)")
+    parser.add_argument("--resolution", metavar="WxH",
+                        help="the simulator camera's width x height in pixels (default: "
+                             "1024x576, the course's), as bringup's width:= and height:=")
     args = parser.parse_args(argv)
     try:
         turns = None if args.turn is None else _yaws(args.turn)
+        resolution = None if args.resolution is None else _resolution(args.resolution)
         scenes = scene_names(args.scenes)
         catalogue = select_catalogue(args.models_dir, None) if args.models_dir else None
         if args.random:
@@ -350,7 +358,7 @@ def main(argv=None) -> int:
         by_views = params_groups(views, args.params)
         if args.leave_out:
             print(leave_out_table(args.leave_out, views, args.params, args.dataset, catalogue,
-                                  args.seed))
+                                  args.seed, resolution))
             return 0
         results, by_scene = [], []
         lights = held_out_lights(args.lights, args.light_seed) if args.lights is not None else {}
@@ -360,9 +368,10 @@ def main(argv=None) -> int:
             model = load_model(model_path, params.classifier.feature_config)
             if args.lights is not None:
                 by_scene += [check_scene_lights(scene, model, params, list(lights.values()),
-                                                catalogue, args.seed, turn) for scene, turn in group]
+                                                catalogue, args.seed, turn, resolution)
+                             for scene, turn in group]
             else:
-                results += check_scenes(group, model, params, catalogue, args.seed)
+                results += check_scenes(group, model, params, catalogue, args.seed, resolution)
         if args.lights is not None:
             by_light = {name: [results[i] for results in by_scene]
                         for i, name in enumerate(lights)}
@@ -381,7 +390,8 @@ def main(argv=None) -> int:
     return 0 if all(len(r.recognised) == len(r.objects) for r in results) else 1
 
 
-def leave_out_table(names: str, views, params_path, dataset_path, catalogue, seed) -> str:
+def leave_out_table(names: str, views, params_path, dataset_path, catalogue, seed,
+                    resolution: tuple[int, int] | None = None) -> str:
     """Per object of ``names`` ('all': every dataset label): the share of its clusters in
     ``views`` labelled unknown by a model trained and calibrated without it."""
     import numpy as np
@@ -405,11 +415,18 @@ def leave_out_table(names: str, views, params_path, dataset_path, catalogue, see
         model = fit_open_set(dataset.features[others], labels[others],
                              params.classifier.feature_config,
                              None if groups is None else groups[others])
-        results = check_scenes(views, model, params, catalogue, seed)
+        results = check_scenes(views, model, params, catalogue, seed, resolution)
         mine = [p for r in results for t, p, _, _ in r.detections if t == name]
         share = np.mean([p == UNKNOWN_LABEL for p in mine]) if mine else float("nan")
         lines.append(f"| {name} | {len(mine)} | {100 * share:.1f} % |")
     return "\n".join(lines)
+
+
+def _resolution(text: str) -> tuple[int, int]:
+    width, sep, height = text.lower().partition("x")
+    if not (sep and width.strip().isdigit() and height.strip().isdigit()):
+        raise ValueError(f"--resolution {text!r}: give WIDTHxHEIGHT in pixels, e.g. 640x360")
+    return int(width), int(height)
 
 
 def _yaws(text: str) -> list[float]:
