@@ -201,6 +201,9 @@ def _components_kernel(xyz, cells, dims, order, starts, tolerance):
     t2 = tolerance * tolerance
     for i in range(n):
         px, py, pz = xyz[i, 0], xyz[i, 1], xyz[i, 2]
+        # i's root, kept current through this loop's own unions (the only ones made
+        # meanwhile), so each linked partner costs one root search, not two.
+        a = _root(parent, i)
         z_low, z_high = max(cells[i, 2] - 1, 0), min(cells[i, 2] + 1, dims[2] - 1)
         for cx in range(max(cells[i, 0] - 1, 0), min(cells[i, 0] + 2, dims[0])):
             for cy in range(max(cells[i, 1] - 1, 0), min(cells[i, 1] + 2, dims[1])):
@@ -209,9 +212,10 @@ def _components_kernel(xyz, cells, dims, order, starts, tolerance):
                 for j in range(max(starts[row + z_low], i + 1), starts[row + z_high + 1]):
                     dx, dy, dz = xyz[j, 0] - px, xyz[j, 1] - py, xyz[j, 2] - pz
                     if dx * dx + dy * dy + dz * dz <= t2:
-                        a, b = _root(parent, i), _root(parent, j)
+                        b = _root(parent, j)
                         if a != b:
                             parent[max(a, b)] = min(a, b)
+                            a = min(a, b)
     # Name each component by its lowest original point index.
     lowest = np.full(n, n, np.int64)
     for i in range(n):
