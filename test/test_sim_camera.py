@@ -305,6 +305,30 @@ def test_a_moved_object_is_seen_in_the_next_frame(small_scene):
     assert np.array_equal(back.cloud.xyz, before.cloud.xyz)
 
 
+def test_a_render_built_after_the_next_is_drawn_is_the_frame_it_drew(small_scene):
+    # tabletop_sim draws frame n + 1 while it builds frame n (pr2_sim.frame_stages).
+    sim = small_scene
+    name = "biscuits"
+    index = sim.object_names.index(name)
+    before, time_before = sim.draw()
+    assert sim.draw()[0] is before  # nothing moved: the same render
+    position = sim.object_position(name)
+    quaternion = sim.data.xquat[sim.model.body(world.body_name(name)).id].copy()
+    try:
+        sim.move_object(name, position + np.array([0.0, 0.08, 0.0]), quaternion)
+        after, _ = sim.draw()
+        assert after is not before
+        late = sim.frame(before, time_before, noise=False)  # built after the next draw
+        assert late.view is before.view and late.time == time_before
+        seen = late.cloud.xyz[late.object_ids == index].mean(axis=0)
+        moved = sim.frame(after, 0.0, noise=False)
+        assert moved.cloud.xyz[moved.object_ids == index].mean(axis=0)[1] == pytest.approx(
+            seen[1] + 0.08, abs=0.02)
+    finally:
+        sim.move_object(name, position, quaternion)
+    assert np.array_equal(sim.capture(noise=False).cloud.xyz, late.cloud.xyz)
+
+
 def test_ground_truth_follows_a_grasp_before_anything_moves(small_scene):
     sim = small_scene
     frame = sim.capture()

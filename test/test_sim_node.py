@@ -313,8 +313,8 @@ def test_without_a_cloud_subscriber_no_haze_is_made_and_a_new_one_gets_clouds(ro
     assert ros.spin_until(lambda: len(truths) >= 2 and sim_node.frames >= 2, timeout_s=20)
     # Frames went out (the ground truth) but nobody took the cloud: its haze, a voxel copy
     # of the camera points, was never made.
-    assert sim_node.sim._view is not None and sim_node.sim._view._haze_voxels is None
+    assert sim_node.sim._drawing.view is not None and sim_node.sim._drawing.view._haze_voxels is None
     probe.create_subscription(PointCloud2, "/pr2/world/points", clouds.append, qos.CLOUD)
     assert ros.spin_until(lambda: clouds, timeout_s=20)
-    camera_points = len(sim_node.sim._view.cloud)
+    camera_points = len(sim_node.sim._drawing.view.cloud)
     assert len(msg_to_cloud(clouds[-1])) > camera_points  # the camera points and their haze

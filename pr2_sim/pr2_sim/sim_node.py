@@ -21,8 +21,9 @@ pan joint moves (``head_pan`` at run time), so world -> head_pan_link goes on /t
 frame, stamped like the frame's cloud and sent before it, so that a listener looks the
 cloud up at its own stamp and finds an exact sample rather than a stale or a future one.
 
-The camera runs in its own thread so frames keep coming while a pick-place
-(which blocks the service callback until the object is in a bin) runs.
+The camera runs in threads of its own so frames keep coming while a pick-place
+(which blocks the service callback until the object is in a bin) runs: one renders the next
+frame while the other builds and publishes the last (pr2_sim.frame_stages).
 
 The whole robot turns as the course's does: a std_msgs/Float64 (rad, + turns left) on
 pr2/world_joint_controller/command turns the base's world joint there at
@@ -74,6 +75,7 @@ from pr2_perception.transforms import invert, quaternion_from_matrix
 from pr2_perception_interfaces.srv import PickPlace
 from pr2_pick_place.results import PickResult
 from pr2_sim import robot
+from pr2_sim.frame_stages import FrameStages
 
 FRAME_ID = "world"
 OPTICAL_FRAME = "camera_rgb_optical_frame"
@@ -209,8 +211,8 @@ class TabletopSimNode(Node):
         self._truth_objects: tuple = (None, None, [])
         self.cloud_encoder = RepeatedHeadEncoder()
         self._stop = threading.Event()
-        self._camera = threading.Thread(target=self.camera_loop, name="camera", daemon=True)
-        self._camera.start()
+        self._next_draw = time.monotonic()
+        self._camera = FrameStages(self.draw_frame, self.publish_frame, self._stop).start()
         self.get_logger().info(
             f"scene {self.sim.scene.name}: {', '.join(self.sim.object_names)}; "
             f"camera {settings['width']}x{settings['height']}, head pan {self.sim.head_pan:g} rad, "
@@ -218,7 +220,7 @@ class TabletopSimNode(Node):
 
     def apply_settings(self, settings: dict) -> None:
         """Install run-time changes (ValueError, changing nothing, for a head pan outside the
-        joint's range); the camera thread reads `self.settings` once a frame."""
+        joint's range); the camera's drawing stage reads `self.settings` once a frame."""
         if settings["head_pan"] != self.sim.head_pan:
             self.sim.set_head_pan(settings["head_pan"])
         self.settings = settings
@@ -226,47 +228,62 @@ class TabletopSimNode(Node):
     # --- camera ----------------------------------------------------------------
     def camera_mount(self) -> tuple[str, np.ndarray]:
         """The head pan link's name and the optical frame's fixed pose in it (4x4). Read once,
-        before the camera thread starts; the link is the pan joint's body."""
+        before the camera's threads start; the link is the pan joint's body."""
         model, data = self.sim.model, self.sim.data
         body = int(model.joint(robot.HEAD_PAN_JOINT).bodyid[0])
         world_from_pan = rigid(data.xmat[body].reshape(3, 3), data.xpos[body])
         camera = self.sim.camera.pose(data)
         return model.body(body).name, invert(world_from_pan) @ rigid(camera.rotation, camera.position)
 
-    def camera_loop(self) -> None:
-        while not self._stop.is_set() and self.context.ok():
-            started = time.monotonic()
-            settings = self.settings  # one frame, one set of settings
-            try:
-                self.publish_frame(settings)
-            except Exception as error:  # a bad frame must not end the camera
-                if not self.context.ok():  # shutting down: publishers are gone
-                    return
-                self.warn("frame", f"camera frame failed: {error}")
-            self._stop.wait(max(0.0, 1.0 / settings["rate"] - (time.monotonic() - started)))
+    def draw_frame(self) -> tuple | None:
+        """The camera's first stage (see frame_stages): at most one frame per 1/rate s, its
+        render with the settings it is made with and its stage clock; None on a failure."""
+        if not self.context.ok():  # shut down without destroy_node: the camera stops too
+            self._stop.set()
+            return None
+        delay = self._next_draw - time.monotonic()
+        if delay > 0 and self._stop.wait(delay):
+            return None
+        settings = self.settings  # one frame, one set of settings
+        self._next_draw = time.monotonic() + 1.0 / settings["rate"]
+        try:
+            # The base turns between frames at the servo's speed; the frame shows where it got.
+            now = time.monotonic()
+            self.sim.turn_between_frames(now - self._turned_at)
+            self._turned_at = now
+            clock = StageClock()
+            with clock("render"):
+                drawing, sim_time = self.sim.draw()
+            return drawing, sim_time, settings, clock
+        except Exception as error:  # a bad frame must not end the camera
+            self.frame_failed(error)
+            return None
+
+    def publish_frame(self, drawn: tuple) -> None:
+        """The camera's second stage: the frame of a render and its messages."""
+        drawing, sim_time, settings, clock = drawn
+        try:
+            # The cloud (its haze: a voxel copy of the camera points, then its encoding,
+            # together a fifth of a moving frame) is made only while someone listens; the
+            # ground truth, pose and joints are published every frame regardless.
+            wants_cloud = self.cloud_pub.get_subscription_count() > 0
+            with clock("publish"):
+                frame = self.sim.frame(drawing, sim_time, noise=settings["noise"] and wants_cloud)
+                self.publish_messages(frame, settings, wants_cloud)
+            self.frames += 1
+            self.diagnostics.frame(clock)
+        except Exception as error:
+            self.frame_failed(error)
+
+    def frame_failed(self, error: Exception) -> None:
+        if self.context.ok():  # else shutting down: publishers are gone
+            self.warn("frame", f"camera frame failed: {error}")
 
     def on_world_joint(self, msg: Float64) -> None:
         try:
             self.sim.command_world_joint(msg.data)
         except ValueError as error:  # out of range: refused, the robot keeps its course
             self.warn("world joint", str(error), dropped=True)
-
-    def publish_frame(self, settings: dict) -> None:
-        # The base turns between frames at the servo's speed; the frame shows where it got.
-        now = time.monotonic()
-        self.sim.turn_between_frames(now - self._turned_at)
-        self._turned_at = now
-        clock = StageClock()
-        # The cloud (its haze: a voxel copy of the camera points, then its encoding, together
-        # a fifth of a moving frame) is made only while someone listens; the ground truth,
-        # pose and joints are published every frame regardless.
-        wants_cloud = self.cloud_pub.get_subscription_count() > 0
-        with clock("render"):
-            frame = self.sim.capture(noise=settings["noise"] and wants_cloud)
-        with clock("publish"):
-            self.publish_messages(frame, settings, wants_cloud)
-        self.frames += 1
-        self.diagnostics.frame(clock)
 
     def publish_messages(self, frame, settings: dict, wants_cloud: bool) -> None:
         stamp = self.get_clock().now().to_msg()
@@ -408,8 +425,7 @@ class TabletopSimNode(Node):
 
     def destroy_node(self):
         self._stop.set()
-        if self._camera.is_alive():
-            self._camera.join(timeout=5.0)
+        self._camera.join(timeout=5.0)
         self.picks.close()
         self.sim.close()
         return super().destroy_node()

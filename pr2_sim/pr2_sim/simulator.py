@@ -2,9 +2,10 @@
 gripper API a pick-place (pr2_sim.pick_place) drives.
 
 Concurrency: one ``Simulator`` may be used from several threads. ``_physics`` (a lock)
-guards MjData; ``_render`` guards the camera. A frame holds the physics lock only while
-it snapshots the scene (microseconds), so a pick-place stepping physics in one thread and
-a camera loop in another run side by side; a running pick simply shows up in the frames.
+guards MjData; ``_render`` guards the camera's renderer and ``_views`` the back-projection
+and the haze. A frame holds the physics lock only while it snapshots the scene
+(microseconds), so a pick-place stepping physics in one thread and a camera loop in another
+run side by side; a running pick simply shows up in the frames.
 Every public method takes the physics lock itself.
 
 The grasp weld: one weld equality constraint per arm and object (palm <-> object, defined
@@ -21,10 +22,23 @@ import numpy as np
 from pr2_pick_place.results import PickReason, PickResult
 
 from . import furniture, robot, world
-from .camera import NOT_AN_OBJECT, Frame, RGBDCamera, View
+from .camera import NOT_AN_OBJECT, CameraPose, Frame, RGBDCamera, View
 from .objects import ObjectModel, load_catalogue
 from .pick_place import PickPlaceTask
 from .scenes import Scene, load_scene, validate_scene
+
+
+@dataclass
+class Drawing:
+    """One render of the camera (``Simulator.draw``): the renderer's output at the scene
+    ``state`` it shows, and its back-projection, made on first use (``Simulator.frame``)."""
+
+    pose: CameraPose
+    rgb: np.ndarray
+    depth: np.ndarray
+    geoms: np.ndarray
+    state: np.ndarray
+    view: View | None = None
 
 
 @dataclass(frozen=True)
@@ -114,9 +128,9 @@ class Simulator:
         robot_types = [int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)]
         self._robot_joints = np.flatnonzero(np.isin(self.model.jnt_type, robot_types))
         self._robot_joint_names = [self.model.joint(int(i)).name for i in self._robot_joints]
-        self._view: View | None = None
-        """The last render (see ``capture``), made at ``_rendered_state``."""
-        self._rendered_state: np.ndarray | None = None
+        self._drawing: Drawing | None = None
+        """The last render (see ``draw``)."""
+        self._views = threading.Lock()  # guards back-projection and the haze's random numbers
         self._truth: tuple[View | None, np.ndarray | None, list[GroundTruthObject]] = (None, None, [])
         self.reset()
 
@@ -329,26 +343,43 @@ class Simulator:
 
     # ------------------------------------------------------------------ camera
     def capture(self, noise: bool | None = None) -> Frame:
-        """One camera frame (cloud in the world frame, RGB image, per-point object ids).
+        """One camera frame (cloud in the world frame, RGB image, per-point object ids):
+        ``frame(*draw(), noise)``.
 
         ``noise`` overrides the simulator's default for this frame. The scene is rendered
-        again only when it moved since the last render (a body, the head, the base: see
-        ``_scene_state``); otherwise the last render's geometry and colours are reused,
-        which are what a new render would give, and only the haze is drawn afresh.
+        again only when it moved since the last render (see ``draw``); otherwise the last
+        render's geometry and colours are reused, which are what a new render would give,
+        and only the haze is drawn afresh.
         """
-        noise = self.noise if noise is None else noise
+        drawing, time = self.draw()
+        return self.frame(drawing, time, noise)
+
+    def draw(self) -> tuple[Drawing, float]:
+        """The camera's render of the scene as it is, and the simulation time: the last
+        render again when nothing a render depends on moved (a body, the head, the base: see
+        ``_scene_state``). The renderer's part of a frame; ``frame`` makes the rest, so one
+        thread can draw the next frame while another builds this one's cloud."""
         with self._render:
             with self._physics:
                 time = float(self.data.time)
                 state = self._scene_state()
-                moved = self._view is None or not np.array_equal(state, self._rendered_state)
-                if moved:
-                    pose, _ = self.camera.update(self.data)
-            if moved:
-                rgb, depth, geoms = self.camera.draw()
-                self._view = self.camera.view(pose, rgb, depth, geoms, self.geom_to_object)
-                self._rendered_state = state
-            return self._view.frame(time, self.object_names, self.rng if noise else None)
+                last = self._drawing
+                if last is not None and np.array_equal(state, last.state):
+                    return last, time
+                pose, _ = self.camera.update(self.data)
+            rgb, depth, geoms = self.camera.draw()
+            self._drawing = Drawing(pose, rgb, depth, geoms, state)
+            return self._drawing, time
+
+    def frame(self, drawing: Drawing, time: float, noise: bool | None = None) -> Frame:
+        """The frame of a ``draw``: its render back-projected (once per render) and, with
+        ``noise`` (default: the simulator's), a freshly displaced haze."""
+        noise = self.noise if noise is None else noise
+        with self._views:
+            if drawing.view is None:
+                drawing.view = self.camera.view(drawing.pose, drawing.rgb, drawing.depth,
+                                                drawing.geoms, self.geom_to_object)
+            return drawing.view.frame(time, self.object_names, self.rng if noise else None)
 
     def _scene_state(self) -> np.ndarray:
         """What a render depends on in MjData, flat: every body's pose (the robot's links,
@@ -365,8 +396,9 @@ class Simulator:
         with self._physics:
             # Valid while nothing moved since the frame's render and no grasp started or
             # ended (a grasp takes an object off the table before it moves).
-            still = frame.view is self._view and np.array_equal(self._scene_state(),
-                                                                 self._rendered_state)
+            last = self._drawing
+            still = last is not None and frame.view is last.view and np.array_equal(
+                self._scene_state(), last.state)
             welds = self.data.eq_active.copy()
         cached_view, cached_welds, cached = self._truth
         if still and cached_view is frame.view and np.array_equal(cached_welds, welds):
