@@ -26,6 +26,9 @@ import numpy as np  # noqa: E402 -- after the thread limits, which numpy reads o
 import summary  # noqa: E402
 from pr2_perception.machine import describe as describe_machine  # noqa: E402
 
+NO_HINT_GOAL_MS = 40.0
+"""The goal of the real robot's default path: a frame filtered without a workspace hint."""
+
 
 def timed(function, repeats: int):
     function()  # warm-up
@@ -99,10 +102,12 @@ def hops(objects, clusters, repeats: int) -> None:
     print(f"  both hops, median sum      {total:.2f}")
 
 
-def no_hint_lines(cloud, frames: int, filter_scene, PerceptionParams) -> None:
+def no_hint_lines(cloud, frames: int, filter_scene, PerceptionParams) -> tuple[float, object]:
     """filter_scene without a workspace hint (the code's defaults): the whole room, given the
-    transform and auto-levelled; median ms per stage and of the total over ``frames``."""
+    transform and auto-levelled; median ms per stage and of the total over ``frames``.
+    Returns the median total (ms) and a result of the first way (the transform given)."""
     no_hint = PerceptionParams()
+    given = None
     for label, to_working in (("given transform", np.eye(4)), ("auto-levelled", None)):
         filter_scene(cloud, no_hint, to_working=to_working)  # warm-up
         runs = [filter_scene(cloud, no_hint, to_working=to_working) for _ in range(frames)]
@@ -112,6 +117,8 @@ def no_hint_lines(cloud, frames: int, filter_scene, PerceptionParams) -> None:
         print(f"  filter_scene, no workspace hint, {label} ({frames} frames): {total:8.2f}   "
               f"({stages}) -> {runs[0].points['objects']} object points, surfaces at "
               f"{runs[0].surface_heights}")
+        given = given or (total, runs[0])
+    return given
 
 
 def main(argv=None) -> None:
@@ -224,7 +231,13 @@ def main(argv=None) -> None:
     result, *t = timed(lambda: filter_scene(msg_to_cloud(msg, box=box), params, crop=False), r)
     print(f"  filter_node: msg_to_cloud(box) + filter_scene(crop=False)  {t[0]:8.2f} {t[1]:8.2f}"
           f"   -> {result.points['objects']} object points (budget: 66 ms, one 15 Hz frame)")
-    no_hint_lines(cloud, frames, filter_scene, PerceptionParams)
+    no_hint_ms, no_hint = no_hint_lines(cloud, frames, filter_scene, PerceptionParams)
+    no_hint_clusters, _ = cluster_objects(no_hint.objects, params)
+    summary.record("core", f"filter, no workspace hint (the real robot's default), one "
+                           f"{len(cloud) // 1000}k-point scene {args.scene} cloud",
+                   f"{no_hint_ms:.0f} ms", recognition=f"clusters of its objects: "
+                   f"{len(no_hint_clusters)}, scene has {len(scene.names)} objects",
+                   goal="<= 40 ms", met=no_hint_ms <= NO_HINT_GOAL_MS)
     (found, _), *t_cluster = timed(lambda: cluster_objects(objects2, params), r)
     print(f"  cluster_objects               {t_cluster[0]:8.2f} {t_cluster[1]:8.2f}   -> "
           f"{len(found)} clusters")

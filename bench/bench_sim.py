@@ -13,7 +13,11 @@ frames after a warm-up, in two ways:
   moving, no cloud subscriber
           as moving, made as tabletop_sim makes a frame nobody takes the cloud
           of: no haze and no PointCloud2 (pose, joints, ground truth only)
-Each frame is timed as tabletop_sim makes it: Simulator.capture (noise on),
+  moving, in two stages
+          as moving, each frame drawn while the last one is built, on two
+          threads, as tabletop_sim makes them (pr2_sim.frame_stages): the rate
+          of built frames, the arm's physics included; this is make bench's row
+Each frame of the first three is timed as tabletop_sim makes it: Simulator.capture (noise on),
 Simulator.ground_truth(frame) and the PointCloud2 of the whole cloud, encoded as
 the node does (RepeatedHeadEncoder: the camera points once per render, the haze
 every frame); frames/s is 1 / the median, and the CPU time a frame takes (every
@@ -56,12 +60,14 @@ import summary  # noqa: E402
 
 STAGES = ["snapshot", "colour pass", "segmentation", "back-project", "haze voxels", "haze draw"]
 FRAME_STAGES = ["capture", "ground truth", "to ROS msg"]
-RECORDED = {"static": "nothing moves", "moving": "the right arm moves"}
+RECORDED = {"static": "nothing moves"}
 """The ways of making frames that go into make bench's table (by print_rates label)."""
 # One pick per arm in scene 1 (config/pick_list_1.yaml, config/dropbox.yaml).
 PICKS = [("right", "biscuits", (0.0, -0.71, 0.605)), ("left", "soap2", (0.0, 0.71, 0.605))]
 ARM_SWING = 0.3
 """rad: how far each arm joint is sent back and forth between moving frames."""
+MOVING_GOAL_FPS = 15.0
+"""The goal while the arm moves: the camera's own rate, with shadows."""
 
 
 def milliseconds(values) -> str:
@@ -110,6 +116,40 @@ def timed_frames(sim, frames: int, moving: bool, cloud: bool = True):
         seconds["to ROS msg"].append(done - truth)
         counts.append((frame.n_camera_points, len(frame.haze), frame.n_camera_points + len(frame.haze)))
     return seconds, counts
+
+
+def two_stage_rate(sim, frames: int) -> tuple[float, float, float]:
+    """(frames/s, CPU s a frame, points a frame (median)) of moving frames made as
+    tabletop_sim makes them: each drawn on one thread while the last is built on another
+    (pr2_sim.frame_stages), built as ``timed_frames`` builds one; the arm's physics runs in
+    the drawing stage here. The rate is over the frames built after the first, when the
+    stages are both busy."""
+    import threading
+
+    from pr2_perception.ros.pointcloud2 import RepeatedHeadEncoder
+    from pr2_sim.frame_stages import FrameStages
+
+    encoder, home, stop = RepeatedHeadEncoder(), sim.arm_joints("right"), threading.Event()
+    drawn, built, points = [], [], []
+
+    def draw():
+        swing_arm(sim, len(drawn), home)
+        drawn.append(sim.draw())
+        if len(drawn) == frames:
+            stop.set()
+        return drawn[-1]
+
+    def build(item) -> None:
+        frame = sim.frame(*item, noise=True)
+        sim.ground_truth(frame)
+        encoder.encode(frame.view.cloud, frame.haze, frame_id="world")
+        built.append(time.perf_counter())
+        points.append(frame.n_camera_points + len(frame.haze))
+
+    cpu = time.process_time()
+    FrameStages(draw, build, stop, name="bench").start().join()
+    cpu = (time.process_time() - cpu) / frames
+    return (len(built) - 1) / (built[-1] - built[0]), cpu, float(np.median(points))
 
 
 def staged_frame(sim, rng) -> dict[str, float]:
@@ -173,6 +213,15 @@ def bench_scene(scene: str, frames: int, width: int, height: int, shadows: bool 
         print_rates("moving", *timed_frames(sim, frames, moving=True), scene, shadows)
         print_rates("moving, no cloud subscriber",
                     *timed_frames(sim, frames, moving=True, cloud=False), scene, shadows)
+        rate, cpu, points = two_stage_rate(sim, frames)
+        print(f"-- moving, in two stages as tabletop_sim makes them (physics included); {load()}\n"
+              f"  {rate:.1f} frames/s; CPU {cpu * 1e3:.1f} ms a frame; {points:.0f} points a frame")
+        summary.record("simulator", f"frames/s, {scene}, the right arm moves"
+                                    f"{'' if shadows else ', shadows off'} (two stages, as tabletop_sim)",
+                       f"{rate:.1f} frames/s (camera: 15)",
+                       recognition=f"{points / 1000:.0f}k points per frame",
+                       **({"goal": f">= {MOVING_GOAL_FPS:g} frames/s, shadows on",
+                           "met": rate >= MOVING_GOAL_FPS} if shadows else {}))
         per_stage = {stage: [] for stage in STAGES}
         for _ in range(frames):
             for stage, value in staged_frame(sim, rng).items():

@@ -27,7 +27,7 @@ def record(benchmark: str, measure: str, value: str, *, recognition: str = "", g
     if not path:
         return
     row = {"benchmark": benchmark, "measure": measure, "value": value, "recognition": recognition,
-           "goal": goal, "met": met}
+           "goal": goal, "met": None if met is None else bool(met)}  # bool(): NumPy's too
     with open(path, "a") as out:
         out.write(json.dumps(row) + "\n")
 
