@@ -237,7 +237,7 @@ def main(argv=None) -> None:
                            f"{len(cloud) // 1000}k-point scene {args.scene} cloud",
                    f"{no_hint_ms:.0f} ms", recognition=f"clusters of its objects: "
                    f"{len(no_hint_clusters)}, scene has {len(scene.names)} objects",
-                   goal="<= 40 ms", met=no_hint_ms <= NO_HINT_GOAL_MS)
+                   goal=f"<= {NO_HINT_GOAL_MS:g} ms", met=no_hint_ms <= NO_HINT_GOAL_MS)
     (found, _), *t_cluster = timed(lambda: cluster_objects(objects2, params), r)
     print(f"  cluster_objects               {t_cluster[0]:8.2f} {t_cluster[1]:8.2f}   -> "
           f"{len(found)} clusters")

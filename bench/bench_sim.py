@@ -17,7 +17,7 @@ frames after a warm-up, in two ways:
           as moving, each frame drawn while the last one is built, on two
           threads, as tabletop_sim makes them (pr2_sim.frame_stages): the rate
           of built frames, the arm's physics included; this is make bench's row
-Each frame of the first three is timed as tabletop_sim makes it: Simulator.capture (noise on),
+Each frame of the first three ways is timed as tabletop_sim makes it: Simulator.capture (noise on),
 Simulator.ground_truth(frame) and the PointCloud2 of the whole cloud, encoded as
 the node does (RepeatedHeadEncoder: the camera points once per render, the haze
 every frame); frames/s is 1 / the median, and the CPU time a frame takes (every
