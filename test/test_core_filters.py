@@ -6,7 +6,7 @@ import reference
 from pr2_perception.cloud import Cloud
 from pr2_perception.filters import (BLOCK_SHIFT, MAX_BITMAP_CELLS, TABLE_CROP_LIMITS,
                                     _block_inverse, _block_occupancy, _cell_keys, _cell_range,
-                                    _runs, crop_box, crop_pass_through,
+                                    _runs, crop_box, crop_box_mask, crop_pass_through,
                                     remove_statistical_outliers, remove_voxel_outliers,
                                     statistical_outlier_mask, voxel_downsample, voxel_means,
                                     voxel_cells, voxel_keys, voxel_neighbour_counts,
@@ -43,6 +43,23 @@ def test_default_table_crop_drops_dropbox_and_floor_keeps_objects():
     kept = crop_box(Cloud(points, np.zeros((5, 3))))
     assert np.allclose(kept.xyz, points[:2])
     assert TABLE_CROP_LIMITS["z"][0] < 0.61 < TABLE_CROP_LIMITS["z"][1]
+
+
+def test_crop_box_keeps_exactly_the_points_numpy_keeps_bounds_included_nan_dropped():
+    rng = np.random.default_rng(4)
+    xyz = rng.uniform(-1.0, 1.0, (5000, 3)).astype(np.float32)
+    xyz[:130] = 0.0  # inside the box, but for what each group below changes
+    xyz[:100, 0] = 0.25  # on a bound: kept
+    xyz[100:110, 1] = np.nan  # on an axis the crop does not limit: dropped all the same
+    xyz[110:120, 2] = np.inf  # above z's 0.75
+    xyz[120:130, 0] = np.nan
+    limits = {"x": (-0.5, 0.25), "z": (-100.0, 0.75)}
+    kept = crop_box_mask(Cloud(xyz, np.zeros((5000, 3), np.uint8)), limits)
+    with np.errstate(invalid="ignore"):
+        expected = (xyz[:, 0] >= -0.5) & (xyz[:, 0] <= 0.25) & ~np.isnan(xyz[:, 1]) & (xyz[:, 2] >= -100.0) & (xyz[:, 2] <= 0.75)
+    np.testing.assert_array_equal(kept, expected)
+    assert kept[:100].all() and not kept[100:110].any() and not kept[120:130].any()
+    assert not kept[110:120].any()
 
 
 def test_voxel_downsample_averages_position_and_colour():
