@@ -1,6 +1,6 @@
 """Latency of the perception nodes over Fast DDS at full size (a benchmark, not a test).
 
-    python bench/bench_latency.py [--mode separate|container|container-dds|both|hand-off]
+    python bench/bench_latency.py [--mode separate|container|container-dds|composed|both|hand-off|camera]
                                   [--rounds 1] [--frames 150] [--rate 15]
                                   [--source simulator|driver] [--scene test3]
                                   [--model models/classifier/model.skops]
@@ -20,9 +20,11 @@ This process subscribes to /pr2/detected_objects and the nodes' StageTimes
 topics. The nodes run as three processes (filter_node, cluster_node,
 classifier_node: mode `separate`), or in one perception_container, whose nodes hand
 messages over in the process (`container`) or, for comparison, through DDS
-(`container-dds`, its --intra-process off). `both` runs separate and container,
-`hand-off` container-dds and container; --rounds repeats the modes interleaved, so a
-before/after comparison sees the same load.
+(`container-dds`, its --intra-process off). In `composed` (--source simulator only) the
+simulator runs in the container too, so the camera's cloud is handed over decoded
+instead of crossing DDS. `both` runs separate and container, `hand-off` container-dds
+and container, `camera` container and composed; --rounds repeats the modes interleaved,
+so a before/after comparison sees the same load.
 
 Reported per mode:
   - each node's work per frame: StageTimes total (the callback, from decode
@@ -74,8 +76,11 @@ BIN = Path(sys.executable).parent
 # container with the hand-off aims at half a 15 Hz frame, three processes at three quarters
 # (one frame with a margin for a slower machine), the container through DDS, a comparison,
 # at one frame.
-GOALS = {"separate": (50, 60), "container-dds": (66, 80), "container": (33, 40)}
-MODE_SETS = {"both": ["separate", "container"], "hand-off": ["container-dds", "container"]}
+GOALS = {"separate": (50, 60), "container-dds": (66, 80), "container": (33, 40), "composed": (33, 40)}
+MODE_SETS = {"both": ["separate", "container"], "hand-off": ["container-dds", "container"],
+             "camera": ["container", "composed"]}
+# The composed mode's container: the simulator beside the perception nodes.
+COMPOSED_NODES = "sim,filter,cluster,classifier"
 SERIES = "3"  # the rows this benchmark appends itself (bench/results/README.md)
 NODE_TOPICS = {"filter_node": "/pr2/filter/timing", "cluster_node": "/pr2/cluster/timing",
                "classifier_node": "/pr2/classifier/timing"}
@@ -328,6 +333,8 @@ def start_nodes(mode: str, params_files: list[Path], log_dir: Path, executor: st
     else:
         extra = ["--executor", executor] if executor else []
         extra += ["--intra-process", "off" if mode == "container-dds" else "on"]
+        if mode == "composed":
+            extra += ["--nodes", COMPOSED_NODES]
         commands = {"perception_container": [str(BIN / "perception_container")] + extra + ros_args}
     processes = {}
     for name, command in commands.items():
@@ -349,14 +356,29 @@ def stop_nodes(processes) -> None:
 def start_simulator(args, log_dir: Path) -> subprocess.Popen:
     """tabletop_sim publishing --scene at --rate Hz, as bringup starts it."""
     log = open(log_dir / "tabletop_sim.log", "w")
-    return subprocess.Popen([str(BIN / "tabletop_sim"), "--ros-args", "-p", f"scene:={args.scene}",
-                             "-p", f"rate:={args.rate}"], stdout=log, stderr=subprocess.STDOUT)
+    return subprocess.Popen([str(BIN / "tabletop_sim"), "--ros-args", "--params-file",
+                             str(simulator_params(args, log_dir))], stdout=log, stderr=subprocess.STDOUT)
+
+
+def simulator_params(args, log_dir: Path) -> Path:
+    """The simulator's parameters (--scene, --rate) as a params file: in the composed mode's
+    container they must reach tabletop_sim alone."""
+    path = log_dir / "tabletop_sim.yaml"
+    path.write_text(f"tabletop_sim:\n  ros__parameters:\n    scene: {args.scene}\n"
+                    f"    rate: {float(args.rate)}\n")
+    return path
 
 
 def run_mode(mode: str, driver: Driver, args, params_files: list[Path], log_dir: Path,
              others: dict, log: dict) -> None:
-    """One layout's run; ``others``: processes that keep running (the simulator), whose
-    CPU time is reported too."""
+    """One layout's run; ``others``: processes that keep running (the simulator, in every
+    mode but the composed one, which has its own), whose CPU time is reported too."""
+    if mode == "composed":
+        if "tabletop_sim" in others:  # one simulator at a time on the topic
+            stop_nodes({"tabletop_sim": others.pop("tabletop_sim")})
+        params_files = params_files + [simulator_params(args, log_dir)]
+    elif args.source == "simulator" and "tabletop_sim" not in others:
+        others["tabletop_sim"] = start_simulator(args, log_dir)
     processes = start_nodes(mode, params_files, log_dir, args.executor)
     measured = {**processes, **others}
     try:
@@ -383,7 +405,8 @@ def run_mode(mode: str, driver: Driver, args, params_files: list[Path], log_dir:
 def report(mode: str, driver: Driver, cpu: dict, wall: float, args, log: dict) -> None:
     published = len(driver.published)
     title = ("three processes (filter_node, cluster_node, classifier_node)" if mode == "separate"
-             else f"one perception_container (executor: {args.executor or 'default'}, hand-off "
+             else f"one perception_container{' with the simulator in it' if mode == 'composed' else ''} "
+                  f"(executor: {args.executor or 'default'}, hand-off "
                   f"in the process {'off' if mode == 'container-dds' else 'on'})")
     title += f", transport: {args.transport}"
     seconds = args.frames / args.rate
@@ -422,7 +445,8 @@ def report(mode: str, driver: Driver, cpu: dict, wall: float, args, log: dict) -
               f"{len(driver.expected)} visible objects, each labelled right ({', '.join(driver.expected)})")
         recognition = f"{right}/{answered} answered frames with all {len(driver.expected)} objects right"
     layout = {"separate": "three processes", "container": "one container",
-              "container-dds": "one container, hand-off off"}[mode]
+              "container-dds": "one container, hand-off off",
+              "composed": "one container with the simulator in it"}[mode]
     values = np.asarray(latencies, float)
     if values.size:
         median, p90 = float(np.median(values)), float(np.percentile(values, 90))
@@ -477,6 +501,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.rounds < 1:
         parser.error(f"--rounds must be at least 1, got {args.rounds}")
+    if args.source != "simulator" and "composed" in MODE_SETS.get(args.mode, [args.mode]):
+        parser.error(f"--mode {args.mode}: the composed mode's clouds come from the simulator in the "
+                     f"container; use --source simulator")
     if args.results and not (summary.RESULTS / args.results).is_file():
         parser.error(f"--results {args.results}: no such file in {summary.RESULTS}; name one of its "
                      f"CSV files (latency_runs.csv) or give '' to record nothing")
@@ -516,9 +543,8 @@ def main(argv=None) -> int:
         model_file.write_text(f"classifier_node:\n  ros__parameters:\n    model_path: {model}\n")
         params_files = [Path(args.params), model_file]
         print(f"params: {args.params} (model_path: {model})")
-        others = {}
+        others = {}  # the simulator, started by the first mode that has it outside the container
         if args.source == "simulator":
-            others["tabletop_sim"] = start_simulator(args, work)
             cloud = None
             print(f"input: tabletop_sim, scene {args.scene} at {args.rate:g} Hz (1024 x 576 camera, "
                   f"~576k points, 9 MB per cloud)")

@@ -23,7 +23,7 @@ from pr2_perception.ros.pointcloud2 import cloud_to_msg, msg_to_cloud
 from pr2_sim.analytic import tabletop_scene
 from pr2_perception_interfaces.msg import DetectedObjectArray
 from perception_fixtures import HEIGHT, WIDTH, stamped
-from rosutil import RosHarness
+from rosutil import RosHarness, overrides
 
 pytestmark = pytest.mark.dds
 TOPIC = "/ipc/points"
@@ -211,6 +211,40 @@ def test_the_filter_gives_its_objects_away_and_never_touches_them_again(ros):
     # The clusters' message and their decoded clouds agree.
     for obj, cloud in zip(first_clusters.msg.objects, first_clusters.clusters):
         np.testing.assert_array_equal(msg_to_cloud(obj.cloud).xyz, cloud.xyz)
+
+
+def test_the_simulator_hands_its_cloud_to_a_composed_filter_and_the_rest_gets_it_on_dds(
+        ros, remote, monkeypatch):
+    from pr2_perception.nodes import filter_node as filter_module
+    from pr2_perception.pipeline import filter_scene
+    from pr2_perception.ros.tf_listener import stamp_ns
+    from pr2_sim.sim_node import TabletopSimNode
+
+    decoded = []  # the filter's message decodes
+    decode = filter_module.msg_to_cloud
+    monkeypatch.setattr(filter_module, "msg_to_cloud",
+                        lambda *args, **kwargs: decoded.append(1) or decode(*args, **kwargs))
+    ros.add(TabletopSimNode(context=ros.context, parameter_overrides=overrides(
+        scene="test1", width=WIDTH, height=HEIGHT, shadows=False, rate=5.0, publish_image=False)))
+    filter_node = ros.add(FilterNode(context=ros.context))
+    _, _, objects = recorder(ros, topic="/pr2/objects/points", depth=10, payloads=True)
+    far = dds_recorder(remote, "/pr2/world/points")
+    stamps = lambda: {stamp_ns(m.header.stamp) for m in far} & {stamp_ns(f.header.stamp) for f in objects}
+    assert spin_both(ros, remote, lambda: len(stamps()) >= 2, 60)
+    assert decoded == []  # every frame came decoded: none was a PointCloud2 to the filter
+    # A frame's objects are those the filter finds in the same frame's DDS message.
+    params = filter_node.params
+    for frame in objects:
+        msg = next((m for m in far if m.header.stamp == frame.header.stamp), None)
+        if msg is None:  # sent before the remote subscription was matched
+            continue
+        limits = params.crop_limits
+        expected = filter_scene(decode(msg, box=limits), params, to_working=np.eye(4),
+                                crop=limits is None).objects
+        assert len(expected) > 1000  # scene 1's three objects
+        for ours, theirs in ((frame.cloud.xyz, expected.xyz), (frame.cloud.rgb, expected.rgb),
+                             (frame.cloud.weight, expected.weight)):
+            np.testing.assert_array_equal(ours, theirs)
 
 
 def test_a_subscriber_in_another_process_gets_the_dds_messages(ros, tmp_path):

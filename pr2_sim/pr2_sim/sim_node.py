@@ -59,12 +59,12 @@ from rclpy.task import Future
 from geometry_msgs.msg import PoseStamped, TransformStamped
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Header
 from std_srvs.srv import Trigger
 from tf2_msgs.msg import TFMessage
 
 from pr2_perception.frames import transform_cloud
-from pr2_perception.ros import qos
+from pr2_perception.ros import intra_process, qos
 from pr2_perception.ros.diagnostics import NodeDiagnostics, StageClock, ThrottledWarning
 from pr2_perception.ros.params import Param, declare_all, on_set
 from pr2_perception.ros.process import spin_node
@@ -162,7 +162,9 @@ class TabletopSimNode(Node):
             hardware_id=f"simulated PR2 ({settings['scene']})",
             values=lambda: [(f"pick-place requests {kind}", n) for kind, n in self.pick_counts.items()])
         self.warn = ThrottledWarning(self, report=self.diagnostics.problem)
-        self.cloud_pub = self.create_publisher(PointCloud2, "pr2/world/points", qos.CLOUD)
+        # Through the in-process hand-off: composed with filter_node in a perception_container,
+        # the filter takes the cloud decoded, without the 9 MB PointCloud2 (ros/intra_process.py).
+        self.cloud_pub = intra_process.Publisher(self, PointCloud2, "pr2/world/points", qos.CLOUD)
         self.image_pub = self.create_publisher(Image, "camera/rgb/image_raw", qos.CLOUD)
         self.truth_pub = self.create_publisher(DetectedObjectArray, "pr2/sim/ground_truth", qos.LATCHED)
         self.info_pub = self.create_publisher(CameraInfo, CAMERA_INFO_TOPIC, qos.LATCHED)
@@ -293,7 +295,7 @@ class TabletopSimNode(Node):
                                                                 stamp)]))
         self.joint_pub.publish(joint_state_msg(*self.sim.joint_state(), stamp))
         if wants_cloud:
-            self.cloud_pub.publish(self.cloud_msg(frame, settings, world_from_optical, stamp))
+            self.publish_cloud(frame, settings, world_from_optical, stamp)
         # 1.8 MB a frame: made only while someone (a viewer, a recorder) listens.
         if settings["publish_image"] and self.image_pub.get_subscription_count() > 0:
             self.image_pub.publish(image_msg(frame.rgb, stamp))
@@ -302,13 +304,26 @@ class TabletopSimNode(Node):
         self.latest_truth = self.ground_truth_msg(frame, stamp)
         self.truth_pub.publish(self.latest_truth)
 
-    def cloud_msg(self, frame, settings: dict, world_from_optical: np.ndarray, stamp) -> PointCloud2:
+    def publish_cloud(self, frame, settings: dict, world_from_optical: np.ndarray, stamp) -> None:
+        """The frame's cloud in ``cloud_frame``: decoded to this process's subscriptions that take
+        it so (a composed filter_node), as a PointCloud2 to the others."""
         cloud_frame = CLOUD_FRAMES[settings["cloud_frame"]]
-        if cloud_frame == FRAME_ID:  # the view's camera points encoded once, the haze each frame
-            return self.cloud_encoder.encode(frame.view.cloud, frame.haze, frame_id=cloud_frame,
-                                             stamp=stamp)
-        return cloud_to_msg(transform_cloud(frame.cloud, invert(world_from_optical)),
-                            frame_id=cloud_frame, stamp=stamp)
+
+        def cloud():
+            return frame.cloud if cloud_frame == FRAME_ID else \
+                transform_cloud(frame.cloud, invert(world_from_optical))
+
+        def encode() -> PointCloud2:
+            if cloud_frame == FRAME_ID:  # the view's camera points encoded once, the haze each frame
+                return self.cloud_encoder.encode(frame.view.cloud, frame.haze, frame_id=cloud_frame,
+                                                 stamp=stamp)
+            return cloud_to_msg(cloud(), frame_id=cloud_frame, stamp=stamp)
+
+        if not self.cloud_pub.wants_payload():
+            self.cloud_pub.publish(encode())
+            return
+        payload = intra_process.CloudFrame(Header(frame_id=cloud_frame, stamp=stamp), cloud())
+        self.cloud_pub.publish(payload=payload, encode=encode)
 
     def ground_truth_msg(self, frame, stamp) -> DetectedObjectArray:
         truth = DetectedObjectArray()

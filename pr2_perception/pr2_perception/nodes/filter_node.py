@@ -33,6 +33,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import PointCloud2
 
 from pr2_perception.cloud import Cloud
+from pr2_perception.filters import crop_box
 from pr2_perception.frames import IDENTITY
 from pr2_perception.pipeline import FilterParams, filter_scene, warm_up
 from pr2_perception.ros import intra_process, qos
@@ -86,8 +87,13 @@ class FilterNode(Node):
         self.objects_pub = intra_process.Publisher(self, PointCloud2, "pr2/objects/points", qos.CLOUD)
         self.table_pub = intra_process.Publisher(self, PointCloud2, "pr2/table/points", qos.CLOUD)
         self.timing_pub = self.create_publisher(StageTimes, "pr2/filter/timing", qos.DETECTIONS)
-        self.cloud_sub = qos.AnyReliabilitySubscription(self, PointCloud2, INPUT_TOPIC, self.on_cloud)
-        self.input_topic = self.cloud_sub.subscription.topic_name
+        # Composed with the simulator (or a camera node of one's own publishing CloudFrames), the
+        # scene cloud comes decoded too; from other processes, from reliable and best-effort
+        # publishers alike.
+        self.cloud_sub = intra_process.Subscription(self, PointCloud2, INPUT_TOPIC, self.on_cloud,
+                                                    qos.CLOUD_INPUT, on_payload=self.on_cloud_frame,
+                                                    any_reliability=True)
+        self.input_topic = self.cloud_sub.topic_name
 
     def destroy_node(self):
         intra_process.release(self)
@@ -135,18 +141,28 @@ class FilterNode(Node):
 
     @guarded(INPUT_TOPIC)
     def on_cloud(self, msg: PointCloud2) -> None:
-        settings = self.settings  # one frame, one set of parameters, even if they change meanwhile
-        params = settings.core
-        clock = StageClock()
-        topic = self.input_topic
         if not has_colour(msg):
-            self.warn("colour", f"dropping a cloud without colour on {topic} (fields "
+            self.warn("colour", f"dropping a cloud without colour on {self.input_topic} (fields "
                                 f"{[f.name for f in msg.fields]}): objects are recognised by colour; "
                                 f"publish XYZRGB (an 'rgb' or 'rgba' field)", dropped=True)
             self.diagnostics.frame()
             return
-        header = msg.header
-        input_points = msg.width * msg.height
+        self.filter(msg.header, msg.width * msg.height, lambda box: msg_to_cloud(msg, box=box))
+
+    @guarded(INPUT_TOPIC)
+    def on_cloud_frame(self, frame: intra_process.CloudFrame) -> None:
+        """A cloud handed over in this process (a composed camera node's): already decoded."""
+        cloud = frame.cloud
+        self.filter(frame.header, len(cloud), lambda box: crop_box(cloud, box) if box else cloud)
+
+    def filter(self, header, input_points: int, decode) -> None:
+        """One frame: ``decode(box)`` gives its cloud, only the points inside ``box`` when that
+        is given (the workspace hint, for a cloud already in the working frame); ValueError
+        for a malformed message."""
+        settings = self.settings  # one frame, one set of parameters, even if they change meanwhile
+        params = settings.core
+        clock = StageClock()
+        topic = self.input_topic
         try:
             to_working, source = self.to_working(header, settings)
         except TransformError as error:
@@ -162,7 +178,7 @@ class FilterNode(Node):
         crop_on_decode = to_working is IDENTITY and params.crop_limits is not None
         try:
             with clock("decode_crop" if crop_on_decode else "decode"):
-                cloud = msg_to_cloud(msg, box=params.crop_limits if crop_on_decode else None)
+                cloud = decode(params.crop_limits if crop_on_decode else None)
         except ValueError as error:
             self.warn("malformed", f"dropping a malformed cloud on {topic}: {error}", dropped=True)
             self.diagnostics.frame()

@@ -43,6 +43,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 
 from pr2_perception.cloud import Cloud
+from pr2_perception.ros import qos
 
 # Local DDS publications remembered per topic until their copy arrives (or is pushed out).
 PENDING_COPIES = 64
@@ -173,6 +174,10 @@ class Publisher:
         return not _BUS.enabled or self.publisher.get_subscription_count() > len(local) or \
             any(s.on_payload is None for s in local)
 
+    def wants_payload(self) -> bool:
+        """Whether a local subscription takes a payload: without one, publish() needs none."""
+        return any(s.on_payload is not None for s in self.local_subscriptions())
+
     def get_subscription_count(self) -> int:
         """Every subscription the messages reach, local and remote (rclpy's meaning)."""
         return self.publisher.get_subscription_count()
@@ -213,20 +218,29 @@ class Subscription:
     publisher's typed payload instead of the message."""
 
     def __init__(self, node, msg_type, topic: str, callback: Callable[[Any], None],
-                 profile: QoSProfile, *, on_payload: Callable[[Any], None] | None = None):
+                 profile: QoSProfile, *, on_payload: Callable[[Any], None] | None = None,
+                 any_reliability: bool = False):
         _volatile(profile, f"subscription to {topic}")
         self.node, self.msg_type, self.callback, self.on_payload, self.profile = \
             node, msg_type, callback, on_payload, profile
         depth = profile.depth if profile.history != HistoryPolicy.KEEP_ALL else None
         self.queue: deque = deque(maxlen=max(depth, 1) if depth is not None else None)
         self.lock = threading.Lock()
-        self.subscription = node.create_subscription(msg_type, topic, self._on_dds, profile,
-                                                     raw=True)
+        # any_reliability: other processes' publishers reliable or best effort, whenever they
+        # start (a camera driver's sensor-data QoS; qos.AnyReliabilitySubscription).
+        self._dds = (qos.AnyReliabilitySubscription(node, msg_type, topic, self._on_dds, profile, raw=True)
+                     if any_reliability else
+                     node.create_subscription(msg_type, topic, self._on_dds, profile, raw=True))
         self.topic_name = self.subscription.topic_name
         self.key = (node.context, self.topic_name)
         self.guard = node.create_guard_condition(self._on_local)
         with _BUS.lock:
             _BUS.subscriptions.setdefault(self.key, []).append(self)
+
+    @property
+    def subscription(self):
+        """The current DDS subscription (rclpy's)."""
+        return self._dds.subscription if isinstance(self._dds, qos.AnyReliabilitySubscription) else self._dds
 
     def deliver(self, handler, item) -> None:
         """Queue ``item`` for ``handler`` (keep last: the oldest goes when the queue is full)

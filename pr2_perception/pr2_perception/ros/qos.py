@@ -54,18 +54,20 @@ class AnyReliabilitySubscription:
     Created with ``CLOUD_INPUT`` (BEST_AVAILABLE); when a publisher it cannot match
     appears (DDS's requested-incompatible-QoS event), it is replaced by a new
     BEST_AVAILABLE subscription, which then resolves to best effort. ``subscription``
-    is the current one.
+    is the current one. ``raw``: the callback takes the serialised bytes (rclpy's raw
+    subscription), as the in-process hand-off's subscriptions do.
     """
 
-    def __init__(self, node: Node, msg_type, topic: str, callback, profile: QoSProfile = CLOUD_INPUT):
-        self.node, self.msg_type, self.topic, self.callback, self.profile = \
-            node, msg_type, topic, callback, profile
+    def __init__(self, node: Node, msg_type, topic: str, callback, profile: QoSProfile = CLOUD_INPUT,
+                 *, raw: bool = False):
+        self.node, self.msg_type, self.topic, self.callback, self.profile, self.raw = \
+            node, msg_type, topic, callback, profile, raw
         self.subscription = self._create()
 
     def _create(self):
         events = SubscriptionEventCallbacks(incompatible_qos=self._on_incompatible)
         return self.node.create_subscription(self.msg_type, self.topic, self.callback, self.profile,
-                                             event_callbacks=events)
+                                             event_callbacks=events, raw=self.raw)
 
     def _on_incompatible(self, info) -> None:
         old, self.subscription = self.subscription, self._create()
