@@ -1,6 +1,6 @@
 """Latency of the perception nodes over Fast DDS at full size (a benchmark, not a test).
 
-    python bench/bench_latency.py [--mode separate|container|container-dds|composed|both|hand-off|camera]
+    python bench/bench_latency.py [--mode separate|container|container-dds|composed|both|hand-off|camera|all]
                                   [--rounds 1] [--frames 150] [--rate 15]
                                   [--source simulator|driver] [--scene test3]
                                   [--model models/classifier/model.skops]
@@ -23,8 +23,8 @@ messages over in the process (`container`) or, for comparison, through DDS
 (`container-dds`, its --intra-process off). In `composed` (--source simulator only) the
 simulator runs in the container too, so the camera's cloud is handed over decoded
 instead of crossing DDS. `both` runs separate and container, `hand-off` container-dds
-and container, `camera` container and composed; --rounds repeats the modes interleaved,
-so a before/after comparison sees the same load.
+and container, `camera` container and composed, `all` separate, container and composed;
+--rounds repeats the modes interleaved, so a before/after comparison sees the same load.
 
 Reported per mode:
   - each node's work per frame: StageTimes total (the callback, from decode
@@ -78,7 +78,7 @@ BIN = Path(sys.executable).parent
 # at one frame.
 GOALS = {"separate": (50, 60), "container-dds": (66, 80), "container": (33, 40), "composed": (33, 40)}
 MODE_SETS = {"both": ["separate", "container"], "hand-off": ["container-dds", "container"],
-             "camera": ["container", "composed"]}
+             "camera": ["container", "composed"], "all": ["separate", "container", "composed"]}
 # The composed mode's container: the simulator beside the perception nodes.
 COMPOSED_NODES = "sim,filter,cluster,classifier"
 SERIES = "3"  # the rows this benchmark appends itself (bench/results/README.md)

@@ -32,7 +32,9 @@ BENCHMARKS = [
     ("bench_core", []),
     ("bench_curves", []),  # cost against objects on the table and against cloud size
     ("bench_sim", []),  # before the latency runs: the renderer is the most sensitive to load
-    ("bench_latency", []),  # the simulator node publishing, as the goal is stated
+    # The simulator node publishing, as the goals are stated: three processes, the container
+    # beside the simulator, and the simulator in the container.
+    ("bench_latency", ["--mode", "all"]),
     ("bench_latency", ["--source", "driver"]),  # the same without the simulator's own cost
     ("bench_transport", []),  # the floor under those: one cloud between two processes
 ]

@@ -165,6 +165,25 @@ def test_the_graph_commands_name_executables_that_exist():
         "tabletop_sim", "perception_container"]
 
 
+def test_composed_all_puts_the_simulator_in_the_container_with_its_own_parameters():
+    from pr2_tools.bringup import DEFAULTS, graph_commands
+
+    commands = graph_commands(dict(DEFAULTS, scene="test2", composed="all", width="640", height="360"))
+    assert [Path(command[0]).name for command in commands] == ["perception_container", "mover_node"]
+    container = commands[0]
+    assert container[container.index("--nodes") + 1] == "sim,filter,cluster,classifier,collision_map"
+    for name, value in (("scene", "test2"), ("width", "640"), ("height", "360"), ("rate", "15.0")):
+        assert f"tabletop_sim:{name}:={value}" in container  # the simulator's alone
+    assert not any(arg.startswith(("scene:=", "width:=")) for arg in container)
+    # Without a simulator here there is nothing more to compose.
+    real = graph_commands(dict(DEFAULTS, sim="false", composed="all"))
+    assert real == graph_commands(dict(DEFAULTS, sim="false", composed="true"))
+    perception_side = graph_commands(dict(DEFAULTS, scene="test2", side="perception", composed="all"))
+    assert perception_side == graph_commands(dict(DEFAULTS, scene="test2", side="perception"))
+    with pytest.raises(ValueError, match="composed must be true, false or all, got 'sometimes'"):
+        graph_commands(dict(DEFAULTS, composed="sometimes"))
+
+
 # -- the command lines (no graph) ---------------------------------------------------
 CONFIG = Path(__file__).resolve().parent.parent / "pr2_perception" / "config"
 TASK_CONFIG = Path(__file__).resolve().parent.parent / "pr2_pick_place" / "config"

@@ -1,7 +1,7 @@
 """bringup: start one scene's whole graph and keep it running (our stand-in for a launch file).
 
     bringup scene:=test2 [seed:=0] [rate:=15.0] [noise:=true] [execute_picks:=true]
-            [width:=1024] [height:=576] [output_dir:=outputs] [composed:=true] [ns:=robot1]
+            [width:=1024] [height:=576] [output_dir:=outputs] [composed:=true|false|all] [ns:=robot1]
             [side:=all|camera|perception] [foxglove:=true]
     bringup sim:=false cloud_topic:=/camera/depth/points [working_frame:=base_link]
             [camera_frame:=camera_rgb_optical_frame] [camera_info_topic:=/camera/rgb/camera_info]
@@ -10,8 +10,9 @@
             [execute_picks:=false]
 
 Processes: tabletop_sim, perception_container (filter, cluster, classifier and the
-collision map in one process; composed:=false runs them as four processes), and for the
-test scenes the mover_node with config/pick_list_N.yaml and config/dropbox.yaml.
+collision map in one process; composed:=false runs them as four processes, composed:=all
+puts the simulator in the container too, which hands its cloud to the filter decoded), and
+for the test scenes the mover_node with config/pick_list_N.yaml and config/dropbox.yaml.
 working_frame goes to every node that has a frame parameter (the filter's working_frame,
 the collision map's and the mover's frame_id), after any params file, so they agree.
 camera_frame goes to the classifier: the camera's tf frame, whose origin surface normals
@@ -157,6 +158,15 @@ def true(settings: dict, name: str) -> bool:
     return value == "true"
 
 
+def composition(settings: dict) -> str:
+    """``composed``: 'true' (the perception nodes in one container), 'false' (a process each)
+    or 'all' (the simulator in that container too)."""
+    value = settings["composed"].lower()
+    if value not in ("true", "false", "all"):
+        raise ValueError(f"composed must be true, false or all, got '{settings['composed']}'")
+    return value
+
+
 def namespace(settings: dict) -> str:
     """The graph's namespace without slashes ('' = the root); ValueError for an invalid one."""
     ns = settings["ns"].strip("/")
@@ -291,16 +301,22 @@ def graph_commands(settings: dict, params_dir: Path | None = None) -> list[list[
     if "filter" in nodes and settings["cloud_topic"] not in (FILTER_INPUT, filter_input):
         # The rule names the input as it resolves (remap rules match fully qualified names).
         perception_params += ["-r", f"filter_node:{filter_input}:={settings['cloud_topic']}"]
-    if true(settings, "composed"):
-        perception = [[executable("perception_container"), "--nodes", ",".join(nodes)] + perception_params]
+    composed = composition(settings)
+    simulator = dict(settings, scene=scene)
+    simulator = {name: simulator[name] for name in ("scene", "seed", "rate", "noise", "width", "height")}
+    with_simulator = simulated and side != "perception"
+    if composed == "all" and with_simulator:
+        # The camera's cloud goes to the filter decoded, without a 9 MB PointCloud2.
+        commands = [[executable("perception_container"), "--nodes", ",".join(("sim",) + nodes)]
+                    + perception_params + files.node_values("tabletop_sim", simulator)]
     else:
-        perception = [[executable(f"{name}_node")] + perception_params for name in nodes]
-    commands = perception
-    if simulated and side != "perception":
-        simulator = dict(settings, scene=scene)
-        commands = [[executable("tabletop_sim"), "--ros-args"] + [
-            arg for name in ("scene", "seed", "rate", "noise", "width", "height")
-            for arg in ("-p", f"{name}:={simulator[name]}")]] + perception
+        if composed == "false":
+            commands = [[executable(f"{name}_node")] + perception_params for name in nodes]
+        else:
+            commands = [[executable("perception_container"), "--nodes", ",".join(nodes)] + perception_params]
+        if with_simulator:
+            commands.insert(0, [executable("tabletop_sim"), "--ros-args"] + [
+                arg for name, value in simulator.items() for arg in ("-p", f"{name}:={value}")])
     number = PICK_LISTS.get(scene)
     pick_list = side != "camera" and (users_file(settings, "pick_list", "pick list") or (
         number is not None and str(task_config / f"pick_list_{number}.yaml")))

@@ -19,7 +19,7 @@ plans (config/pick_list_4.yaml), so the ground truth of an object is taken from 
 that showed most of it, of those taken at rest (not turning) before the output was written;
 the bar is all eight recognised.
 
-    demo [--scenes 1,2,3,4] [--output-dir outputs] [--timeout 240]
+    demo [--scenes 1,2,3,4] [--output-dir outputs] [--timeout 240] [--composed true|false|all]
 """
 from __future__ import annotations
 
@@ -225,14 +225,15 @@ class StatusLine:
 
 
 def run_scene(number: int, context, executor, observer: Observer, output_dir: Path, timeout_s: float,
-              log_dir: Path, status: StatusLine | None = None) -> SceneScore:
+              log_dir: Path, status: StatusLine | None = None, composed: str = DEFAULTS["composed"]
+              ) -> SceneScore:
     observer.reset()
     output = output_dir / f"output_{number}.yaml"
     # The loop waits for this run's output to appear, and an older run's pictures would
     # pass for this run's if this one draws none.
     for stale in (output, *picture_paths(number, output_dir)):
         stale.unlink(missing_ok=True)
-    settings = dict(DEFAULTS, scene=scene_name(number), output_dir=str(output_dir))
+    settings = dict(DEFAULTS, scene=scene_name(number), output_dir=str(output_dir), composed=composed)
     *perception, mover = graph_commands(settings)
     log_path = log_dir / f"scene_{number}.log"
     ran_at = local_time(datetime.now())
@@ -323,6 +324,9 @@ def main(argv=None) -> int:
                         help="comma-separated test scene numbers (4: the challenge world)")
     parser.add_argument("--output-dir", default=OUTPUT_DIR, type=Path)
     parser.add_argument("--timeout", default=240.0, type=float, help="seconds allowed per scene")
+    parser.add_argument("--composed", default=DEFAULTS["composed"], choices=("true", "false", "all"),
+                        help="bringup's composed:= (default: %(default)s): the perception nodes in one "
+                             "container, a process each, or the simulator in the container too")
     options = parser.parse_args(argv)
     try:
         numbers = [int(n) for n in options.scenes.split(",")]
@@ -354,7 +358,8 @@ def main(argv=None) -> int:
             return 2
         for number in numbers:
             print(f"demo: scene {number} ...", flush=True)
-            scores.append(run_scene(number, context, executor, observer, output_dir, options.timeout, log_dir))
+            scores.append(run_scene(number, context, executor, observer, output_dir, options.timeout, log_dir,
+                                    composed=options.composed))
             s = scores[-1]
             # Each scene as it ends: an interrupted or crashed run still keeps the scenes it scored.
             write_scene(output_dir, s)
