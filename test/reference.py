@@ -139,6 +139,19 @@ def radius_components(xyz, tolerance):
     return lowest[labels]
 
 
+# filters: the crop box.
+
+def inside_limits(xyz, lo, hi):
+    """Mask of the (N, 3) points within every axis's closed interval [lo, hi]; NaN is outside."""
+    with np.errstate(invalid="ignore"):
+        return ((xyz >= lo) & (xyz <= hi)).all(axis=1)
+
+
+def kept_rows(mask, xyz, rgb, weight):
+    """The masked rows of xyz, rgb and weight (an empty weight stays empty)."""
+    return xyz[mask], rgb[mask], weight[mask] if len(weight) else weight
+
+
 # ros.pointcloud2: the crop of the message decoder.
 
 def _in_box(values, low, high):
@@ -329,6 +342,8 @@ KERNELS = {
     "pr2_perception.filters._block_inverse": block_inverse,
     "pr2_perception.filters.voxel_means": voxel_means,
     "pr2_perception.filters._runs": runs,
+    "pr2_perception.filters._inside_limits": inside_limits,
+    "pr2_perception.filters._kept_rows": kept_rows,
     "pr2_perception.filters._block_neighbour_counts": voxel_neighbour_counts,
     "pr2_perception.filters._merge_neighbour_counts": voxel_neighbour_counts,
     "pr2_perception.neighbours._cell_grid": cell_grid,

@@ -6,7 +6,8 @@ import reference
 from pr2_perception.cloud import Cloud
 from pr2_perception.filters import (BLOCK_SHIFT, MAX_BITMAP_CELLS, TABLE_CROP_LIMITS,
                                     _block_inverse, _block_occupancy, _cell_keys, _cell_range,
-                                    _runs, crop_box, crop_box_mask, crop_pass_through,
+                                    _inside_limits, _kept_rows, _runs, crop_box, crop_box_mask,
+                                    crop_pass_through,
                                     remove_statistical_outliers, remove_voxel_outliers,
                                     statistical_outlier_mask, voxel_downsample, voxel_means,
                                     voxel_cells, voxel_keys, voxel_neighbour_counts,
@@ -60,6 +61,21 @@ def test_crop_box_keeps_exactly_the_points_numpy_keeps_bounds_included_nan_dropp
     np.testing.assert_array_equal(kept, expected)
     assert kept[:100].all() and not kept[100:110].any() and not kept[120:130].any()
     assert not kept[110:120].any()
+    lo, hi = np.array([-0.5, -np.inf, -100.0], np.float32), np.array([0.25, np.inf, 0.75], np.float32)
+    np.testing.assert_array_equal(_inside_limits(xyz, lo, hi), reference.inside_limits(xyz, lo, hi))
+    weighted = Cloud(xyz, rng.integers(0, 256, (5000, 3), dtype=np.uint8),
+                     rng.uniform(1, 4, 5000).astype(np.float32))
+    for weight in (weighted.weight, np.empty(0, np.float32)):
+        for ours, theirs in zip(_kept_rows(expected, xyz, weighted.rgb, weight),
+                                reference.kept_rows(expected, xyz, weighted.rgb, weight)):
+            np.testing.assert_array_equal(ours, theirs)
+    for cloud in (weighted, Cloud(weighted.xyz, weighted.rgb)):
+        cropped, selected = crop_box(cloud, limits), cloud.select(expected)
+        for ours, theirs in ((cropped.xyz, selected.xyz), (cropped.rgb, selected.rgb)):
+            np.testing.assert_array_equal(ours, theirs)
+        assert (cropped.weight is None) == (cloud.weight is None)
+        if cloud.weight is not None:
+            np.testing.assert_array_equal(cropped.weight, selected.weight)
 
 
 def test_voxel_downsample_averages_position_and_colour():

@@ -336,6 +336,7 @@ def warm_up() -> None:
     plate = Cloud(xyz, np.zeros(xyz.shape, np.uint8))
     spread = Cloud(np.vstack([xyz, [[30.0, 30.0, 30.0]]]), np.zeros((len(xyz) + 1, 3), np.uint8))
     for cloud in (plate, spread):
+        crop_box(cloud, {"z": (-1.0, 1.0)})
         remove_voxel_outliers(voxel_downsample(cloud, 0.01), 0.01, 1)
         cells = voxel_cells(cloud, 0.01)
         clean = cells.means(cells.neighbour_counts() >= 1)
