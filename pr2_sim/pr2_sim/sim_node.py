@@ -21,6 +21,10 @@ pan joint moves (``head_pan`` at run time), so world -> head_pan_link goes on /t
 frame, stamped like the frame's cloud and sent before it, so that a listener looks the
 cloud up at its own stamp and finds an exact sample rather than a stale or a future one.
 
+Composed with filter_node in one perception_container (``bringup composed:=all``), the cloud
+goes to the filter decoded, through the in-process hand-off, and is encoded as a
+PointCloud2 only while a subscriber in another process listens.
+
 The camera runs in threads of its own so frames keep coming while a pick-place
 (which blocks the service callback until the object is in a bin) runs: one renders the next
 frame while the other builds and publishes the last (pr2_sim.frame_stages).

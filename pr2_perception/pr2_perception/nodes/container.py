@@ -8,7 +8,8 @@ add nodes to it. Usage:
 
 Messages between the composed nodes are handed over as objects, without serialising
 or DDS (ros/intra_process.py: rclcpp's intra-process communication for rclpy); the
-filter's objects and the clusters go with their clouds already decoded. Subscribers
+filter's objects and the clusters go with their clouds already decoded, and so does the
+camera's cloud when the simulator is composed too (`--nodes sim,filter,...`). Subscribers
 in other processes still get every message through DDS. `--intra-process off` sends
 everything through DDS, as between processes (for comparison).
 
