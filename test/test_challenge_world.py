@@ -339,9 +339,11 @@ def test_scene_4_end_to_end(tmp_path):
     import yaml
 
     demo = subprocess.run(
+        # 600 s: on the slower machine kind the picks' planning shares two cores with the
+        # graph, and the scene has taken from 1 to over 5 minutes.
         [sys.executable, "-m", "pr2_tools.demo", "--scenes", "4", "--output-dir", str(tmp_path),
-         "--timeout", "300"],
-        capture_output=True, text=True, timeout=450,
+         "--timeout", "600"],
+        capture_output=True, text=True, timeout=750,
     )
     assert demo.returncode == 0, demo.stdout[-3000:] + demo.stderr[-3000:]
     entries = yaml.safe_load((tmp_path / "output_4.yaml").read_text())["object_list"]

@@ -766,10 +766,12 @@ class PickPlaceTask:
             q, begin = path.joints[-1], carry_pos
         segments[Segment.TRANSFER] = replace(self._leg(kin, place_base, q, Segment.TRANSFER, begin, over_bin,
                                                        level, down, not side, arm), heading=yaw0)
-        if side:
+        if side or hang > box.size[2]:
             # An upright object held from the side (a book: 0.2 m tall, 2 cm thick) would
-            # topple out of the bin dropped from over its rim: the hand lowers it to just over
-            # what lies there, staying over the rim itself.
+            # topple out of the bin dropped from over its rim, and so would one hanging further
+            # below the hand than the bin is deep (the snacks box into the challenge's 0.15 m
+            # bins, onto what lies there): the hand lowers it to just over what lies there,
+            # staying over the rim itself.
             pile = sim.pile_top(box, place, RELEASE_CLEARANCE, leave_out=self.object_name)
             low = over_bin.copy()
             low[2] = min(over_bin[2], max(pile + 0.02 + hang, box.rim_height + 0.05))
