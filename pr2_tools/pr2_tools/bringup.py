@@ -158,11 +158,15 @@ def true(settings: dict, name: str) -> bool:
     return value == "true"
 
 
+COMPOSITIONS = ("true", "false", "all")
+"""``composed``'s values: the perception nodes in one container, a process each, or the
+simulator in that container too."""
+
+
 def composition(settings: dict) -> str:
-    """``composed``: 'true' (the perception nodes in one container), 'false' (a process each)
-    or 'all' (the simulator in that container too)."""
+    """``composed``, one of COMPOSITIONS."""
     value = settings["composed"].lower()
-    if value not in ("true", "false", "all"):
+    if value not in COMPOSITIONS:
         raise ValueError(f"composed must be true, false or all, got '{settings['composed']}'")
     return value
 

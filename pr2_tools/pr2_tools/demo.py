@@ -38,7 +38,7 @@ import yaml
 from pr2_perception.machine import describe as describe_machine
 from pr2_perception.ros.process import isolate_graph
 from pr2_pick_place.nodes.mover_node import WORLD_JOINT
-from .bringup import DEFAULTS, Graph, graph_commands
+from .bringup import COMPOSITIONS, DEFAULTS, Graph, graph_commands
 from .defaults import OUTPUT_DIR, TEST_SCENE_NUMBERS, scene_name
 from .scorecard import COURSE_BAR, SceneScore, local_time, rebuild_index, table, this_machine, write_scene
 from .node_reference import NODES
@@ -324,7 +324,7 @@ def main(argv=None) -> int:
                         help="comma-separated test scene numbers (4: the challenge world)")
     parser.add_argument("--output-dir", default=OUTPUT_DIR, type=Path)
     parser.add_argument("--timeout", default=240.0, type=float, help="seconds allowed per scene")
-    parser.add_argument("--composed", default=DEFAULTS["composed"], choices=("true", "false", "all"),
+    parser.add_argument("--composed", default=DEFAULTS["composed"], choices=COMPOSITIONS,
                         help="bringup's composed:= (default: %(default)s): the perception nodes in one "
                              "container, a process each, or the simulator in the container too")
     options = parser.parse_args(argv)
