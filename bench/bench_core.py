@@ -140,9 +140,13 @@ def main(argv=None) -> None:
     from pr2_perception.features import FeatureConfig, compute_features
     from pr2_perception.filters import (crop_box, remove_statistical_outliers, remove_voxel_outliers,
                                         voxel_downsample)
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import PointCloud2
+
     from pr2_perception.paths import config_dir
     from pr2_perception.pipeline import PerceptionParams, cluster_objects, filter_scene, load_params
     from pr2_perception.ros.pointcloud2 import cloud_to_msg, msg_to_cloud
+    from pr2_perception.ros.serialized_cloud import read_cloud
     from pr2_perception.segmentation import euclidean_clusters, fit_plane
     from pr2_perception.support import find_surfaces, points_above
     from pr2_sim.analytic import tabletop_scene
@@ -226,10 +230,18 @@ def main(argv=None) -> None:
     print(f"  msg_to_cloud ({len(cloud)} points)   {t_in[0]:8.2f} {t_in[1]:8.2f}")
     (objects2, _, _), *t_filter = timed(lambda: filter_scene(cloud, params, to_working=np.eye(4)), r)
     print(f"  filter_scene                  {t_filter[0]:8.2f} {t_filter[1]:8.2f}")
-    # filter_node's own path for a world-frame cloud: crop while decoding, then the rest.
+    # filter_node's own path for a world-frame cloud from another process: the message read
+    # from its serialised bytes, cropped while decoding, then the rest.
     box = p.crop_limits
-    result, *t = timed(lambda: filter_scene(msg_to_cloud(msg, box=box), params, crop=False), r)
-    print(f"  filter_node: msg_to_cloud(box) + filter_scene(crop=False)  {t[0]:8.2f} {t[1]:8.2f}"
+    serialized = serialize_message(msg)
+    _, *t_rclpy = timed(lambda: msg_to_cloud(deserialize_message(serialized, PointCloud2), box=box), r)
+    _, *t_read = timed(lambda: msg_to_cloud(read_cloud(serialized), box=box), r)
+    print(f"  {len(serialized) / 1e6:.1f} MB serialised -> cropped cloud: rclpy's deserialize_message + "
+          f"msg_to_cloud(box) {t_rclpy[0]:8.2f} {t_rclpy[1]:8.2f}; read_cloud + msg_to_cloud(box) "
+          f"{t_read[0]:8.2f} {t_read[1]:8.2f}")
+    result, *t = timed(lambda: filter_scene(msg_to_cloud(read_cloud(serialized), box=box), params,
+                                            crop=False), r)
+    print(f"  filter_node: read_cloud + msg_to_cloud(box) + filter_scene(crop=False)  {t[0]:8.2f} {t[1]:8.2f}"
           f"   -> {result.points['objects']} object points (budget: 66 ms, one 15 Hz frame)")
     no_hint_ms, no_hint = no_hint_lines(cloud, frames, filter_scene, PerceptionParams)
     no_hint_clusters, _ = cluster_objects(no_hint.objects, params)

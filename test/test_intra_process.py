@@ -164,6 +164,30 @@ def test_a_local_subscription_still_gets_other_publishers_through_dds(ros, remot
     assert sorted(m.header.stamp.sec for m in local) == [1, 2]
 
 
+def test_another_process_s_cloud_is_read_from_its_bytes_when_the_subscription_has_a_reader(ros, remote):
+    from pr2_perception.ros.serialized_cloud import SerializedCloud, read_cloud
+
+    def refuses(data):
+        raise ValueError("not this encoding")
+
+    node = ros.add(Node("readers", context=ros.context))
+    got = {"read": [], "refused": []}
+    for name, reader in (("read", read_cloud), ("refused", refuses)):
+        intra_process.Subscription(node, PointCloud2, TOPIC, got[name].append, qos.keep_last(10),
+                                   read_serialized=reader)
+    far = remote.add(Node("far_publisher", context=remote.context)).create_publisher(
+        PointCloud2, TOPIC, qos.CLOUD)
+    assert spin_both(ros, remote, lambda: far.get_subscription_count() == 2)
+    msg = stamped_cloud(4)
+    far.publish(msg)
+    assert spin_both(ros, remote, lambda: got["read"] and got["refused"])
+    (read,), (refused,) = got["read"], got["refused"]
+    # The reader's view of the bytes, and rclpy's message where the reader refused them.
+    assert isinstance(read, SerializedCloud) and read.header == msg.header
+    assert isinstance(refused, PointCloud2) and refused == msg
+    assert np.array_equal(msg_to_cloud(read).xyz, msg_to_cloud(msg).xyz)
+
+
 def test_a_compatible_qos_is_required_as_dds_requires_it(ros):
     node = ros.add(Node("best_effort", context=ros.context))
     from rclpy.qos import ReliabilityPolicy

@@ -41,6 +41,7 @@ from pr2_perception.ros.diagnostics import NodeDiagnostics, StageClock, Throttle
 from pr2_perception.ros.params import Param, declare_pipeline_parameters
 from pr2_perception.ros.pointcloud2 import cloud_to_msg, compile_decoder, has_colour, msg_to_cloud
 from pr2_perception.ros.process import spin_node
+from pr2_perception.ros.serialized_cloud import SerializedCloud, read_cloud
 from pr2_perception.ros.tf_listener import TransformListener, frame_name, stamp_seconds
 from pr2_perception.transforms import TransformBuffer, TransformError, matrix_from_quaternion, pose_matrix
 from pr2_perception_interfaces.msg import StageTimes
@@ -89,10 +90,10 @@ class FilterNode(Node):
         self.timing_pub = self.create_publisher(StageTimes, "pr2/filter/timing", qos.DETECTIONS)
         # Composed with the simulator (or a camera node of one's own publishing CloudFrames), the
         # scene cloud comes decoded too; from other processes, from reliable and best-effort
-        # publishers alike.
+        # publishers alike, read where the serialised bytes hold its points (no copy of them).
         self.cloud_sub = intra_process.Subscription(self, PointCloud2, INPUT_TOPIC, self.on_cloud,
                                                     qos.CLOUD_INPUT, on_payload=self.on_cloud_frame,
-                                                    any_reliability=True)
+                                                    any_reliability=True, read_serialized=read_cloud)
         self.input_topic = self.cloud_sub.topic_name
 
     def destroy_node(self):
@@ -140,7 +141,7 @@ class FilterNode(Node):
             "working_frame to a frame tf knows, or set auto_level true")
 
     @guarded(INPUT_TOPIC)
-    def on_cloud(self, msg: PointCloud2) -> None:
+    def on_cloud(self, msg: PointCloud2 | SerializedCloud) -> None:
         if not has_colour(msg):
             self.warn("colour", f"dropping a cloud without colour on {self.input_topic} (fields "
                                 f"{[f.name for f in msg.fields]}): objects are recognised by colour; "

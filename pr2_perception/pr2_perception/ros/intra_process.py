@@ -215,14 +215,18 @@ class Publisher:
 class Subscription:
     """A node's subscription that takes this process's publications as objects and other
     processes' through DDS (see the module docstring). ``on_payload``, when given, takes a
-    publisher's typed payload instead of the message."""
+    publisher's typed payload instead of the message. ``read_serialized``, when given, reads
+    another process's message from its serialised bytes in place of rclpy's
+    deserialisation (e.g. serialized_cloud.read_cloud, which does not copy a cloud's
+    points); rclpy's still reads what it refuses with a ValueError."""
 
     def __init__(self, node, msg_type, topic: str, callback: Callable[[Any], None],
                  profile: QoSProfile, *, on_payload: Callable[[Any], None] | None = None,
-                 any_reliability: bool = False):
+                 any_reliability: bool = False, read_serialized: Callable[[bytes], Any] | None = None):
         _volatile(profile, f"subscription to {topic}")
         self.node, self.msg_type, self.callback, self.on_payload, self.profile = \
             node, msg_type, callback, on_payload, profile
+        self.read_serialized = read_serialized
         depth = profile.depth if profile.history != HistoryPolicy.KEEP_ALL else None
         self.queue: deque = deque(maxlen=max(depth, 1) if depth is not None else None)
         self.lock = threading.Lock()
@@ -262,7 +266,15 @@ class Subscription:
     def _on_dds(self, data: bytes, info: dict) -> None:
         if _BUS.enabled and _BUS.is_local_copy(self.key, self, info):
             return
-        self.callback(deserialize_message(data, self.msg_type))
+        self.callback(self._deserialize(data))
+
+    def _deserialize(self, data: bytes):
+        if self.read_serialized is not None:
+            try:
+                return self.read_serialized(data)
+            except ValueError:
+                pass  # an encoding it does not read: rclpy's deserialisation reads them all
+        return deserialize_message(data, self.msg_type)
 
 
 def pending_items(subscription: Subscription) -> int:
