@@ -54,6 +54,31 @@ def test_standardising_is_the_fitted_scaler_s_transform_bit_for_bit():
     assert np.array_equal(model.standardise(features * 1.5), want)
 
 
+def test_the_whole_array_decision_is_scikit_learn_s_to_rounding():
+    from pr2_perception.paths import models_dir, resolve_data_path
+    from pr2_perception.pipeline import load_params
+    from pr2_perception.svc_decision import SVCDecision
+    from pr2_tools import defaults
+
+    config = load_params(defaults.params_file()).classifier.feature_config
+    shipped = load_model(models_dir() / "classifier" / "model.skops", config)
+    captures = np.load(resolve_data_path("models/classifier/training_set.npz"))["features"]
+    rows = shipped.standardise(captures)
+    assert isinstance(shipped.decision, SVCDecision)
+    want = shipped.classifier.decision_function(rows)
+    assert np.abs(shipped.decision(rows) - want).max() < 1e-12
+    assert predict(shipped, captures)[0] == list(shipped.classifier.predict(rows))
+    features, labels = _data()
+    for kernel in ("linear", "poly", "rbf", "sigmoid"):
+        model = fit_classifier(features, labels, CONFIG, kernel=kernel)
+        rows = model.standardise(features * 1.2)
+        got, want = model.decision(rows), model.classifier.decision_function(rows)
+        assert np.abs(got - want).max() < 1e-12, kernel
+    # Two classes: scikit-learn's own (one signed value per row).
+    two = fit_classifier(features[labels != "book"], labels[labels != "book"], CONFIG)
+    assert not isinstance(two.decision, SVCDecision)
+
+
 def test_missing_file_names_path_and_training_command(tmp_path):
     with pytest.raises(ModelNotFoundError, match=r"nope\.skops.*train_svm"):
         load_model(tmp_path / "nope.skops")

@@ -208,6 +208,17 @@ class TrainedClassifier:
     open_set: OpenSet | None = None
     """The novelty test; None: every cluster gets one of ``labels`` (models without one)."""
 
+    @functools.cached_property
+    def decision(self):
+        """The SVC's decision function on standardised rows: whole-array
+        (:class:`~.svc_decision.SVCDecision`) for three or more classes, else scikit-learn's."""
+        from .svc_decision import SVCDecision
+
+        try:
+            return SVCDecision(self.classifier)
+        except ValueError:
+            return self.classifier.decision_function
+
     def standardise(self, features: np.ndarray) -> np.ndarray:
         """The histograms of (n, length) features (the SVC's input), standardised, clipped.
         StandardScaler.transform's arithmetic on its fitted arrays (checked on load), without
@@ -588,7 +599,7 @@ def _predict_standardised(model: TrainedClassifier, standardised: np.ndarray
                           ) -> tuple[list[str], np.ndarray]:
     if len(standardised) == 0:
         return [], np.zeros(0)
-    scores = np.asarray(model.classifier.decision_function(standardised))
+    scores = np.asarray(model.decision(standardised))
     if scores.ndim == 1:  # two classes: one signed score for the second class
         scores = np.stack([-scores, scores], axis=1)
     scores = scores - scores.max(axis=1, keepdims=True)
