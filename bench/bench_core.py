@@ -143,7 +143,8 @@ def main(argv=None) -> None:
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import PointCloud2
 
-    from pr2_perception.paths import config_dir
+    from pr2_perception.classifier import load_model
+    from pr2_perception.paths import config_dir, resolve_data_path
     from pr2_perception.pipeline import PerceptionParams, cluster_objects, filter_scene, load_params
     from pr2_perception.ros.pointcloud2 import cloud_to_msg, msg_to_cloud
     from pr2_perception.ros.serialized_cloud import read_cloud
@@ -222,6 +223,13 @@ def main(argv=None) -> None:
     _, *t = timed(lambda: [compute_features(k, config, params.classifier.viewpoint)
                            for k in cluster_clouds], r)
     print(f"  features     {t[0]:8.2f} {t[1]:8.2f}   (all clusters)")
+    model = load_model(resolve_data_path(params.classifier.model_path), params.classifier.feature_config)
+    rows = model.standardise(np.stack([compute_features(k, model.feature_config, params.classifier.viewpoint)
+                                       for k in cluster_clouds]))
+    _, *t_libsvm = timed(lambda: model.classifier.decision_function(rows), r)
+    _, *t_arrays = timed(lambda: model.decision(rows), r)
+    print(f"  SVC decision, {len(rows)} clusters, the shipped model: scikit-learn's decision_function "
+          f"{t_libsvm[0]:8.2f} {t_libsvm[1]:8.2f}; whole-array (SVCDecision) {t_arrays[0]:8.2f} {t_arrays[1]:8.2f}")
 
     print("\nper node (median / min, ms; conversions included where the node does them)")
     msg, *t_out = timed(lambda: cloud_to_msg(cloud), r)

@@ -1,9 +1,10 @@
 """The one-vs-rest decision values of a fitted scikit-learn SVC, in whole-array NumPy.
 
 ``SVC.decision_function`` hands the fitted arrays to libsvm on every call, which rebuilds
-its model from them before it evaluates a kernel: 7.8 ms for a frame's eight clusters with
-the shipped model (713 support vectors, 192 features; 2-core AMD EPYC), where the
-arithmetic is one (n, 713) kernel matrix and a product with the dual coefficients.
+its model from them before it evaluates a kernel: 3.9 ms for a frame's eight clusters with
+the shipped model (713 support vectors, 192 features), where the arithmetic is one
+(n, 713) kernel matrix and a product with the dual coefficients, and this takes 0.6
+(``python bench/bench_core.py``, its "SVC decision" line; 2-core AMD EPYC).
 :class:`SVCDecision` does that arithmetic from the same arrays (the ones
 ``classifier.load_model`` checks), with what depends only on the model computed once:
 libsvm's one-vs-one values, then scikit-learn's one-vs-rest votes and confidences, equal
