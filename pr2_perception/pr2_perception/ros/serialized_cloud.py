@@ -56,8 +56,7 @@ class _Reader:
     def number(self, code: str) -> int:
         size = struct.calcsize(code)
         self.at += -self.at % size
-        value = struct.unpack_from(self.order + code, self.take(size))[0]
-        return value
+        return struct.unpack_from(self.order + code, self.take(size))[0]
 
     def string(self) -> str:
         length = self.number("I")  # the closing NUL included
