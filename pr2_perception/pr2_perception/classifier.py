@@ -59,6 +59,7 @@ from pathlib import Path
 import numpy as np
 
 from .features import MIN_EXTENT, SHAPE_LENGTH, FeatureConfig
+from .svc_decision import KERNELS, SVCDecision
 
 FORMAT = "pr2_perception.classifier"
 FORMAT_VERSION = 1
@@ -82,9 +83,9 @@ DATA_TYPES = [
 # data nodes (never a FunctionNode, MethodNode, ReduceNode, ...).
 _DATA_LOADERS = {"DictNode", "ListNode", "TupleNode", "JsonNode", "TypeNode", "NdArrayNode"}
 # What libsvm can evaluate from our dense SVC: LIBSVM_IMPL[0] and the kernels
-# that need no callable or precomputed Gram matrix.
+# that need no callable or precomputed Gram matrix (svc_decision.KERNELS, which
+# SVCDecision evaluates too).
 _SVC_IMPL = "c_svc"
-_SVC_KERNELS = ("linear", "poly", "rbf", "sigmoid")
 
 
 class ModelError(ValueError):
@@ -212,8 +213,6 @@ class TrainedClassifier:
     def decision(self):
         """The SVC's decision function on standardised rows: whole-array
         (:class:`~.svc_decision.SVCDecision`) for three or more classes, else scikit-learn's."""
-        from .svc_decision import SVCDecision
-
         try:
             return SVCDecision(self.classifier)
         except ValueError:
@@ -521,8 +520,8 @@ def _fitted_problem(svc, scaler, n_features: int) -> str | None:
 
     if getattr(svc, "_impl", None) != _SVC_IMPL:
         return f"classifier._impl is {getattr(svc, '_impl', None)!r}, expected {_SVC_IMPL!r}"
-    if getattr(svc, "kernel", None) not in _SVC_KERNELS:
-        return f"classifier.kernel is {svc.kernel!r}, expected one of {_SVC_KERNELS}"
+    if getattr(svc, "kernel", None) not in KERNELS:
+        return f"classifier.kernel is {svc.kernel!r}, expected one of {KERNELS}"
     if getattr(svc, "_sparse", None) is not False:
         return "classifier._sparse must be False (a dense model)"
     if getattr(svc, "decision_function_shape", None) != "ovr":
